@@ -8,7 +8,10 @@
 //!
 //! Stages: `features` (the 41 features incl. the Gabor bank), `geometry` (Canny + Hough +
 //! polygon + Wc, as in the pipeline), `segment` (the whole pipeline with
-//! `models/segment-models.json`; an optional 4th argument sets the cut's `k`). The stage runs inside a one-thread rayon pool, so all
+//! `models/segment-models.json`; an optional 4th argument sets the cut's `k`), `segment-all`
+//! (the same run, its checksum covering every output of the segmentation: mask, labels, the
+//! three cues, fused scores, generic and cut masks, cut rounds, edges, segments, polygon,
+//! free-space rows, ground fraction). The stage runs inside a one-thread rayon pool, so all
 //! of its work is on one stack and `--toggle-collect` counts exactly the stage. Prints a
 //! checksum of the output so that two builds can be compared for identical results.
 
@@ -52,6 +55,42 @@ fn run_stage(
                 .expect("segment");
             s.mask.iter().for_each(|&m| mix(u32::from(m)));
         }
+        "segment-all" => {
+            let s = seg
+                .as_mut()
+                .expect("segmenter")
+                .segment(img)
+                .expect("segment");
+            s.mask.iter().for_each(|&m| mix(u32::from(m)));
+            s.superpixels.labels().iter().for_each(|&l| mix(l));
+            for v in s.wa.iter().chain(&s.wb).chain(&s.wc).chain(&s.fused) {
+                mix(v.to_bits());
+            }
+            s.generic_mask.iter().for_each(|&m| mix(u32::from(m)));
+            for m in &s.cut_masks {
+                m.iter().for_each(|&b| mix(u32::from(b)));
+            }
+            for r in &s.rounds {
+                let f = r.flow.to_bits();
+                mix(f as u32);
+                mix((f >> 32) as u32);
+                mix(r.floor_pixels as u32);
+                mix(u32::from(r.fallback));
+            }
+            let g = &s.geometry;
+            g.edges.edges.iter().for_each(|&e| mix(u32::from(e)));
+            for sg in &g.segments {
+                sg.a.iter().chain(&sg.b).for_each(|&v| mix(v as u32));
+            }
+            mix(g.hough_threshold);
+            mix(g.hough_runs);
+            g.inside.iter().for_each(|&b| mix(u32::from(b)));
+            for p in &g.polygon {
+                p.iter().for_each(|v| mix(v.to_bits() as u32));
+            }
+            s.free_space_rows.iter().for_each(|&v| mix(v));
+            mix(s.ground_fraction.to_bits() as u32);
+        }
         other => panic!("unknown stage {other}"),
     }
     h
@@ -74,7 +113,7 @@ fn main() {
     pool.install(|| {
         let sp = slic(&img, &SlicParams::default()).expect("slic");
         let mut ws = HoughWorkspace::default();
-        let mut seg = (stage == "segment").then(|| {
+        let mut seg = stage.starts_with("segment").then(|| {
             let models = Models::load(std::path::Path::new(concat!(
                 env!("CARGO_MANIFEST_DIR"),
                 "/../../models/segment-models.json"

@@ -778,15 +778,30 @@ fn top_decile(scores: &[f32]) -> Vec<bool> {
     scores.iter().map(|&v| v >= t).collect()
 }
 
-/// Nearest-neighbour resampling of a mask.
+/// Source index of output sample `i` of `out_n` for nearest-neighbour resampling from `n`
+/// samples: the sample under the output sample's centre, `floor((i + 1/2) n / out_n)`,
+/// clamped to `0..n`.
+#[inline]
+fn nearest_source(i: usize, n: usize, out_n: usize) -> usize {
+    (((i as f64 + 0.5) * n as f64 / out_n as f64) as usize).min(n - 1)
+}
+
+/// Nearest-neighbour resampling of a mask. The source column of each output column is
+/// computed once, and an output row whose source row is that of the row above is a copy of
+/// it.
 fn resample_mask(mask: &[bool], w: usize, h: usize, out_w: usize, out_h: usize) -> Vec<bool> {
-    let mut out = vec![false; out_w * out_h];
+    let columns: Vec<usize> = (0..out_w).map(|x| nearest_source(x, w, out_w)).collect();
+    let mut out = Vec::with_capacity(out_w * out_h);
+    let mut previous = None;
     for y in 0..out_h {
-        let sy = ((y as f64 + 0.5) * h as f64 / out_h as f64) as usize;
-        for x in 0..out_w {
-            let sx = ((x as f64 + 0.5) * w as f64 / out_w as f64) as usize;
-            out[y * out_w + x] = mask[sy.min(h - 1) * w + sx.min(w - 1)];
+        let sy = nearest_source(y, h, out_h);
+        if previous == Some(sy) {
+            out.extend_from_within((y - 1) * out_w..y * out_w);
+        } else {
+            let row = &mask[sy * w..(sy + 1) * w];
+            out.extend(columns.iter().map(|&sx| row[sx]));
         }
+        previous = Some(sy);
     }
     out
 }
@@ -895,6 +910,21 @@ mod tests {
         assert_eq!(d.dimensions(), (2, 1));
         assert_eq!(d.get_pixel(0, 0).0, [15, 15, 240]);
         assert_eq!(d.get_pixel(1, 0).0, [100, 100, 155]);
+    }
+
+    #[test]
+    fn resampling_picks_the_sample_under_each_output_centre() {
+        for (w, h, ow, oh) in [(7, 5, 16, 11), (16, 11, 7, 5), (320, 240, 640, 480)] {
+            let m: Vec<bool> = (0..w * h).map(|i| (i * 7919) % 3 == 0).collect();
+            let r = resample_mask(&m, w, h, ow, oh);
+            for y in 0..oh {
+                let sy = ((y as f64 + 0.5) * h as f64 / oh as f64) as usize;
+                for x in 0..ow {
+                    let sx = ((x as f64 + 0.5) * w as f64 / ow as f64) as usize;
+                    assert_eq!(r[y * ow + x], m[sy.min(h - 1) * w + sx.min(w - 1)]);
+                }
+            }
+        }
     }
 
     #[test]
