@@ -681,12 +681,6 @@ impl<T: Topology, C: Capacity> Engine<T, C> {
     }
 
     #[inline]
-    fn set_orphan_front(&mut self, i: u32) {
-        self.nodes[i as usize].parent = ORPHAN;
-        self.orphans.push_front(i);
-    }
-
-    #[inline]
     fn set_orphan_rear(&mut self, i: u32) {
         self.nodes[i as usize].parent = ORPHAN;
         self.orphans.push_back(i);
@@ -834,89 +828,103 @@ impl<T: Topology, C: Capacity> Engine<T, C> {
 
     /// Pushes the bottleneck capacity along source → … → tail(middle) → head(middle) → … →
     /// sink; nodes whose parent arc saturates become orphans.
+    ///
+    /// The fields are borrowed once as slices, so that the four walks along the path keep
+    /// the arrays' addresses and lengths in registers instead of reloading them from `self`
+    /// after every store.
     fn augment(&mut self, middle: u32) {
-        self.stats.augmentations += 1;
         let topo = &self.topo;
-        let mut bottleneck = self.r_cap[middle as usize];
+        let r_cap = &mut self.r_cap[..];
+        let nodes = &mut self.nodes[..];
+        let orphans = &mut self.orphans;
+        let threshold = self.threshold;
+        let mut path_arcs = 0u64;
+        let mut bottleneck = r_cap[middle as usize];
         // Source tree: flow runs parent → child, along the sister of the parent arc.
         let mut i = topo.head(topo.sister(middle));
         loop {
-            let a = self.nodes[i as usize].parent;
+            let a = nodes[i as usize].parent;
             if a == TERMINAL {
                 break;
             }
-            let r = self.r_cap[topo.sister(a) as usize];
+            let r = r_cap[topo.sister(a) as usize];
             if r < bottleneck {
                 bottleneck = r;
             }
-            self.stats.path_arcs += 1;
+            path_arcs += 1;
             i = topo.head(a);
         }
-        let tr = self.nodes[i as usize].tr_cap;
+        let tr = nodes[i as usize].tr_cap;
         if tr < bottleneck {
             bottleneck = tr;
         }
         // Sink tree: flow runs child → parent, along the parent arc.
         let mut i = topo.head(middle);
         loop {
-            let a = self.nodes[i as usize].parent;
+            let a = nodes[i as usize].parent;
             if a == TERMINAL {
                 break;
             }
-            let r = self.r_cap[a as usize];
+            let r = r_cap[a as usize];
             if r < bottleneck {
                 bottleneck = r;
             }
-            self.stats.path_arcs += 1;
+            path_arcs += 1;
             i = topo.head(a);
         }
-        let tr = -self.nodes[i as usize].tr_cap;
+        let tr = -nodes[i as usize].tr_cap;
         if tr < bottleneck {
             bottleneck = tr;
         }
 
         let sister = topo.sister(middle);
-        self.r_cap[sister as usize] += bottleneck;
-        self.r_cap[middle as usize] -= bottleneck;
+        r_cap[sister as usize] += bottleneck;
+        r_cap[middle as usize] -= bottleneck;
         let mut i = topo.head(sister);
         loop {
-            let a = self.nodes[i as usize].parent;
+            let a = nodes[i as usize].parent;
             if a == TERMINAL {
                 break;
             }
-            let s = self.topo.sister(a);
-            self.r_cap[a as usize] += bottleneck;
-            self.r_cap[s as usize] -= bottleneck;
-            let next = self.topo.head(a);
-            if self.r_cap[s as usize] <= self.threshold {
-                self.set_orphan_front(i);
+            let s = topo.sister(a);
+            r_cap[a as usize] += bottleneck;
+            r_cap[s as usize] -= bottleneck;
+            let next = topo.head(a);
+            if r_cap[s as usize] <= threshold {
+                nodes[i as usize].parent = ORPHAN;
+                orphans.push_front(i);
             }
             i = next;
         }
-        self.nodes[i as usize].tr_cap -= bottleneck;
-        if self.nodes[i as usize].tr_cap <= self.threshold {
-            self.set_orphan_front(i);
+        nodes[i as usize].tr_cap -= bottleneck;
+        if nodes[i as usize].tr_cap <= threshold {
+            nodes[i as usize].parent = ORPHAN;
+            orphans.push_front(i);
         }
-        let mut i = self.topo.head(middle);
+        let mut i = topo.head(middle);
         loop {
-            let a = self.nodes[i as usize].parent;
+            let a = nodes[i as usize].parent;
             if a == TERMINAL {
                 break;
             }
-            let s = self.topo.sister(a);
-            self.r_cap[s as usize] += bottleneck;
-            self.r_cap[a as usize] -= bottleneck;
-            let next = self.topo.head(a);
-            if self.r_cap[a as usize] <= self.threshold {
-                self.set_orphan_front(i);
+            let s = topo.sister(a);
+            r_cap[s as usize] += bottleneck;
+            r_cap[a as usize] -= bottleneck;
+            let next = topo.head(a);
+            if r_cap[a as usize] <= threshold {
+                nodes[i as usize].parent = ORPHAN;
+                orphans.push_front(i);
             }
             i = next;
         }
-        self.nodes[i as usize].tr_cap += bottleneck;
-        if -self.nodes[i as usize].tr_cap <= self.threshold {
-            self.set_orphan_front(i);
+        nodes[i as usize].tr_cap += bottleneck;
+        if -nodes[i as usize].tr_cap <= threshold {
+            nodes[i as usize].parent = ORPHAN;
+            orphans.push_front(i);
         }
         self.flow += bottleneck.to_flow();
+        self.stats.augmentations += 1;
+        self.stats.path_arcs += path_arcs;
     }
 
     fn adopt_orphans(&mut self) {
