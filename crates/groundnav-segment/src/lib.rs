@@ -50,6 +50,7 @@ pub mod overlay;
 pub mod pipeline;
 pub mod plane;
 pub mod polygon;
+mod simd;
 pub mod superpixels;
 pub mod training;
 

@@ -31,6 +31,7 @@ use crate::blur::gaussian_blur;
 use crate::color::LabTable;
 use crate::error::{Result, SegmentError, invalid};
 use crate::plane::Plane;
+use crate::simd::dispatch_avx2;
 use image::RgbImage;
 use rayon::prelude::*;
 
@@ -339,47 +340,14 @@ fn kmeans(lab: &[Plane; 3], params: &SlicParams) -> Vec<u32> {
             .zip(dist.par_chunks_mut(w * band_rows))
             .enumerate()
             .for_each(|(band, (lab_band, dist_band))| {
-                dist_band.iter_mut().for_each(|d| *d = f32::INFINITY);
-                let y0 = band * band_rows;
-                let y1 = y0 + lab_band.len() / w;
-                for (k, c) in centres_ref.iter().enumerate() {
-                    let wy0 = ((c.y - s).ceil().max(0.0) as usize).max(y0);
-                    let wy1 = (((c.y + s).floor() as isize + 1).max(0) as usize).min(y1);
-                    if wy0 >= wy1 {
-                        continue;
-                    }
-                    let wx0 = (c.x - s).ceil().max(0.0) as usize;
-                    let wx1 = (((c.x + s).floor() as isize + 1).max(0) as usize).min(w);
-                    if wx0 >= wx1 {
-                        continue;
-                    }
-                    let kk = k as u32;
-                    for y in wy0..wy1 {
-                        let dy = y as f32 - c.y;
-                        let dy2 = dy * dy * inv_s2;
-                        let off = (y - y0) * w;
-                        let lrow = &lab[0].row(y)[wx0..wx1];
-                        let arow = &lab[1].row(y)[wx0..wx1];
-                        let brow = &lab[2].row(y)[wx0..wx1];
-                        let xrow = &xs[wx0..wx1];
-                        let drow = &mut dist_band[off + wx0..off + wx1];
-                        let orow = &mut lab_band[off + wx0..off + wx1];
-                        let inputs = lrow.iter().zip(arow).zip(brow.iter().zip(xrow));
-                        for ((d, o), ((&lv, &av), (&bv, &xv))) in
-                            drow.iter_mut().zip(orow.iter_mut()).zip(inputs)
-                        {
-                            let dl = lv - c.l;
-                            let da = av - c.a;
-                            let db = bv - c.b;
-                            let dx = xv - c.x;
-                            let dist =
-                                (dl * dl + da * da + db * db) * inv_m2 + dx * dx * inv_s2 + dy2;
-                            let better = dist < *d;
-                            *d = if better { dist } else { *d };
-                            *o = if better { kk } else { *o };
-                        }
-                    }
-                }
+                let window = Window {
+                    lab,
+                    xs: &xs,
+                    s,
+                    inv_m2,
+                    inv_s2,
+                };
+                assign_band(&window, centres_ref, band * band_rows, lab_band, dist_band);
             });
 
         // Update: mean Lab and position of each cluster (empty clusters keep their centre).
@@ -428,6 +396,90 @@ fn kmeans(lab: &[Plane; 3], params: &SlicParams) -> Vec<u32> {
         }
     }
     labels
+}
+
+/// What the assignment step of [`kmeans`] reads besides the centres.
+struct Window<'a> {
+    /// The L, a, b planes.
+    lab: &'a [Plane; 3],
+    /// `x` of every column as `f32`, pixels.
+    xs: &'a [f32],
+    /// Grid step `S`, pixels: a centre's window is `2S x 2S`.
+    s: f32,
+    /// `1 / m^2`.
+    inv_m2: f32,
+    /// `1 / S^2`.
+    inv_s2: f32,
+}
+
+dispatch_avx2! {
+    /// The assignment step for one band of rows starting at row `y0`: every centre updates
+    /// the pixels of its window in the band whose current distance is larger (the band's
+    /// distances are reset first).
+    fn assign_band(
+        window: &Window,
+        centres: &[Centre],
+        y0: usize,
+        lab_band: &mut [u32],
+        dist_band: &mut [f32],
+    ) => assign_band_body
+}
+
+#[inline(always)]
+fn assign_band_body(
+    window: &Window,
+    centres: &[Centre],
+    y0: usize,
+    lab_band: &mut [u32],
+    dist_band: &mut [f32],
+) {
+    let &Window {
+        lab,
+        xs,
+        s,
+        inv_m2,
+        inv_s2,
+    } = window;
+    let w = xs.len();
+    dist_band.iter_mut().for_each(|d| *d = f32::INFINITY);
+    let y1 = y0 + lab_band.len() / w;
+    for (k, c) in centres.iter().enumerate() {
+        let wy0 = ((c.y - s).ceil().max(0.0) as usize).max(y0);
+        let wy1 = (((c.y + s).floor() as isize + 1).max(0) as usize).min(y1);
+        if wy0 >= wy1 {
+            continue;
+        }
+        let wx0 = (c.x - s).ceil().max(0.0) as usize;
+        let wx1 = (((c.x + s).floor() as isize + 1).max(0) as usize).min(w);
+        if wx0 >= wx1 {
+            continue;
+        }
+        let kk = k as u32;
+        for y in wy0..wy1 {
+            let dy = y as f32 - c.y;
+            let dy2 = dy * dy * inv_s2;
+            let off = (y - y0) * w;
+            let lrow = &lab[0].row(y)[wx0..wx1];
+            let arow = &lab[1].row(y)[wx0..wx1];
+            let brow = &lab[2].row(y)[wx0..wx1];
+            let xrow = &xs[wx0..wx1];
+            let drow = &mut dist_band[off + wx0..off + wx1];
+            let orow = &mut lab_band[off + wx0..off + wx1];
+            let inputs = lrow.iter().zip(arow).zip(brow.iter().zip(xrow));
+            for ((d, o), ((&lv, &av), (&bv, &xv))) in
+                drow.iter_mut().zip(orow.iter_mut()).zip(inputs)
+            {
+                let dl = lv - c.l;
+                let da = av - c.a;
+                let db = bv - c.b;
+                let dx = xv - c.x;
+                let dist = (dl * dl + da * da + db * db) * inv_m2 + dx * dx * inv_s2 + dy2;
+                let better = dist < *d;
+                *d = if better { dist } else { *d };
+                *o = if better { kk } else { *o };
+            }
+        }
+    }
 }
 
 /// Relabels `labels` so that each 4-connected component is one label, merging components
@@ -665,6 +717,45 @@ mod tests {
         if seen == 0 {
             eprintln!("no blender-dev frames under {root}: real-frame check not run");
         }
+    }
+
+    #[test]
+    fn baseline_and_dispatched_assignment_agree_bit_for_bit() {
+        let (w, h) = (45, 30);
+        let lab: [Plane; 3] = std::array::from_fn(|c| {
+            let mut p = Plane::zeros(w, h);
+            for (i, v) in p.data.iter_mut().enumerate() {
+                *v = ((i * 2654435761usize + c * 977) % 1000) as f32 / 10.0;
+            }
+            p
+        });
+        let xs: Vec<f32> = (0..w).map(|x| x as f32).collect();
+        let window = Window {
+            lab: &lab,
+            xs: &xs,
+            s: 9.0,
+            inv_m2: 1.0 / 225.0,
+            inv_s2: 1.0 / 81.0,
+        };
+        let centres: Vec<Centre> = (0..12)
+            .map(|k| Centre {
+                l: 10.0 * k as f32,
+                a: 50.0 - 3.0 * k as f32,
+                b: 7.0 * k as f32,
+                x: (k % 4) as f32 * 12.0 + 4.0,
+                y: (k / 4) as f32 * 10.0 + 5.0,
+            })
+            .collect();
+        let (mut la, mut lb) = (vec![0u32; w * 20], vec![0u32; w * 20]);
+        let (mut da, mut db) = (vec![0f32; w * 20], vec![0f32; w * 20]);
+        assign_band_body(&window, &centres, 5, &mut la, &mut da);
+        assign_band(&window, &centres, 5, &mut lb, &mut db);
+        assert_eq!(la, lb);
+        assert_eq!(da, db);
+        // Every pixel of the band is in some window, and the nearest centre wins: pixel
+        // (4, 5) is centre 0's own position.
+        assert!(da.iter().all(|d| d.is_finite()));
+        assert_eq!(la[4], 0);
     }
 
     #[test]
