@@ -1,10 +1,13 @@
 //! Separable Gaussian blur with scipy's `reflect` border (`d c b a | a b c d | d c b a`),
 //! kernel truncated at 4 sigma like `scipy.ndimage.gaussian_filter`'s default.
 //!
-//! Both passes are written as sums of whole shifted rows (`out += w_i * row_i`), which the
-//! compiler vectorises; rows are processed in parallel with rayon.
+//! Both passes compute blocks of [`BLOCK`] output samples at a time, each sum kept in a
+//! register while the kernel's terms are added in order (the compiler vectorises the block,
+//! with AVX2 when the processor has it, see [`crate::simd`]); rows are processed in parallel
+//! with rayon.
 
 use crate::plane::Plane;
+use crate::simd::dispatch_avx2;
 use rayon::prelude::*;
 
 /// Normalised Gaussian weights for offsets `-r..=r`, `r = ceil(truncate * sigma)`.
@@ -51,6 +54,10 @@ fn pad_row(src: &[f32], r: usize, padded: &mut [f32]) {
     }
 }
 
+/// Output samples computed together by the filters: their sums stay in registers while the
+/// kernel is applied (four 256-bit or eight 128-bit registers).
+pub(crate) const BLOCK: usize = 32;
+
 /// Correlates every row of `plane` with `kernel` (odd length, centred), reflect border.
 pub fn filter_rows(plane: &Plane, kernel: &[f32]) -> Plane {
     let r = kernel.len() / 2;
@@ -63,15 +70,40 @@ pub fn filter_rows(plane: &Plane, kernel: &[f32]) -> Plane {
         || vec![0f32; w + 2 * r],
         |padded, (y, row)| {
             pad_row(plane.row(y), r, padded);
-            for (k, &wk) in kernel.iter().enumerate() {
-                let shifted = &padded[k..k + w];
-                for (o, s) in row.iter_mut().zip(shifted) {
-                    *o += wk * s;
-                }
-            }
+            correlate_row(padded, kernel, row);
         },
     );
     out
+}
+
+dispatch_avx2! {
+    /// `out[x] = sum_k kernel[k] * padded[x + k]`, the terms added in the order of `k`
+    /// starting from 0 (`padded` holds `out.len() + kernel.len() - 1` samples).
+    fn correlate_row(padded: &[f32], kernel: &[f32], out: &mut [f32]) => correlate_row_body
+}
+
+#[inline(always)]
+fn correlate_row_body(padded: &[f32], kernel: &[f32], out: &mut [f32]) {
+    let mut blocks = out.chunks_exact_mut(BLOCK);
+    let mut x0 = 0;
+    for block in &mut blocks {
+        let mut acc = [0f32; BLOCK];
+        for (k, &wk) in kernel.iter().enumerate() {
+            let src = &padded[x0 + k..x0 + k + BLOCK];
+            for (a, &v) in acc.iter_mut().zip(src) {
+                *a += wk * v;
+            }
+        }
+        block.copy_from_slice(&acc);
+        x0 += BLOCK;
+    }
+    for (i, o) in blocks.into_remainder().iter_mut().enumerate() {
+        let mut acc = 0f32;
+        for (&wk, &v) in kernel.iter().zip(&padded[x0 + i..]) {
+            acc += wk * v;
+        }
+        *o = acc;
+    }
 }
 
 /// Correlates every column of `plane` with `kernel` (odd length, centred), reflect border.
@@ -82,15 +114,47 @@ pub fn filter_columns(plane: &Plane, kernel: &[f32]) -> Plane {
     if w == 0 {
         return out;
     }
-    out.data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        for (k, &wk) in kernel.iter().enumerate() {
-            let sy = reflect(y as isize + k as isize - r as isize, h);
-            for (o, s) in row.iter_mut().zip(plane.row(sy)) {
-                *o += wk * s;
+    out.data.par_chunks_mut(w).enumerate().for_each_init(
+        || Vec::with_capacity(kernel.len()),
+        |rows, (y, row)| {
+            rows.clear();
+            rows.extend(
+                (0..kernel.len())
+                    .map(|k| plane.row(reflect(y as isize + k as isize - r as isize, h))),
+            );
+            correlate_rows(rows, kernel, row);
+        },
+    );
+    out
+}
+
+dispatch_avx2! {
+    /// `out[x] = sum_k kernel[k] * rows[k][x]`, the terms added in the order of `k` starting
+    /// from 0.
+    fn correlate_rows(rows: &[&[f32]], kernel: &[f32], out: &mut [f32]) => correlate_rows_body
+}
+
+#[inline(always)]
+fn correlate_rows_body(rows: &[&[f32]], kernel: &[f32], out: &mut [f32]) {
+    let mut blocks = out.chunks_exact_mut(BLOCK);
+    let mut x0 = 0;
+    for block in &mut blocks {
+        let mut acc = [0f32; BLOCK];
+        for (&wk, row) in kernel.iter().zip(rows) {
+            for (a, &v) in acc.iter_mut().zip(&row[x0..x0 + BLOCK]) {
+                *a += wk * v;
             }
         }
-    });
-    out
+        block.copy_from_slice(&acc);
+        x0 += BLOCK;
+    }
+    for (i, o) in blocks.into_remainder().iter_mut().enumerate() {
+        let mut acc = 0f32;
+        for (&wk, row) in kernel.iter().zip(rows) {
+            acc += wk * row[x0 + i];
+        }
+        *o = acc;
+    }
 }
 
 /// Blurs `plane` with a Gaussian of standard deviation `sigma` pixels (no-op for
@@ -148,6 +212,55 @@ mod tests {
         for (x, y) in a.data.iter().zip(&b.data) {
             assert!((x - y).abs() < 1e-3, "{x} vs {y}");
         }
+    }
+
+    /// 75 x 40 samples of a fixed pseudo-random pattern: rows of two blocks and a remainder.
+    fn pattern() -> Plane {
+        let (w, h) = (75, 40);
+        let mut p = Plane::zeros(w, h);
+        for (i, v) in p.data.iter_mut().enumerate() {
+            *v = ((i * 2654435761usize) % 1000) as f32 / 7.0;
+        }
+        p
+    }
+
+    #[test]
+    fn blocked_filters_equal_the_in_order_sums_bit_for_bit() {
+        let p = pattern();
+        let k = gaussian_kernel(2.5, 4.0);
+        let r = k.len() / 2;
+        let (rows, cols) = (filter_rows(&p, &k), filter_columns(&p, &k));
+        let mut padded = vec![0f32; p.width + 2 * r];
+        for y in 0..p.height {
+            pad_row(p.row(y), r, &mut padded);
+            for x in 0..p.width {
+                let (mut sr, mut sc) = (0f32, 0f32);
+                for (i, &wk) in k.iter().enumerate() {
+                    sr += wk * padded[x + i];
+                    let sy = reflect(y as isize + i as isize - r as isize, p.height);
+                    sc += wk * p.at(x, sy);
+                }
+                assert_eq!(rows.at(x, y).to_bits(), sr.to_bits(), "rows ({x}, {y})");
+                assert_eq!(cols.at(x, y).to_bits(), sc.to_bits(), "columns ({x}, {y})");
+            }
+        }
+    }
+
+    #[test]
+    fn baseline_and_dispatched_kernels_agree_bit_for_bit() {
+        let p = pattern();
+        let k = gaussian_kernel(1.5, 4.0);
+        let r = k.len() / 2;
+        let mut padded = vec![0f32; p.width + 2 * r];
+        pad_row(p.row(3), r, &mut padded);
+        let (mut a, mut b) = (vec![0f32; p.width], vec![0f32; p.width]);
+        correlate_row_body(&padded, &k, &mut a);
+        correlate_row(&padded, &k, &mut b);
+        assert_eq!(a, b);
+        let rows: Vec<&[f32]> = (0..k.len()).map(|i| p.row(i)).collect();
+        correlate_rows_body(&rows, &k, &mut a);
+        correlate_rows(&rows, &k, &mut b);
+        assert_eq!(a, b);
     }
 
     #[test]

@@ -21,8 +21,9 @@
 //! than averaging a signed response to nearly zero. The constant `c` is removed by
 //! subtracting `c` times the Gaussian-blurred image, which costs one blur per scale.
 
-use crate::blur::{filter_columns, filter_rows, reflect};
+use crate::blur::{BLOCK, filter_columns, filter_rows, reflect};
 use crate::plane::Plane;
+use crate::simd::dispatch_avx2;
 use rayon::prelude::*;
 
 /// One scale of the Gabor bank.
@@ -93,30 +94,88 @@ pub fn gabor_magnitudes(grey: &Plane, scale: GaborScale, orientations: usize) ->
             let r = yr.len() / 2;
             let mut out = Plane::zeros(w, h);
             out.data.par_chunks_mut(w).enumerate().for_each_init(
-                || (vec![0f32; w], vec![0f32; w]),
-                |(re, im), (y, row)| {
-                    re.iter_mut().for_each(|v| *v = 0.0);
-                    im.iter_mut().for_each(|v| *v = 0.0);
+                || Vec::with_capacity(2 * yr.len()),
+                |rows, (y, row)| {
+                    rows.clear();
                     for v in 0..yr.len() {
                         let sy = reflect(y as isize + v as isize - r as isize, h);
-                        let (a, b) = (hr.row(sy), hi.row(sy));
-                        let (kr, ki) = (yr[v], yi[v]);
-                        for x in 0..w {
-                            re[x] += a[x] * kr - b[x] * ki;
-                            im[x] += a[x] * ki + b[x] * kr;
-                        }
+                        rows.push((hr.row(sy), hi.row(sy)));
                     }
-                    let bl = blurred.row(y);
-                    for x in 0..w {
-                        let zr = re[x] - cr * bl[x];
-                        let zi = im[x] - ci * bl[x];
-                        row[x] = (zr * zr + zi * zi).sqrt();
-                    }
+                    let column = ColumnFactor {
+                        re: &yr,
+                        im: &yi,
+                        dc: [cr, ci],
+                    };
+                    magnitude_row(rows, &column, blurred.row(y), row);
                 },
             );
             out
         })
         .collect()
+}
+
+/// The column factor of one filter: `re + i im` for the offsets `-r..=r`, and the DC
+/// constant `c = dc[0] + i dc[1]`.
+struct ColumnFactor<'a> {
+    re: &'a [f32],
+    im: &'a [f32],
+    dc: [f32; 2],
+}
+
+dispatch_avx2! {
+    /// One output row of a filter: `out[x] = |sum_v f[v] (a_v[x] + i b_v[x]) - c blurred[x]|`
+    /// over the rows `(a_v, b_v)` of the real and imaginary row-filtered planes at offsets
+    /// `v`, the terms added in the order of `v` starting from 0.
+    fn magnitude_row(
+        rows: &[(&[f32], &[f32])],
+        column: &ColumnFactor,
+        blurred: &[f32],
+        out: &mut [f32],
+    ) => magnitude_row_body
+}
+
+#[inline(always)]
+fn magnitude_row_body(
+    rows: &[(&[f32], &[f32])],
+    column: &ColumnFactor,
+    blurred: &[f32],
+    out: &mut [f32],
+) {
+    /// Output samples per block: two sums each, kept in registers.
+    const B: usize = BLOCK / 2;
+    let [cr, ci] = column.dc;
+    let factors = column.re.iter().zip(column.im);
+    let mut blocks = out.chunks_exact_mut(B);
+    let mut x0 = 0;
+    for block in &mut blocks {
+        let mut re = [0f32; B];
+        let mut im = [0f32; B];
+        for (&(a, b), (&kr, &ki)) in rows.iter().zip(factors.clone()) {
+            let (a, b) = (&a[x0..x0 + B], &b[x0..x0 + B]);
+            for x in 0..B {
+                re[x] += a[x] * kr - b[x] * ki;
+                im[x] += a[x] * ki + b[x] * kr;
+            }
+        }
+        let bl = &blurred[x0..x0 + B];
+        for x in 0..B {
+            let zr = re[x] - cr * bl[x];
+            let zi = im[x] - ci * bl[x];
+            block[x] = (zr * zr + zi * zi).sqrt();
+        }
+        x0 += B;
+    }
+    for (i, o) in blocks.into_remainder().iter_mut().enumerate() {
+        let x = x0 + i;
+        let (mut re, mut im) = (0f32, 0f32);
+        for (&(a, b), (&kr, &ki)) in rows.iter().zip(factors.clone()) {
+            re += a[x] * kr - b[x] * ki;
+            im += a[x] * ki + b[x] * kr;
+        }
+        let zr = re - cr * blurred[x];
+        let zi = im - ci * blurred[x];
+        *o = (zr * zr + zi * zi).sqrt();
+    }
 }
 
 #[cfg(test)]
@@ -186,6 +245,64 @@ mod tests {
             let slow = brute(&grey, scale, orientation(k, 6));
             for (a, b) in plane.data.iter().zip(&slow.data) {
                 assert!((a - b).abs() < 1e-4, "orientation {k}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn blocked_magnitudes_equal_the_in_order_sums_bit_for_bit() {
+        // 45 columns: two blocks of 16 and a remainder of 13.
+        let (w, h) = (45, 20);
+        let mut grey = Plane::zeros(w, h);
+        for (i, v) in grey.data.iter_mut().enumerate() {
+            *v = ((i * 2654435761usize) % 1000) as f32 / 1000.0;
+        }
+        let scale = GaborScale {
+            wavelength_px: 5.0,
+            sigma_px: 1.5,
+        };
+        let planes = gabor_magnitudes(&grey, scale, 4);
+        let g = scale.gaussian();
+        let blurred = filter_columns(&filter_rows(&grey, &g), &g);
+        for (k, plane) in planes.iter().enumerate() {
+            let theta = orientation(k, 4);
+            let kappa = 2.0 * std::f32::consts::PI / scale.wavelength_px;
+            let (xr, xi) = scale.factor(kappa * theta.cos());
+            let (yr, yi) = scale.factor(kappa * theta.sin());
+            let (sxr, sxi): (f32, f32) = (xr.iter().sum(), xi.iter().sum());
+            let (syr, syi): (f32, f32) = (yr.iter().sum(), yi.iter().sum());
+            let (cr, ci) = (sxr * syr - sxi * syi, sxr * syi + sxi * syr);
+            let (hr, hi) = (filter_rows(&grey, &xr), filter_rows(&grey, &xi));
+            let r = yr.len() / 2;
+            let mut rows = Vec::new();
+            for y in 0..h {
+                rows.clear();
+                for x in 0..w {
+                    let (mut re, mut im) = (0f32, 0f32);
+                    for v in 0..yr.len() {
+                        let sy = reflect(y as isize + v as isize - r as isize, h);
+                        let (a, b) = (hr.at(x, sy), hi.at(x, sy));
+                        re += a * yr[v] - b * yi[v];
+                        im += a * yi[v] + b * yr[v];
+                    }
+                    let zr = re - cr * blurred.at(x, y);
+                    let zi = im - ci * blurred.at(x, y);
+                    let want = (zr * zr + zi * zi).sqrt();
+                    assert_eq!(plane.at(x, y).to_bits(), want.to_bits(), "{k} ({x}, {y})");
+                }
+                // The baseline kernel gives the same row as the dispatched one.
+                for v in 0..yr.len() {
+                    let sy = reflect(y as isize + v as isize - r as isize, h);
+                    rows.push((hr.row(sy), hi.row(sy)));
+                }
+                let column = ColumnFactor {
+                    re: &yr,
+                    im: &yi,
+                    dc: [cr, ci],
+                };
+                let mut base = vec![0f32; w];
+                magnitude_row_body(&rows, &column, blurred.row(y), &mut base);
+                assert_eq!(base, plane.row(y));
             }
         }
     }
