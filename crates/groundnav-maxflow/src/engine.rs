@@ -258,11 +258,11 @@ impl<T: Topology, C: Capacity> Engine<T, C> {
         add_sink: C,
     ) -> Result<(), MaxflowError> {
         let (s, t) = self.terminal_caps(node);
-        let overflow = MaxflowError::CapacityOverflow {
+        let overflow = || MaxflowError::CapacityOverflow {
             what: "accumulated terminal capacity",
         };
-        let s = s.checked_add(add_source).ok_or(overflow.clone())?;
-        let t = t.checked_add(add_sink).ok_or(overflow)?;
+        let s = s.checked_add(add_source).ok_or_else(overflow)?;
+        let t = t.checked_add(add_sink).ok_or_else(overflow)?;
         self.set_terminal_caps(node, s, t)
     }
 
@@ -342,13 +342,13 @@ impl<T: Topology, C: Capacity> Engine<T, C> {
         })?;
         let i = node as usize;
         if self.solved {
-            let overflow = MaxflowError::CapacityOverflow {
+            let overflow = || MaxflowError::CapacityOverflow {
                 what: "residual terminal capacity",
             };
             let add_source = source
                 .checked_sub(self.source_cap[i])
-                .ok_or(overflow.clone())?;
-            let add_sink = sink.checked_sub(self.sink_cap[i]).ok_or(overflow)?;
+                .ok_or_else(overflow)?;
+            let add_sink = sink.checked_sub(self.sink_cap[i]).ok_or_else(overflow)?;
             if add_source != C::ZERO || add_sink != C::ZERO {
                 self.add_residual_terminal(node, add_source, add_sink)?;
                 self.mark(node);
@@ -384,20 +384,20 @@ impl<T: Topology, C: Capacity> Engine<T, C> {
         if self.solved {
             let tail = self.topo.head(sister);
             let head = self.topo.head(arc);
-            let overflow = MaxflowError::CapacityOverflow {
+            let overflow = || MaxflowError::CapacityOverflow {
                 what: "edge flow after a capacity change",
             };
             // Net flow tail → head: user capacity minus residual.
             let flow = self.arc_cap[arc as usize]
                 .checked_sub(self.r_cap[arc as usize])
-                .ok_or(overflow.clone())?;
+                .ok_or_else(overflow)?;
             let (r_forward, r_reverse, excess_at, deficit_at, excess) = if flow > cap {
                 (C::ZERO, total, tail, head, flow - cap)
             } else if -flow > rev_cap {
                 (total, C::ZERO, head, tail, -flow - rev_cap)
             } else {
-                let forward = cap.checked_sub(flow).ok_or(overflow.clone())?;
-                let reverse = rev_cap.checked_add(flow).ok_or(overflow.clone())?;
+                let forward = cap.checked_sub(flow).ok_or_else(overflow)?;
+                let reverse = rev_cap.checked_add(flow).ok_or_else(overflow)?;
                 (forward, reverse, tail, head, C::ZERO)
             };
             if excess > C::ZERO {
@@ -426,16 +426,16 @@ impl<T: Topology, C: Capacity> Engine<T, C> {
         mut add_source: C,
         mut add_sink: C,
     ) -> Result<(), MaxflowError> {
-        let overflow = MaxflowError::CapacityOverflow {
+        let overflow = || MaxflowError::CapacityOverflow {
             what: "residual terminal capacity",
         };
         let tr = self.nodes[node as usize].tr_cap;
         if tr > C::ZERO {
-            add_source = add_source.checked_add(tr).ok_or(overflow.clone())?;
+            add_source = add_source.checked_add(tr).ok_or_else(overflow)?;
         } else {
-            add_sink = add_sink.checked_sub(tr).ok_or(overflow.clone())?;
+            add_sink = add_sink.checked_sub(tr).ok_or_else(overflow)?;
         }
-        let new_tr = C::checked_net(add_source, add_sink).ok_or(overflow)?;
+        let new_tr = C::checked_net(add_source, add_sink).ok_or_else(overflow)?;
         self.flow += add_source.min_cap(add_sink).to_flow();
         self.nodes[node as usize].tr_cap = new_tr;
         Ok(())
