@@ -517,6 +517,8 @@ impl Segmenter {
         let mut rounds = Vec::new();
         let mut warm: Option<Gmm> = None;
         let mut unary = vec![0f32; n];
+        // `(k, right, down)`: the quantised pairwise weights of the last round.
+        let mut edge_weights: Option<(f64, Vec<i32>, Vec<i32>)> = None;
         for round in 0..cp.iterations {
             let t = Instant::now();
             let fg = subset(&data, &mask, true);
@@ -603,10 +605,21 @@ impl Segmenter {
                     q.quantize(k / (z * (2.0 * z).exp()))
                 }
             };
-            let right: Vec<i32> = pairwise_z.0.par_iter().map(|&z| weight(z)).collect();
-            let down: Vec<i32> = pairwise_z.1.par_iter().map(|&z| weight(z)).collect();
+            // The pairwise weights depend only on the colour distances and `k`: a round with
+            // the previous round's `k` (every round unless `adaptive_k`) reuses them.
+            if edge_weights
+                .as_ref()
+                .is_some_and(|(wk, _, _)| wk.to_bits() != k.to_bits())
+            {
+                edge_weights = None;
+            }
+            let (_, right, down) = edge_weights.get_or_insert_with(|| {
+                let right = pairwise_z.0.par_iter().map(|&z| weight(z)).collect();
+                let down = pairwise_z.1.par_iter().map(|&z| weight(z)).collect();
+                (k, right, down)
+            });
             graph
-                .set_symmetric_edges(&right, &down)
+                .set_symmetric_edges(right, down)
                 .and_then(|_| graph.set_all_tweights(&source, &sink))
                 .map_err(|e| SegmentError::Model(format!("cut graph: {e}")))?;
             let flow = if round == 0 {
