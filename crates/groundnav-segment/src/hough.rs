@@ -20,6 +20,7 @@
 
 use crate::edges::EdgeMap;
 use crate::error::{Result, invalid};
+use crate::simd::dispatch_avx2;
 
 /// A line segment between two pixel centres (`x` right, `y` down, pixels).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -106,58 +107,73 @@ fn trig_table() -> Vec<[f32; 2]> {
 
 /// The same table in 16.16 fixed point, for voting: `rho = (x C + y S + 2^15) >> 16`
 /// (nearest, halves rounded up), exact for images up to 16k pixels wide.
-fn fixed_trig(trig: &[[f32; 2]]) -> (Vec<i32>, Vec<i32>) {
-    let c = trig
-        .iter()
-        .map(|t| (t[0] as f64 * 65536.0).round() as i32)
-        .collect();
-    let s = trig
-        .iter()
-        .map(|t| (t[1] as f64 * 65536.0).round() as i32)
-        .collect();
+fn fixed_trig(trig: &[[f32; 2]]) -> ([i32; NUM_ANGLES], [i32; NUM_ANGLES]) {
+    let fixed = |v: f32| (v as f64 * 65536.0).round() as i32;
+    let mut c = [0; NUM_ANGLES];
+    let mut s = [0; NUM_ANGLES];
+    for ((c, s), t) in c.iter_mut().zip(&mut s).zip(trig) {
+        *c = fixed(t[0]);
+        *s = fixed(t[1]);
+    }
     (c, s)
 }
 
-/// Accumulator cell index of every angle bin for point (`x`, `y`), into `out`: bin `n`'s
-/// cell is `base[n] + rho(n)` with `base[n] = n * num_rho + rho_offset` (see [`cell_bases`];
-/// wrapping `u32` arithmetic gives the same index as adding the offset to `rho` first).
-#[inline]
-fn vote_cells(x: i32, y: i32, cos: &[i32], sin: &[i32], base: &[u32], out: &mut [u32]) {
-    for n in 0..NUM_ANGLES {
-        let r = (x * cos[n] + y * sin[n] + (1 << 15)) >> 16;
-        out[n] = base[n].wrapping_add(r as u32);
+/// The fixed-point angle table and the accumulator row of each angle bin.
+struct VoteTable {
+    /// `cos` of each bin, 16.16 fixed point.
+    cos: [i32; NUM_ANGLES],
+    /// `sin` of each bin, 16.16 fixed point.
+    sin: [i32; NUM_ANGLES],
+    /// `n * num_rho + rho_offset` for every bin `n` (see [`cell_bases`]).
+    base: [u32; NUM_ANGLES],
+}
+
+dispatch_avx2! {
+    /// Accumulator cell index of every angle bin for point (`x`, `y`), into `out`: bin `n`'s
+    /// cell is `base[n] + rho(n)` with `base[n] = n * num_rho + rho_offset` (wrapping `u32`
+    /// arithmetic gives the same index as adding the offset to `rho` first).
+    fn vote_cells(x: i32, y: i32, table: &VoteTable, out: &mut [u32; NUM_ANGLES]) => vote_cells_body
+}
+
+#[inline(always)]
+fn vote_cells_body(x: i32, y: i32, table: &VoteTable, out: &mut [u32; NUM_ANGLES]) {
+    let trig = table.cos.iter().zip(&table.sin);
+    for ((o, &base), (&c, &s)) in out.iter_mut().zip(&table.base).zip(trig) {
+        let r = (x * c + y * s + (1 << 15)) >> 16;
+        *o = base.wrapping_add(r as u32);
     }
 }
 
 /// `n * num_rho + rho_offset` for every angle bin `n`.
-fn cell_bases(num_rho: usize, rho_offset: i32, out: &mut Vec<u32>) {
-    out.clear();
-    out.extend((0..NUM_ANGLES).map(|n| (n * num_rho) as u32 + rho_offset as u32));
+fn cell_bases(num_rho: usize, rho_offset: i32, out: &mut [u32; NUM_ANGLES]) {
+    for (n, b) in out.iter_mut().enumerate() {
+        *b = (n * num_rho) as u32 + rho_offset as u32;
+    }
 }
 
 /// Reusable buffers of the transform, so repeated runs allocate nothing.
 pub struct HoughWorkspace {
     trig: Vec<[f32; 2]>,
-    cos_fixed: Vec<i32>,
-    sin_fixed: Vec<i32>,
+    table: VoteTable,
     accum: Vec<i32>,
     mask: Vec<bool>,
     points: Vec<[i32; 2]>,
-    bases: Vec<u32>,
 }
 
 impl Default for HoughWorkspace {
     fn default() -> Self {
         let trig = trig_table();
-        let (cos_fixed, sin_fixed) = fixed_trig(&trig);
+        let (cos, sin) = fixed_trig(&trig);
         Self {
-            cos_fixed,
-            sin_fixed,
+            table: VoteTable {
+                cos,
+                sin,
+                base: [0; NUM_ANGLES],
+            },
             trig,
             accum: Vec::new(),
             mask: Vec::new(),
             points: Vec::new(),
-            bases: Vec::new(),
         }
     }
 }
@@ -182,11 +198,11 @@ pub fn hough_segments(
             ws.points.push([(i % w) as i32, (i / w) as i32]);
         }
     }
-    cell_bases(num_rho, rho_offset, &mut ws.bases);
-    let bases = &ws.bases[..NUM_ANGLES];
+    cell_bases(num_rho, rho_offset, &mut ws.table.base);
+    let table = &ws.table;
     let trig = &ws.trig;
-    let (cosf, sinf) = (&ws.cos_fixed[..NUM_ANGLES], &ws.sin_fixed[..NUM_ANGLES]);
-    let accum = &mut ws.accum;
+    // A slice, so that its address and length stay in registers in the voting loops.
+    let accum = &mut ws.accum[..];
     let mask = &mut ws.mask;
     let points = &mut ws.points;
     let threshold = params.threshold.max(1) as i32;
@@ -207,11 +223,11 @@ pub fn hough_segments(
         }
         let mut max_val = threshold - 1;
         let mut max_n = 0usize;
-        // Vote in all bins (cell indices computed and used in one pass), keeping the first
-        // bin of the highest count.
-        for n in 0..NUM_ANGLES {
-            let r = (j * cosf[n] + i * sinf[n] + (1 << 15)) >> 16;
-            let cell = &mut accum[bases[n].wrapping_add(r as u32) as usize];
+        // Vote in all bins (cell indices computed first, vectorised), keeping the first bin
+        // of the highest count.
+        vote_cells(j, i, table, &mut cells);
+        for (n, &c) in cells.iter().enumerate() {
+            let cell = &mut accum[c as usize];
             *cell += 1;
             if max_val < *cell {
                 max_val = *cell;
@@ -277,7 +293,7 @@ pub fn hough_segments(
                 let p = i1 as usize * w + j1 as usize;
                 if mask[p] {
                     if good {
-                        vote_cells(j1, i1, cosf, sinf, bases, &mut cells);
+                        vote_cells(j1, i1, table, &mut cells);
                         for &c in &cells {
                             accum[c as usize] -= 1;
                         }
@@ -585,6 +601,30 @@ mod tests {
             let (x0, x1) = (s.a[0].min(s.b[0]), s.a[0].max(s.b[0]));
             assert!(x1 <= 100 || x0 >= 120, "{s:?} crosses the gap");
             assert!(s.a[1] == 50 && s.b[1] == 50, "{s:?}");
+        }
+    }
+
+    #[test]
+    fn vote_cells_are_the_nearest_rho_bins_in_both_variants() {
+        let mut ws = HoughWorkspace::default();
+        let num_rho = (640 + 480) * 2 + 1;
+        let offset = ((num_rho - 1) / 2) as i32;
+        cell_bases(num_rho, offset, &mut ws.table.base);
+        let (mut a, mut b) = ([0u32; NUM_ANGLES], [0u32; NUM_ANGLES]);
+        for (x, y) in [(0, 0), (639, 0), (0, 479), (639, 479), (311, 97)] {
+            vote_cells(x, y, &ws.table, &mut a);
+            vote_cells_body(x, y, &ws.table, &mut b);
+            assert_eq!(a, b);
+            for (n, &c) in a.iter().enumerate() {
+                let t = n as f64 * std::f64::consts::PI / NUM_ANGLES as f64;
+                let rho = x as f64 * t.cos() + y as f64 * t.sin();
+                let r = c as i64 - (n * num_rho) as i64 - offset as i64;
+                // Nearest bin, up to the 16.16 rounding of the table (under 0.02 px here).
+                assert!(
+                    (r as f64 - rho).abs() <= 0.52,
+                    "({x}, {y}) bin {n}: {r} vs {rho}"
+                );
+            }
         }
     }
 
