@@ -358,16 +358,7 @@ fn kmeans(lab: &[Plane; 3], params: &SlicParams) -> Vec<u32> {
             .fold(
                 || vec![[0f64; 6]; k],
                 |mut acc, (y, row)| {
-                    let (l, a, b) = (lab[0].row(y), lab[1].row(y), lab[2].row(y));
-                    for (x, &lbl) in row.iter().enumerate() {
-                        let s = &mut acc[lbl as usize];
-                        s[0] += l[x] as f64;
-                        s[1] += a[x] as f64;
-                        s[2] += b[x] as f64;
-                        s[3] += x as f64;
-                        s[4] += y as f64;
-                        s[5] += 1.0;
-                    }
+                    accumulate_row(&mut acc, row, lab, y);
                     acc
                 },
             )
@@ -396,6 +387,26 @@ fn kmeans(lab: &[Plane; 3], params: &SlicParams) -> Vec<u32> {
         }
     }
     labels
+}
+
+dispatch_avx2! {
+    /// Adds the L, a, b, x, y and count of each pixel of row `y` (cluster indices `row`) to
+    /// its cluster's sums in `acc`, pixel by pixel (the six sums of a pixel are independent,
+    /// so they are added as one vector).
+    fn accumulate_row(acc: &mut [[f64; 6]], row: &[u32], lab: &[Plane; 3], y: usize) =>
+        accumulate_row_body
+}
+
+#[inline(always)]
+fn accumulate_row_body(acc: &mut [[f64; 6]], row: &[u32], lab: &[Plane; 3], y: usize) {
+    let (l, a, b) = (lab[0].row(y), lab[1].row(y), lab[2].row(y));
+    let yf = y as f64;
+    for (x, ((&lbl, &lv), (&av, &bv))) in row.iter().zip(l).zip(a.iter().zip(b)).enumerate() {
+        let v = [lv as f64, av as f64, bv as f64, x as f64, yf, 1.0];
+        for (s, v) in acc[lbl as usize].iter_mut().zip(v) {
+            *s += v;
+        }
+    }
 }
 
 /// What the assignment step of [`kmeans`] reads besides the centres.
@@ -756,6 +767,18 @@ mod tests {
         // (4, 5) is centre 0's own position.
         assert!(da.iter().all(|d| d.is_finite()));
         assert_eq!(la[4], 0);
+        // The centre update's sums: the same in both variants, and the known count and x sum.
+        let (mut sa, mut sb) = (vec![[0f64; 6]; 12], vec![[0f64; 6]; 12]);
+        for y in 0..20 {
+            accumulate_row_body(&mut sa, &la[y * w..(y + 1) * w], &lab, y + 5);
+            accumulate_row(&mut sb, &la[y * w..(y + 1) * w], &lab, y + 5);
+        }
+        assert_eq!(sa, sb);
+        assert_eq!(sa.iter().map(|s| s[5]).sum::<f64>(), (w * 20) as f64);
+        assert_eq!(
+            sa.iter().map(|s| s[3]).sum::<f64>(),
+            (20 * w * (w - 1) / 2) as f64
+        );
     }
 
     #[test]
