@@ -654,25 +654,58 @@ fn average_down(img: &RgbImage, f: usize) -> RgbImage {
     let (sw, sh) = ((w / f).max(1), (h / f).max(1));
     let raw = img.as_raw();
     let mut out = vec![0u8; sw * sh * 3];
-    out.par_chunks_mut(sw * 3).enumerate().for_each(|(y, row)| {
-        for x in 0..sw {
-            let mut acc = [0u32; 3];
-            for dy in 0..f {
-                let sy = (y * f + dy).min(h - 1);
-                for dx in 0..f {
-                    let sx = (x * f + dx).min(w - 1);
-                    let p = (sy * w + sx) * 3;
-                    for c in 0..3 {
-                        acc[c] += raw[p + c] as u32;
+    let n = (f * f) as u32;
+    if w < f || h < f {
+        // A side shorter than one block: its single block repeats the edge pixels.
+        out.par_chunks_mut(sw * 3).enumerate().for_each(|(y, row)| {
+            for x in 0..sw {
+                let mut acc = [0u32; 3];
+                for dy in 0..f {
+                    let sy = (y * f + dy).min(h - 1);
+                    for dx in 0..f {
+                        let sx = (x * f + dx).min(w - 1);
+                        let p = (sy * w + sx) * 3;
+                        for c in 0..3 {
+                            acc[c] += raw[p + c] as u32;
+                        }
                     }
                 }
+                for c in 0..3 {
+                    row[x * 3 + c] = ((acc[c] + n / 2) / n) as u8;
+                }
             }
-            let n = (f * f) as u32;
-            for c in 0..3 {
-                row[x * 3 + c] = ((acc[c] + n / 2) / n) as u8;
-            }
-        }
-    });
+        });
+    } else {
+        // Whole blocks only: the sums of a row of blocks, accumulated source row by source
+        // row (integer sums, so the order does not matter).
+        out.par_chunks_mut(sw * 3).enumerate().for_each_init(
+            || vec![0u32; sw * 3],
+            |acc, (y, row)| {
+                acc.iter_mut().for_each(|a| *a = 0);
+                for sy in y * f..(y + 1) * f {
+                    let src = &raw[sy * w * 3..][..sw * f * 3];
+                    for (a, block) in acc.chunks_exact_mut(3).zip(src.chunks_exact(f * 3)) {
+                        for px in block.chunks_exact(3) {
+                            for c in 0..3 {
+                                a[c] += px[c] as u32;
+                            }
+                        }
+                    }
+                }
+                if n.is_power_of_two() {
+                    // The same rounded quotient as below, as a shift (vectorised).
+                    let shift = n.trailing_zeros();
+                    for (o, &a) in row.iter_mut().zip(acc.iter()) {
+                        *o = ((a + n / 2) >> shift) as u8;
+                    }
+                } else {
+                    for (o, &a) in row.iter_mut().zip(acc.iter()) {
+                        *o = ((a + n / 2) / n) as u8;
+                    }
+                }
+            },
+        );
+    }
     RgbImage::from_raw(sw as u32, sh as u32, out).unwrap_or_else(|| img.clone())
 }
 
@@ -909,6 +942,32 @@ mod tests {
             };
             assert!((median as i32 - 165).abs() <= 3, "{median}");
         }
+    }
+
+    #[test]
+    fn average_down_drops_partial_blocks_and_handles_short_sides() {
+        // 5x3 frame, factor 2: blocks (0..2, 0..2) and (2..4, 0..2); column 4 and row 2 dropped.
+        let img = RgbImage::from_fn(5, 3, |x, y| image::Rgb([(10 * x + y) as u8, 7, 200]));
+        let d = average_down(&img, 2);
+        assert_eq!(d.dimensions(), (2, 1));
+        // (0 + 10 + 1 + 11) / 4 = 5.5 -> 6; (20 + 30 + 21 + 31) / 4 = 25.5 -> 26.
+        assert_eq!(d.get_pixel(0, 0).0, [6, 7, 200]);
+        assert_eq!(d.get_pixel(1, 0).0, [26, 7, 200]);
+        // Factor 3 (9 pixels per block, a division rather than a shift): 0..=8 -> 4, 9..=17 -> 13.
+        let img = RgbImage::from_fn(6, 3, |x, y| {
+            let v = (y * 3 + x % 3 + 9 * (x / 3)) as u8;
+            image::Rgb([v, 0, 1])
+        });
+        let d = average_down(&img, 3);
+        assert_eq!(d.dimensions(), (2, 1));
+        assert_eq!(d.get_pixel(0, 0).0, [4, 0, 1]);
+        assert_eq!(d.get_pixel(1, 0).0, [13, 0, 1]);
+        // A 1-pixel-high frame: the block repeats the row.
+        let img = RgbImage::from_fn(4, 1, |x, _| image::Rgb([x as u8 * 4, 0, 0]));
+        let d = average_down(&img, 2);
+        assert_eq!(d.dimensions(), (2, 1));
+        assert_eq!(d.get_pixel(0, 0).0, [2, 0, 0]);
+        assert_eq!(d.get_pixel(1, 0).0, [10, 0, 0]);
     }
 
     #[test]
