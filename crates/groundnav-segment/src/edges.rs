@@ -11,6 +11,7 @@
 //! crate benchmarks.
 
 use crate::error::{Result, invalid};
+use crate::simd::dispatch_avx2;
 use image::GrayImage;
 use rayon::prelude::*;
 
@@ -89,21 +90,12 @@ pub fn canny(grey: &GrayImage, params: CannyParams) -> Result<EdgeMap> {
         .zip(mag[pw..pw * (h + 1)].par_chunks_mut(pw))
         .enumerate()
         .for_each(|(y, ((dxr, dyr), mr))| {
-            let up = &src[y.saturating_sub(1) * w..][..w];
-            let mid = &src[y * w..][..w];
-            let dn = &src[(y + 1).min(h - 1) * w..][..w];
-            for x in 0..w {
-                let xl = x.saturating_sub(1);
-                let xr = (x + 1).min(w - 1);
-                let (a, b, c) = (up[xl] as i32, up[x] as i32, up[xr] as i32);
-                let (d, f) = (mid[xl] as i32, mid[xr] as i32);
-                let (g, hh, i) = (dn[xl] as i32, dn[x] as i32, dn[xr] as i32);
-                let gx = (c + 2 * f + i) - (a + 2 * d + g);
-                let gy = (g + 2 * hh + i) - (a + 2 * b + c);
-                dxr[x] = gx as i16;
-                dyr[x] = gy as i16;
-                mr[x + 1] = gx.abs() + gy.abs();
-            }
+            let rows = SobelRows {
+                up: &src[y.saturating_sub(1) * w..][..w],
+                mid: &src[y * w..][..w],
+                dn: &src[(y + 1).min(h - 1) * w..][..w],
+            };
+            sobel_row(&rows, dxr, dyr, &mut mr[1..=w]);
         });
 
     // Non-maximum suppression: 0 = none, 1 = weak candidate, 2 = strong.
@@ -172,10 +164,97 @@ pub fn canny(grey: &GrayImage, params: CannyParams) -> Result<EdgeMap> {
     })
 }
 
+/// The source rows above, at and below the row being differentiated (replicated at the
+/// image's top and bottom), `w` pixels each.
+struct SobelRows<'a> {
+    up: &'a [u8],
+    mid: &'a [u8],
+    dn: &'a [u8],
+}
+
+dispatch_avx2! {
+    /// The 3x3 Sobel derivatives `dx`, `dy` and the magnitude `|dx| + |dy|` of one row, the
+    /// left and right borders replicated.
+    fn sobel_row(rows: &SobelRows, dx: &mut [i16], dy: &mut [i16], mag: &mut [i32]) =>
+        sobel_row_body
+}
+
+#[inline(always)]
+fn sobel_row_body(rows: &SobelRows, dx: &mut [i16], dy: &mut [i16], mag: &mut [i32]) {
+    let (up, mid, dn) = (rows.up, rows.mid, rows.dn);
+    let w = mid.len();
+    // One pixel from its left, centre and right columns (indices into the rows).
+    let mut pixel = |x: usize, xl: usize, xr: usize| {
+        let (a, b, c) = (up[xl] as i32, up[x] as i32, up[xr] as i32);
+        let (d, f) = (mid[xl] as i32, mid[xr] as i32);
+        let (g, hh, i) = (dn[xl] as i32, dn[x] as i32, dn[xr] as i32);
+        let gx = (c + 2 * f + i) - (a + 2 * d + g);
+        let gy = (g + 2 * hh + i) - (a + 2 * b + c);
+        dx[x] = gx as i16;
+        dy[x] = gy as i16;
+        mag[x] = gx.abs() + gy.abs();
+    };
+    if w < 3 {
+        for x in 0..w {
+            pixel(x, x.saturating_sub(1), (x + 1).min(w - 1));
+        }
+        return;
+    }
+    pixel(0, 0, 1);
+    pixel(w - 1, w - 2, w - 1);
+    // Interior pixels 1..w-1: the same sums on shifted slices, vectorised.
+    let n = w - 2;
+    let (ul, uc, ur) = (&up[..n], &up[1..n + 1], &up[2..n + 2]);
+    let (ml, mr) = (&mid[..n], &mid[2..n + 2]);
+    let (dl, dc, dr) = (&dn[..n], &dn[1..n + 1], &dn[2..n + 2]);
+    let (dx, dy, mag) = (&mut dx[1..n + 1], &mut dy[1..n + 1], &mut mag[1..n + 1]);
+    for x in 0..n {
+        let (a, b, c) = (ul[x] as i32, uc[x] as i32, ur[x] as i32);
+        let (d, f) = (ml[x] as i32, mr[x] as i32);
+        let (g, hh, i) = (dl[x] as i32, dc[x] as i32, dr[x] as i32);
+        let gx = (c + 2 * f + i) - (a + 2 * d + g);
+        let gy = (g + 2 * hh + i) - (a + 2 * b + c);
+        dx[x] = gx as i16;
+        dy[x] = gy as i16;
+        mag[x] = gx.abs() + gy.abs();
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use image::Luma;
+
+    #[test]
+    fn sobel_rows_equal_the_clamped_formula_at_every_width() {
+        for w in [1usize, 2, 3, 4, 37] {
+            let row =
+                |k: usize| -> Vec<u8> { (0..w).map(|x| ((x * 71 + k * 13) % 256) as u8).collect() };
+            let (up, mid, dn) = (row(0), row(1), row(2));
+            let rows = SobelRows {
+                up: &up,
+                mid: &mid,
+                dn: &dn,
+            };
+            let (mut dx, mut dy, mut mag) = (vec![0i16; w], vec![0i16; w], vec![0i32; w]);
+            sobel_row(&rows, &mut dx, &mut dy, &mut mag);
+            let (mut bx, mut by, mut bm) = (vec![0i16; w], vec![0i16; w], vec![0i32; w]);
+            sobel_row_body(&rows, &mut bx, &mut by, &mut bm);
+            assert_eq!((&dx, &dy, &mag), (&bx, &by, &bm), "width {w}");
+            for x in 0..w {
+                let (xl, xr) = (x.saturating_sub(1), (x + 1).min(w - 1));
+                let p = |r: &[u8], i: usize| r[i] as i32;
+                let gx = (p(&up, xr) + 2 * p(&mid, xr) + p(&dn, xr))
+                    - (p(&up, xl) + 2 * p(&mid, xl) + p(&dn, xl));
+                let gy = (p(&dn, xl) + 2 * p(&dn, x) + p(&dn, xr))
+                    - (p(&up, xl) + 2 * p(&up, x) + p(&up, xr));
+                assert_eq!(
+                    (dx[x], dy[x], mag[x]),
+                    (gx as i16, gy as i16, gx.abs() + gy.abs())
+                );
+            }
+        }
+    }
 
     #[test]
     fn vertical_step_gives_one_thin_edge_column() {
