@@ -74,6 +74,7 @@ use crate::features::{FEATURE_COUNT, compute_features};
 use crate::geometry::{GeometryCue, GeometryParams, geometry_cue};
 use crate::hough::HoughWorkspace;
 use crate::models::{Models, position_cue};
+use crate::simd::dispatch_avx2;
 use crate::superpixels::{SlicParams, Superpixels, slic};
 use groundnav_learn::{Gmm, GmmParams};
 use groundnav_maxflow::{GridGraph, Quantizer};
@@ -743,15 +744,6 @@ fn subset(data: &[f32], mask: &[bool], want: bool) -> Vec<f32> {
 fn colour_distances(img: &RgbImage, z_min: f64) -> (Vec<f32>, Vec<f32>) {
     let (w, h) = (img.width() as usize, img.height() as usize);
     let raw = img.as_raw();
-    let z = |a: usize, b: usize| -> f32 {
-        let d: f32 = (0..3)
-            .map(|c| {
-                let v = (raw[3 * a + c] as f32 - raw[3 * b + c] as f32) / 255.0;
-                v * v
-            })
-            .sum();
-        d.sqrt()
-    };
     let mut right = vec![-1f32; w * h];
     let mut down = vec![-1f32; w * h];
     right
@@ -759,14 +751,10 @@ fn colour_distances(img: &RgbImage, z_min: f64) -> (Vec<f32>, Vec<f32>) {
         .zip(down.par_chunks_mut(w))
         .enumerate()
         .for_each(|(y, (r, d))| {
-            for x in 0..w {
-                let p = y * w + x;
-                if x + 1 < w {
-                    r[x] = z(p, p + 1);
-                }
-                if y + 1 < h {
-                    d[x] = z(p, p + w);
-                }
+            let row = &raw[y * w * 3..(y + 1) * w * 3];
+            colour_distance_row(row, &row[3..], &mut r[..w - 1]);
+            if y + 1 < h {
+                colour_distance_row(row, &raw[(y + 1) * w * 3..(y + 2) * w * 3], d);
             }
         });
     let (sum, count) = right
@@ -787,6 +775,24 @@ fn colour_distances(img: &RgbImage, z_min: f64) -> (Vec<f32>, Vec<f32>) {
         }
     }
     (right, down)
+}
+
+dispatch_avx2! {
+    /// `out[x] = |a[x] - b[x]|`, the Euclidean distance of the RGB pixels `x` of two
+    /// interleaved rows, colour in `[0, 1]` (channels summed in order).
+    fn colour_distance_row(a: &[u8], b: &[u8], out: &mut [f32]) => colour_distance_row_body
+}
+
+#[inline(always)]
+fn colour_distance_row_body(a: &[u8], b: &[u8], out: &mut [f32]) {
+    for ((o, p), q) in out.iter_mut().zip(a.chunks_exact(3)).zip(b.chunks_exact(3)) {
+        let mut d = 0f32;
+        for c in 0..3 {
+            let v = (p[c] as f32 - q[c] as f32) / 255.0;
+            d += v * v;
+        }
+        *o = d.sqrt();
+    }
 }
 
 /// `k` such that the median pairwise weight is `ratio` times the median |unary|.
@@ -942,6 +948,40 @@ mod tests {
             };
             assert!((median as i32 - 165).abs() <= 3, "{median}");
         }
+    }
+
+    #[test]
+    fn colour_distances_of_known_pixels() {
+        // 3x2 frame; right neighbours of (0, 0): distance sqrt(3) * 51 / 255, then 0; lower
+        // neighbour of (2, 0): 255 / 255 in one channel. Mean over the 7 pairs normalises.
+        let px = [
+            [0u8, 0, 0],
+            [51, 51, 51],
+            [51, 51, 51],
+            [0, 0, 0],
+            [0, 0, 0],
+            [51, 51, 51],
+        ];
+        let img = RgbImage::from_fn(3, 2, |x, y| image::Rgb(px[(y * 3 + x) as usize]));
+        let mut img = img;
+        img.put_pixel(2, 1, image::Rgb([51, 51, 51 + 204]));
+        let (r, d) = colour_distances(&img, 0.0);
+        let raw = [
+            (3f32 * 0.04).sqrt(),       // (0,0)-(1,0)
+            0.0,                        // (1,0)-(2,0)
+            0.0,                        // (0,1)-(1,1)
+            (2f32 * 0.04 + 1.0).sqrt(), // (1,1)-(2,1)
+            0.0,                        // (0,0)-(0,1)
+            (3f32 * 0.04).sqrt(),       // (1,0)-(1,1)
+            0.8,                        // (2,0)-(2,1)
+        ];
+        let mean = raw.iter().map(|&v| v as f64).sum::<f64>() / 7.0;
+        let z = |v: f32| v * (1.0 / mean) as f32;
+        assert_eq!(
+            r,
+            vec![z(raw[0]), z(raw[1]), -1.0, z(raw[2]), z(raw[3]), -1.0]
+        );
+        assert_eq!(d, vec![z(raw[4]), z(raw[5]), z(raw[6]), -1.0, -1.0, -1.0]);
     }
 
     #[test]
