@@ -33,6 +33,7 @@ use crate::color::{grey, hsv};
 use crate::error::{Result, SegmentError};
 use crate::gabor::{GaborScale, gabor_magnitudes};
 use crate::plane::Plane;
+use crate::simd::dispatch_avx2;
 use crate::superpixels::Superpixels;
 use image::RgbImage;
 use rayon::prelude::*;
@@ -221,6 +222,20 @@ impl Sums {
     }
 }
 
+dispatch_avx2! {
+    /// The grey level and the HSV colour of every pixel of an interleaved RGB row.
+    fn colour_row(rgb: &[u8], grey_out: &mut [f32], hsv_out: &mut [[f32; 3]]) => colour_row_body
+}
+
+#[inline(always)]
+fn colour_row_body(rgb: &[u8], grey_out: &mut [f32], hsv_out: &mut [[f32; 3]]) {
+    for ((p, gv), hv) in rgb.chunks_exact(3).zip(grey_out).zip(hsv_out) {
+        let (r, g, b) = (p[0], p[1], p[2]);
+        *gv = grey(r, g, b);
+        *hv = hsv(r as f32 / 255.0, g as f32 / 255.0, b as f32 / 255.0);
+    }
+}
+
 /// Computes the 41 features (module table) of every superpixel of `image`.
 pub fn compute_features(image: &RgbImage, superpixels: &Superpixels) -> Result<Features> {
     let (w, h) = (image.width() as usize, image.height() as usize);
@@ -254,13 +269,14 @@ pub fn compute_features(image: &RgbImage, superpixels: &Superpixels) -> Result<F
         .par_chunks_mut(w * BAND)
         .enumerate()
         .fold(
-            || vec![Sums::default(); n],
-            |mut acc, (band, grey_rows)| {
+            || (vec![Sums::default(); n], vec![[0f32; 3]; w]),
+            |(mut acc, mut hsv_row), (band, grey_rows)| {
                 let y0 = band * BAND;
                 for (dy, grey_row) in grey_rows.chunks_mut(w).enumerate() {
                     let y = y0 + dy;
                     let lrow = &labels[y * w..(y + 1) * w];
                     let prow = &raw[y * w * 3..(y + 1) * w * 3];
+                    colour_row(prow, grey_row, &mut hsv_row);
                     // Runs of one label: integer sums (colour, position, counts) and the
                     // bounding box per run, exact as before; the HSV sums are still added
                     // pixel by pixel in the same order, so the result is bit-identical.
@@ -276,12 +292,11 @@ pub fn compute_features(image: &RgbImage, superpixels: &Superpixels) -> Result<F
                         let mut hs = s.hsv;
                         for xx in x..x1 {
                             let (r, g, b) = (prow[3 * xx], prow[3 * xx + 1], prow[3 * xx + 2]);
-                            let gv = grey(r, g, b);
-                            grey_row[xx] = gv;
+                            let gv = grey_row[xx];
                             rgb[0] += r as u32;
                             rgb[1] += g as u32;
                             rgb[2] += b as u32;
-                            let hv = hsv(r as f32 / 255.0, g as f32 / 255.0, b as f32 / 255.0);
+                            let hv = hsv_row[xx];
                             hs[0] += hv[0] as f64;
                             hs[1] += hv[1] as f64;
                             hs[2] += hv[2] as f64;
@@ -304,9 +319,10 @@ pub fn compute_features(image: &RgbImage, superpixels: &Superpixels) -> Result<F
                         x = x1;
                     }
                 }
-                acc
+                (acc, hsv_row)
             },
         )
+        .map(|(acc, _)| acc)
         .reduce(
             || vec![Sums::default(); n],
             |mut a, b| {
@@ -513,6 +529,31 @@ mod tests {
 
     fn close(a: f32, b: f64, tol: f64) -> bool {
         (a as f64 - b).abs() <= tol
+    }
+
+    #[test]
+    fn colour_rows_equal_grey_and_hsv_in_both_variants() {
+        // Every red and green level, blue in steps of 3: 256 rows of 256 x 86 pixels.
+        for r in 0..=255u8 {
+            let rgb: Vec<u8> = (0..=255u8)
+                .flat_map(|g| (0..=255u8).step_by(3).flat_map(move |b| [r, g, b]))
+                .collect();
+            let n = rgb.len() / 3;
+            let (mut ga, mut ha) = (vec![0f32; n], vec![[0f32; 3]; n]);
+            let (mut gb, mut hb) = (vec![0f32; n], vec![[0f32; 3]; n]);
+            colour_row(&rgb, &mut ga, &mut ha);
+            colour_row_body(&rgb, &mut gb, &mut hb);
+            for (k, p) in rgb.chunks_exact(3).enumerate() {
+                let want = hsv(
+                    p[0] as f32 / 255.0,
+                    p[1] as f32 / 255.0,
+                    p[2] as f32 / 255.0,
+                );
+                assert_eq!(ga[k].to_bits(), grey(p[0], p[1], p[2]).to_bits());
+                assert_eq!(ha[k].map(f32::to_bits), want.map(f32::to_bits), "{p:?}");
+            }
+            assert_eq!((ga, ha), (gb, hb));
+        }
     }
 
     #[test]
