@@ -257,24 +257,30 @@ fn working_lab(image: &RgbImage, factor: usize, sigma: f32) -> [Plane; 3] {
             .zip(g.data.par_chunks_mut(w))
             .zip(b.data.par_chunks_mut(w))
             .enumerate()
-            .for_each(|(y, ((rr, gr), br))| {
-                for dy in 0..factor {
-                    let src = &raw[((y * factor + dy) * fw) * 3..][..fw * 3];
-                    for x in 0..w {
-                        for dx in 0..factor {
-                            let p = &src[(x * factor + dx) * 3..][..3];
-                            rr[x] += p[0] as f32;
-                            gr[x] += p[1] as f32;
-                            br[x] += p[2] as f32;
+            .for_each_init(
+                || vec![0u32; w * 3],
+                |acc, (y, ((rr, gr), br))| {
+                    // Integer block sums: every partial sum is an integer below 2^24, so they
+                    // equal the f32 sums pixel by pixel exactly, in any order.
+                    acc.iter_mut().for_each(|a| *a = 0);
+                    for sy in y * factor..(y + 1) * factor {
+                        let src = &raw[sy * fw * 3..][..w * factor * 3];
+                        for (a, block) in acc.chunks_exact_mut(3).zip(src.chunks_exact(factor * 3))
+                        {
+                            for p in block.chunks_exact(3) {
+                                for c in 0..3 {
+                                    a[c] += p[c] as u32;
+                                }
+                            }
                         }
                     }
-                }
-                for x in 0..w {
-                    rr[x] *= inv;
-                    gr[x] *= inv;
-                    br[x] *= inv;
-                }
-            });
+                    for (x, a) in acc.chunks_exact(3).enumerate() {
+                        rr[x] = a[0] as f32 * inv;
+                        gr[x] = a[1] as f32 * inv;
+                        br[x] = a[2] as f32 * inv;
+                    }
+                },
+            );
     }
     let rgb = rgb.map(|p| gaussian_blur(&p, sigma));
     let table = LabTable::get();
