@@ -47,9 +47,16 @@ impl Plane {
             for dy in 0..factor {
                 let src = self.row(y * factor + dy);
                 let dst = &mut out.data[y * w..(y + 1) * w];
-                for (x, d) in dst.iter_mut().enumerate() {
-                    let s = &src[x * factor..x * factor + factor];
-                    *d += s.iter().sum::<f32>();
+                // Each block row's samples are summed first (the same sum, with the block
+                // length known to the compiler, so the loop unrolls and vectorises).
+                if factor == 2 {
+                    for (d, s) in dst.iter_mut().zip(src.chunks_exact(2)) {
+                        *d += [s[0], s[1]].iter().sum::<f32>();
+                    }
+                } else {
+                    for (d, s) in dst.iter_mut().zip(src.chunks_exact(factor)) {
+                        *d += s.iter().sum::<f32>();
+                    }
                 }
             }
             for d in &mut out.data[y * w..(y + 1) * w] {
