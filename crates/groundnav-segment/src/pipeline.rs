@@ -614,6 +614,12 @@ impl Segmenter {
             {
                 edge_weights = None;
             }
+            if round == 0 && graph.is_solved() {
+                // The first cut solves from scratch: forgetting the previous frame's solve
+                // first spares updating its flow edge by edge (Kohli–Torr), which the fresh
+                // solve would discard.
+                graph.clear();
+            }
             let (_, right, down) = edge_weights.get_or_insert_with(|| {
                 let right = pairwise_z.0.par_iter().map(|&z| weight(z)).collect();
                 let down = pairwise_z.1.par_iter().map(|&z| weight(z)).collect();
@@ -947,6 +953,17 @@ mod tests {
                 f[200]
             };
             assert!((median as i32 - 165).abs() <= 3, "{median}");
+            // The next frame through the same segmenter (its cut graph reused) gives exactly
+            // what a fresh segmenter gives.
+            let (next, _) = synthetic_frame(8, 400, 300);
+            let reused = seg.segment(&next).unwrap();
+            let fresh = Segmenter::new(models.clone(), seg.params().clone())
+                .unwrap()
+                .segment(&next)
+                .unwrap();
+            assert_eq!(reused.mask, fresh.mask);
+            assert_eq!(reused.cut_masks, fresh.cut_masks);
+            assert_eq!(reused.rounds, fresh.rounds);
         }
     }
 
