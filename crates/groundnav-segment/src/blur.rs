@@ -1,10 +1,10 @@
 //! Separable Gaussian blur with scipy's `reflect` border (`d c b a | a b c d | d c b a`),
 //! kernel truncated at 4 sigma like `scipy.ndimage.gaussian_filter`'s default.
 //!
-//! Both passes compute blocks of [`BLOCK`] output samples at a time, each sum kept in a
-//! register while the kernel's terms are added in order (the compiler vectorises the block,
-//! with AVX2 when the processor has it, see [`crate::simd`]); rows are processed in parallel
-//! with rayon.
+//! Both passes compute blocks of 32 output samples at a time, each sum kept in a register
+//! while the kernel's terms are added in order, so the results equal the plain in-order sums
+//! bit for bit (the compiler vectorises the block, with AVX2 when the processor has it: see
+//! the crate's `simd` module); rows are processed in parallel with rayon.
 
 use crate::plane::Plane;
 use crate::simd::dispatch_avx2;
