@@ -101,17 +101,67 @@ impl FloorMask {
     /// floor pixels. [`Boundary::NoFloor`] when the bottom pixel is not floor, and
     /// [`Boundary::Open`] when the floor reaches the top of the image.
     pub fn boundaries(&self) -> Vec<Boundary> {
+        self.solid_boundaries(SolidRule::EVERY_PIXEL)
+    }
+
+    /// For each column, the floor boundary where isolated non-floor pixels (segmentation
+    /// speckle on the floor) do not end the floor: the lowest non-floor pixel `y` such that at
+    /// least `rule.min_non_floor_px` of the `rule.window_px` pixels from `y` upwards are not
+    /// floor (in proportion where the window is cut by the image's top). [`Boundary::NoFloor`]
+    /// when that pixel is the bottom one. With [`SolidRule::EVERY_PIXEL`] this is
+    /// [`FloorMask::boundaries`].
+    pub fn solid_boundaries(&self, rule: SolidRule) -> Vec<Boundary> {
+        let window = rule.window_px.max(1);
+        let need = rule.min_non_floor_px.clamp(1, window);
+        let h = self.height;
         (0..self.width)
             .map(|x| {
-                if !self.is_floor(x, self.height - 1) {
-                    return Boundary::NoFloor;
+                // `count` = non-floor pixels in rows `y + 1 - window ..= y`, clipped at the top.
+                let non_floor = |y: usize| usize::from(!self.is_floor(x, y));
+                let mut count: usize = (h.saturating_sub(window)..h).map(non_floor).sum();
+                for y in (0..h).rev() {
+                    if y + 1 < h {
+                        count -= non_floor(y + 1);
+                        if y + 1 >= window {
+                            count += non_floor(y + 1 - window);
+                        }
+                    }
+                    let available = window.min(y + 1);
+                    if non_floor(y) == 1 && count * window >= need * available {
+                        return if y == h - 1 {
+                            Boundary::NoFloor
+                        } else {
+                            Boundary::Row(y)
+                        };
+                    }
                 }
-                (0..self.height - 1)
-                    .rev()
-                    .find(|&y| !self.is_floor(x, y))
-                    .map_or(Boundary::Open, Boundary::Row)
+                Boundary::Open
             })
             .collect()
+    }
+}
+
+/// When a non-floor pixel ends a column's floor run ([`FloorMask::solid_boundaries`]): at
+/// least `min_non_floor_px` of the `window_px` pixels from it upwards are not floor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SolidRule {
+    /// Rows looked at from the pixel upwards, pixels.
+    pub window_px: usize,
+    /// Non-floor pixels among them that make the run an obstacle, pixels.
+    pub min_non_floor_px: usize,
+}
+
+impl SolidRule {
+    /// Every non-floor pixel ends the floor run (no speckle tolerance).
+    pub const EVERY_PIXEL: SolidRule = SolidRule {
+        window_px: 1,
+        min_non_floor_px: 1,
+    };
+}
+
+impl Default for SolidRule {
+    fn default() -> Self {
+        Self::EVERY_PIXEL
     }
 }
 
@@ -157,6 +207,8 @@ pub struct ColumnOptions {
     pub rows_above: usize,
     /// Relative difference under which the two distances agree.
     pub tolerance: f64,
+    /// Which non-floor pixels end a column's floor run (default: every one).
+    pub solid: SolidRule,
 }
 
 impl Default for ColumnOptions {
@@ -164,6 +216,7 @@ impl Default for ColumnOptions {
         Self {
             rows_above: 6,
             tolerance: 0.15,
+            solid: SolidRule::EVERY_PIXEL,
         }
     }
 }
@@ -177,7 +230,7 @@ pub fn column_distances(
     depth: Option<&DepthMap>,
     opts: &ColumnOptions,
 ) -> Vec<ColumnDistance> {
-    let boundaries = mask.boundaries();
+    let boundaries = mask.solid_boundaries(opts.solid);
     boundaries
         .iter()
         .enumerate()

@@ -5,8 +5,8 @@ mod common;
 use common::texture;
 use groundnav_core::camera::{CameraMount, Intrinsics};
 use groundnav_depth::floor_geometry::{
-    Boundary, ColumnOptions, FloorMask, PriorScene, column_distances, inverse_perspective,
-    prior_flow,
+    Boundary, ColumnOptions, FloorMask, PriorScene, SolidRule, column_distances,
+    inverse_perspective, prior_flow,
 };
 use groundnav_depth::flow::FlowField;
 use groundnav_depth::motion::CameraMotion;
@@ -248,4 +248,92 @@ fn a_textured_floor_seen_by_a_low_camera_is_measured_through_the_floor_prior() {
         "{valid} of {scored} valid"
     );
     assert!(worst < 0.03, "worst relative depth error {worst}");
+}
+
+/// The rule of `FloorMask::solid_boundaries`, written out directly: scan up from the bottom,
+/// count the window of every non-floor pixel.
+fn solid_boundaries_reference(mask: &FloorMask, rule: SolidRule) -> Vec<Boundary> {
+    let (w, h) = (mask.width(), mask.height());
+    let window = rule.window_px.max(1);
+    let need = rule.min_non_floor_px.clamp(1, window);
+    (0..w)
+        .map(|x| {
+            for y in (0..h).rev() {
+                if mask.is_floor(x, y) {
+                    continue;
+                }
+                let top = (y + 1).saturating_sub(window);
+                let count = (top..=y).filter(|&yy| !mask.is_floor(x, yy)).count();
+                if count * window >= need * (y + 1 - top) {
+                    return if y == h - 1 {
+                        Boundary::NoFloor
+                    } else {
+                        Boundary::Row(y)
+                    };
+                }
+            }
+            Boundary::Open
+        })
+        .collect()
+}
+
+#[test]
+fn solid_boundaries_skip_speckle_and_match_a_direct_count() {
+    // Column 0: floor below row 20, one speckle pixel at row 30 and a two-pixel speckle at
+    // rows 25-26. Column 1: a solid obstacle from row 20 up. Column 2: no floor at the bottom.
+    // Column 3: floor everywhere but a speckle at the bottom row.
+    let mask = FloorMask::from_fn(4, 40, |x, y| match x {
+        0 => y >= 20 && y != 30 && y != 25 && y != 26,
+        1 => y >= 20,
+        2 => y < 39,
+        _ => y != 39,
+    });
+    assert_eq!(
+        mask.boundaries(),
+        vec![
+            Boundary::Row(30),
+            Boundary::Row(19),
+            Boundary::NoFloor,
+            Boundary::NoFloor
+        ]
+    );
+    let rule = SolidRule {
+        window_px: 8,
+        min_non_floor_px: 6,
+    };
+    assert_eq!(
+        mask.solid_boundaries(rule),
+        vec![
+            Boundary::Row(19),
+            Boundary::Row(19),
+            Boundary::Open,
+            Boundary::Open
+        ]
+    );
+    // The same rule as the direct count, on pseudo-random masks of every density.
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    for density in [0.05, 0.2, 0.5, 0.8] {
+        let mask = FloorMask::from_fn(30, 50, |_, _| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % 1000) as f64 / 1000.0 >= density
+        });
+        for (window_px, min_non_floor_px) in [(1, 1), (3, 2), (8, 6), (8, 8), (60, 10)] {
+            let rule = SolidRule {
+                window_px,
+                min_non_floor_px,
+            };
+            assert_eq!(
+                mask.solid_boundaries(rule),
+                solid_boundaries_reference(&mask, rule),
+                "density {density}, rule {rule:?}"
+            );
+        }
+    }
+    // EVERY_PIXEL is the plain rule.
+    assert_eq!(
+        mask.solid_boundaries(SolidRule::EVERY_PIXEL),
+        mask.boundaries()
+    );
 }
