@@ -67,6 +67,7 @@ fn a_short_drive_writes_a_summary_consistent_with_its_trajectory() {
     let dir = tempfile::tempdir().unwrap();
     let mut cfg = DriveConfig::new(2);
     cfg.max_frames = 40;
+    cfg.keep_frames = Some(dir.path().join("frames"));
     let outcome = drive::run(&cfg).unwrap();
     drive::write_outputs(&outcome, dir.path()).unwrap();
     let summary = read_json(&dir.path().join("summary.json"));
@@ -83,6 +84,18 @@ fn a_short_drive_writes_a_summary_consistent_with_its_trajectory() {
     assert_eq!(summary["frames"].as_u64().unwrap(), steps.len() as u64);
     let dt = f(&traj["dt_s"]);
     assert!((f(&summary["sim_time_s"]) - (steps.len() - 1) as f64 * dt).abs() < 1e-9);
+    // Every frame sent was kept, as the 640x480 JPEG sent and its true floor mask.
+    let frames = dir.path().join("frames");
+    for n in 0..steps.len() {
+        let jpeg = image::open(frames.join(format!("frame-{n:04}.jpg"))).unwrap();
+        let floor = image::open(frames.join(format!("floor-{n:04}.png")))
+            .unwrap()
+            .to_luma8();
+        assert_eq!((jpeg.width(), jpeg.height()), (640, 480));
+        assert_eq!(floor.dimensions(), (640, 480));
+        assert!(floor.pixels().all(|p| p[0] == 0 || p[0] == 255));
+    }
+    assert_eq!(std::fs::read_dir(&frames).unwrap().count(), 2 * steps.len());
     // The report's mission: s, g1, g2, g3.
     assert_eq!(summary["goals_total"], 4);
     // Collisions recomputed from trajectory.json against map_true.png.

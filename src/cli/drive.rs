@@ -40,6 +40,10 @@ pub struct DriveArgs {
     /// Print summary.json on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Also keep every frame sent and its true floor mask in <out>/frames
+    /// (`frame-NNNN.jpg`, `floor-NNNN.png`), to look at what the server saw.
+    #[arg(long)]
+    pub keep_frames: bool,
 }
 
 /// Runs a drive and writes its outputs.
@@ -69,6 +73,9 @@ pub fn run(args: DriveArgs) -> anyhow::Result<ExitCode> {
     let out = args
         .out
         .unwrap_or_else(|| PathBuf::from(format!("out/drive-{}", args.room)));
+    if args.keep_frames {
+        cfg.keep_frames = Some(out.join("frames"));
+    }
     let outcome = drive::run(&cfg).context("running the drive")?;
     drive::write_outputs(&outcome, &out).context("writing the drive's outputs")?;
     let s = &outcome.summary;

@@ -328,6 +328,9 @@ pub struct SourceSettings {
     pub jpeg_quality: u8,
     /// Sensor noise of the renders, 8-bit levels.
     pub noise_sigma: f32,
+    /// Where to keep every frame sent (`frame-NNNN.jpg`, the bytes sent) and its true floor
+    /// mask (`floor-NNNN.png`, 255 = floor), for looking at what the server saw.
+    pub keep_frames: Option<std::path::PathBuf>,
 }
 
 /// The simulator as a frame source.
@@ -418,6 +421,15 @@ impl SimSource {
         image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, self.settings.jpeg_quality)
             .encode_image(&frame.rgb)
             .map_err(|e| SourceError::Other(format!("encoding a frame: {e}")))?;
+        if let Some(dir) = &self.settings.keep_frames {
+            let n = self.frames;
+            std::fs::write(dir.join(format!("frame-{n:04}.jpg")), &jpeg)
+                .map_err(|e| SourceError::Other(format!("keeping frame {n}: {e}")))?;
+            frame
+                .floor
+                .save(dir.join(format!("floor-{n:04}.png")))
+                .map_err(|e| SourceError::Other(format!("keeping floor mask {n}: {e}")))?;
+        }
         Ok(jpeg)
     }
 

@@ -70,6 +70,8 @@ pub struct DriveConfig {
     pub noise_seed: u64,
     /// Live counters, for a caller that watches the drive.
     pub progress: Option<Arc<Progress>>,
+    /// Keep every frame sent and its true floor mask in this folder (created if missing).
+    pub keep_frames: Option<std::path::PathBuf>,
 }
 
 impl DriveConfig {
@@ -91,6 +93,7 @@ impl DriveConfig {
             max_attempts: 40,
             noise_seed: room,
             progress: None,
+            keep_frames: None,
         }
     }
 }
@@ -253,7 +256,14 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
         intrinsics: Intrinsics::raspberry_pi_640x480(),
         jpeg_quality: 90,
         noise_sigma: 1.5,
+        keep_frames: cfg.keep_frames.clone(),
     };
+    if let Some(dir) = &cfg.keep_frames {
+        std::fs::create_dir_all(dir).map_err(|e| DriveError::Write {
+            path: dir.display().to_string(),
+            message: e.to_string(),
+        })?;
+    }
     let source = SimSource::new(world.clone(), car, settings, shared.clone());
     let actuator = SimActuator::new(shared.clone());
     let mut session = SessionConfig::new(url);
