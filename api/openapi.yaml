@@ -493,9 +493,9 @@ components:
         type: {const: command}
         seq: {type: integer}
         steering_rad: {type: number, description: Positive turns left (towards +yaw).}
-        speed_m_s: {type: number}
+        speed_m_s: {type: number, description: "Metres per second; negative reverses (reason reversing); 0 when stop."}
         stop: {type: boolean}
-        reason: {type: string}
+        reason: {type: string, description: "tracking, replanned, reversing, escaping, done, no_path, blocked, outside_area, overloaded, internal"}
         goals_reached: {type: array, items: {type: string}}
         next_goal: {type: [string, "null"]}
         plan_version: {type: integer}

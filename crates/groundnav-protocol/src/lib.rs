@@ -149,11 +149,13 @@ pub struct Command {
     pub seq: u64,
     /// Steering angle, radians (positive turns towards +yaw, i.e. left).
     pub steering_rad: f64,
-    /// Speed, metres per second (0 when `stop`).
+    /// Speed, metres per second: negative reverses (the server backs off an obstacle it
+    /// cannot drive away from forwards); 0 when `stop`.
     pub speed_m_s: f64,
     /// Stop now (mission done, no path, or an obstacle ahead).
     pub stop: bool,
-    /// Why, in a word: `tracking`, `replanned`, `done`, `no_path`, `blocked`, `bad_frame`.
+    /// Why, in a word: `tracking`, `replanned`, `reversing`, `escaping`, `done`, `no_path`,
+    /// `blocked`, `outside_area`, `overloaded`, `internal`.
     pub reason: String,
     /// Regions of the mission reached so far, in order.
     pub goals_reached: Vec<String>,

@@ -4,17 +4,22 @@
 //!
 //! 1. **Map.** The floor mask's bottom run in each column is free floor and its top is an
 //!    obstacle's foot (flat-floor inverse perspective, [`observe_frame`], up to
-//!    [`SessionConfig::max_range_m`]); the observation is fused at the frame's pose into the
-//!    session's bounded log-odds map ([`LogOddsMap`], one cell = `mission.cell_m`). The car's own
-//!    cell is fused as free too: where the car stands there is no obstacle (only that cell: a
-//!    disc of the car's radius would erode an obstacle the car grazes).
+//!    [`SessionConfig::max_range_m`]). A non-floor pixel ends the run only when most of the
+//!    pixels above it are not floor either ([`SessionConfig::solid`]): isolated non-floor
+//!    pixels on the floor are the segmentation's speckle, not an obstacle. The observation is
+//!    fused at the frame's pose into the session's bounded log-odds map ([`LogOddsMap`], one
+//!    cell = `mission.cell_m`; one frame's obstacle blocks its cell, later frames that see
+//!    floor there clear it). The car's own cell is fused as free too: where the car stands
+//!    there is no obstacle (only that cell: a disc of the car's radius would erode an
+//!    obstacle the car grazes).
 //! 2. **World.** Occupied cells (the map's, plus a hello region named `obs`) are inflated by the
-//!    car's radius (cells the car's centre may never enter: the tracker's collision layer) and
-//!    by the radius plus [`SessionConfig::margin_m`] (cells the planner avoids). Unknown cells
-//!    are free: the car explores optimistically and replans when it sees more. When the car is
-//!    already within the margin of an obstacle, the cells around it that are at least as far
-//!    from every obstacle as the car is are freed, so it may plan and drive away but never
-//!    closer. The proposition `obs` holds on occupied cells.
+//!    car's radius plus half a cell (an obstacle may reach its cell's edge; cells the car's
+//!    centre may never enter: the tracker's collision layer) and by that plus
+//!    [`SessionConfig::margin_m`] (cells the planner avoids). Unknown cells are free: the car
+//!    explores optimistically and replans when it sees more. When the car is already within
+//!    the margin of an obstacle, the cells around it that are at least as far from every
+//!    obstacle as the car is are freed, so it may plan and drive away but never closer. The
+//!    proposition `obs` holds on occupied cells.
 //! 3. **Mission.** The automaton run ([`MissionRun`]) reads the letter of every cell the car
 //!    entered since the last frame (along the straight segment between the two poses). The
 //!    car's own cells read `obs` as false. A region of the mission is *reached* when the car
@@ -27,21 +32,27 @@
 //!    reason `replanned`) when there is no plan, when the run's state changed (a goal reached),
 //!    when a cell of the rest of the path is now blocked (the map changed along it), when the
 //!    car is farther than [`SessionConfig::replan_off_path_m`] from the path, or when the end of
-//!    the path is reached. No plan: a stop with reason `no_path`.
+//!    the path is reached. When no plan keeps the margin, the plan is made on the collision
+//!    layer alone (a gap or a goal only the margin closes). No plan at all: a stop with reason
+//!    `no_path`.
 //! 6. **Control.** The plan tracker's rule for one period of [`SessionConfig::period_s`]
 //!    ([`Stepper`]: pure pursuit over the candidate steering angles of the bicycle model,
 //!    motions into the radius-inflated cells rejected, a way out kept): steering in radians,
 //!    positive turns left (towards +yaw), at the vehicle's cruise speed. When every candidate
 //!    motion comes within the car's radius of a mapped obstacle (one seen late, beside the
-//!    car), the car drives off at half speed along the motion that ends farthest from every
-//!    occupied cell (reason `escaping`), among those that stay 1.5 cells from all of
-//!    them; when there is none the answer is a stop with reason `blocked` (the car cannot
-//!    reverse).
+//!    car), the car backs off at the cruise speed for [`SessionConfig::reverse_periods`]
+//!    periods (reason `reversing`: negative speed), along the reversing motion that ends
+//!    farthest from every occupied cell without coming closer to one, then plans again. When
+//!    it cannot reverse, it drives off forwards at half speed along the motion that ends
+//!    farthest from every occupied cell (reason `escaping`), among those that stay 1.5 cells
+//!    from all of them; when there is none the answer is a stop with reason `blocked`.
 
 use super::hello::{OBS, Setup};
 use groundnav_core::camera::{CameraMount, Intrinsics, Pose2};
 use groundnav_core::grid::Cell;
-use groundnav_depth::floor_geometry::{ColumnOptions, FloorMask, FloorPoint, column_distances};
+use groundnav_depth::floor_geometry::{
+    ColumnOptions, FloorMask, FloorPoint, SolidRule, column_distances,
+};
 use groundnav_depth::mapping::{FrameObservation, LogOddsMap, MapOptions, observe_frame};
 use groundnav_plan::control::{
     Kinematics, Pose as PlanPose, Stepper, TrackPlan, TrackProgress, TrackerConfig, Vehicle,
@@ -69,6 +80,12 @@ pub struct SessionConfig {
     pub max_range_m: f64,
     /// Distance from the path beyond which the session replans, metres.
     pub replan_off_path_m: f64,
+    /// Which non-floor pixels of a (decimated) mask column end its floor: isolated ones are
+    /// segmentation speckle on the floor, not an obstacle's foot.
+    pub solid: SolidRule,
+    /// Periods the car backs off for when it is too close to an obstacle to drive on (0:
+    /// never reverse; it then creeps away forwards, or stops `blocked`).
+    pub reverse_periods: u32,
 }
 
 impl Default for SessionConfig {
@@ -79,6 +96,11 @@ impl Default for SessionConfig {
             lookahead_m: 0.3,
             max_range_m: 2.5,
             replan_off_path_m: 0.3,
+            solid: SolidRule {
+                window_px: 8,
+                min_non_floor_px: 6,
+            },
+            reverse_periods: 4,
         }
     }
 }
@@ -152,6 +174,8 @@ pub struct Session {
     last_mask: u64,
     goals_reached: Vec<String>,
     seen: BTreeSet<String>,
+    /// Periods of backing off still to drive (see [`SessionConfig::reverse_periods`]).
+    reversing_left: u32,
 }
 
 impl std::fmt::Debug for Session {
@@ -277,6 +301,7 @@ impl Session {
             last_mask: 0,
             goals_reached: Vec::new(),
             seen: BTreeSet::new(),
+            reversing_left: 0,
         })
     }
 
@@ -328,12 +353,15 @@ impl Session {
         let t = Instant::now();
         let pose2 = Pose2::new(pose.x_m, pose.y_m, pose.yaw_rad);
         let (mask, camera) = decimate_columns(mask, camera, self.cell_m, self.config.max_range_m);
-        let columns =
-            column_distances(&camera, &self.mount, &mask, None, &ColumnOptions::default());
+        let column_opts = ColumnOptions {
+            solid: self.config.solid,
+            ..ColumnOptions::default()
+        };
+        let columns = column_distances(&camera, &self.mount, &mask, None, &column_opts);
         let obs = observe_frame(&camera, &self.mount, &mask, &columns, &self.map_opts);
         self.map.integrate(&obs, &pose2);
         self.map.integrate(&self.footprint, &pose2);
-        let world = match self.world(pose) {
+        let world = match self.world(pose, false) {
             Ok(w) => w,
             Err(e) => {
                 // Sizes and names were checked when the session was made.
@@ -341,14 +369,33 @@ impl Session {
                 return self.stop_answer("internal");
             }
         };
-        let map_ms = ms(t);
+        let mut map_ms = ms(t);
         let mut answer = self.decide(&world, pose);
+        if answer.reason == "no_path" {
+            // No plan keeps the margin: plan with the car's radius alone (the tracker's
+            // collision layer), so that a gap or a goal the margin closes stays reachable.
+            // Deciding again does not step the mission run: the car has not moved since.
+            let t = Instant::now();
+            if let Ok(tight) = self.world(pose, true) {
+                map_ms += ms(t);
+                let retry = self.decide(&tight, pose);
+                answer = Answer {
+                    timings: StageMs {
+                        plan: answer.timings.plan + retry.timings.plan,
+                        control: answer.timings.control + retry.timings.control,
+                        ..retry.timings
+                    },
+                    ..retry
+                };
+            }
+        }
         answer.timings.map = map_ms;
         answer
     }
 
-    /// The planning world of the current map, shaped around the car at `pose`.
-    fn world(&self, pose: &Pose) -> Result<World, groundnav_plan::world::WorldError> {
+    /// The planning world of the current map, shaped around the car at `pose`; `tight`
+    /// drops the planner's margin (its layer is the car's radius, as the tracker's).
+    fn world(&self, pose: &Pose, tight: bool) -> Result<World, groundnav_plan::world::WorldError> {
         let (w, h) = (self.width, self.height);
         let grid = self.map.to_grid();
         let mut occupied: Vec<bool> = grid
@@ -359,13 +406,19 @@ impl Session {
             .collect();
         // The car's footprint is free (map cells only; a declared obstacle stays).
         let car = grid.cell_at(pose.x_m, pose.y_m);
-        let r_cells = self.radius_m / self.cell_m;
+        // An occupied cell's obstacle may reach its edge: half a cell more than the radius
+        // between cell centres.
+        let r_cells = self.radius_m / self.cell_m + 0.5;
         if let Some((cc, cr)) = car {
             for_disc(cc, cr, 0.5, w, h, |i| occupied[i] &= self.fixed[i]);
         }
-        let margin_cells = (self.radius_m + self.config.margin_m) / self.cell_m;
+        let margin_cells = (self.radius_m + self.config.margin_m) / self.cell_m + 0.5;
         let mut hard = inflate(&occupied, w, h, r_cells);
-        let mut soft = inflate(&occupied, w, h, margin_cells);
+        let mut soft = if tight {
+            hard.clone()
+        } else {
+            inflate(&occupied, w, h, margin_cells)
+        };
         if let Some((cc, cr)) = car
             && soft[cr * w + cc]
         {
@@ -516,6 +569,13 @@ impl Session {
             y_m: pose.y_m,
             heading_rad: pose.yaw_rad,
         };
+        if self.reversing_left > 0 {
+            self.reversing_left -= 1;
+            if let Some(answer) = self.back_off(world, plan_pose, timings) {
+                return answer;
+            }
+            self.reversing_left = 0;
+        }
         let blocked_ahead = self.active.as_ref().is_some_and(|a| {
             a.cells[a.progress.vertex.min(a.cells.len())..]
                 .iter()
@@ -570,7 +630,15 @@ impl Session {
             // Already within the car's radius of a mapped obstacle (seen late): every motion
             // stays too close. Drive off slowly along the motion that gets farthest from
             // every occupied cell, if one touches none; otherwise stop.
-            if let Some(u) = self.escape(world, plan_pose) {
+            // Back off first (the car has a reversible motor, and behind it lies the floor it
+            // came over), for several periods, then plan again from there.
+            if self.config.reverse_periods > 0
+                && let Some(answer) = self.back_off(world, plan_pose, timings)
+            {
+                self.reversing_left = self.config.reverse_periods - 1;
+                return answer;
+            }
+            if let Some(u) = self.escape(world, plan_pose, 0.5) {
                 return Answer {
                     steering_rad: u,
                     speed_m_s: 0.5 * self.speed_m_s,
@@ -634,9 +702,28 @@ impl Session {
         }
     }
 
-    /// The steering angle whose motion over one period (at half speed) ends farthest from
-    /// every occupied cell, among the motions that stay at least 1.5 cells from all of them.
-    fn escape(&self, world: &World, pose: PlanPose) -> Option<f64> {
+    /// One period of backing off at the cruise speed, when a reversing motion stays
+    /// clear ([`Session::escape`]); the plan is dropped so that the car plans again from
+    /// where it stops reversing.
+    fn back_off(&mut self, world: &World, pose: PlanPose, timings: StageMs) -> Option<Answer> {
+        let u = self.escape(world, pose, -1.0)?;
+        self.active = None;
+        Some(Answer {
+            steering_rad: u,
+            speed_m_s: -self.speed_m_s,
+            stop: false,
+            reason: "reversing",
+            goals_reached: self.goals_reached.clone(),
+            next_goal: None,
+            plan_version: self.plan_version,
+            timings,
+        })
+    }
+
+    /// The steering angle whose motion over one period at `speed_factor` times the cruise
+    /// speed (negative: reversing) ends farthest from every occupied cell, among the motions
+    /// that stay at least 1.5 cells from all of them.
+    fn escape(&self, world: &World, pose: PlanPose, speed_factor: f64) -> Option<f64> {
         let obs = self.obs_bit();
         let masks = world.region_masks();
         let reach = ((self.radius_m + self.config.margin_m) / self.cell_m).ceil() as isize + 2;
@@ -658,17 +745,26 @@ impl Session {
             best
         };
         let k = self.stepper.kinematics();
+        // Clearances are in cells. Backing off may start closer than 1.5 cells; it must not
+        // get closer still.
+        let least = if speed_factor < 0.0 {
+            clearance(pose).min(1.5)
+        } else {
+            1.5
+        };
         let substeps = 6;
         let mut best: Option<(f64, f64)> = None;
         for u in k.vehicle.candidates() {
             let (mut worst, mut end) = (f64::INFINITY, 0.0);
             for s in 1..=substeps {
                 let t = s as f64 / substeps as f64;
-                let p = k.vehicle.step(pose, u, 0.5 * k.speed_m_s, k.period_s * t);
+                let p = k
+                    .vehicle
+                    .step(pose, u, speed_factor * k.speed_m_s, k.period_s * t);
                 end = clearance(p);
                 worst = worst.min(end);
             }
-            if worst >= 1.5 && best.is_none_or(|(b, _)| end > b) {
+            if worst >= least && best.is_none_or(|(b, _)| end > b) {
                 best = Some((end, u));
             }
         }
@@ -797,6 +893,32 @@ mod tests {
     }
 
     #[test]
+    fn speckle_on_the_floor_is_not_an_obstacle_but_a_solid_region_is() {
+        let mut s = session();
+        let k = *s.camera();
+        let mount = s.mount;
+        // Floor from row 200 down, with isolated non-floor pixels on every 7th row between
+        // 260 and 400 (one row of speckle per 7: never 6 of 8 rows above a pixel).
+        let speckled = FloorMask::from_fn(k.width as usize, k.height as usize, |_, y| {
+            y >= 200 && !((260..400).contains(&y) && y % 7 == 0)
+        });
+        s.step(&pose(1.0, 1.5, 0.0), &speckled, &k);
+        let edge = mount.pixel_to_floor(&k, k.cx, 199.5).unwrap()[0];
+        let speck = mount.pixel_to_floor(&k, k.cx, 301.5).unwrap()[0];
+        assert!(speck < edge - 0.1, "speckle at {speck} m, edge at {edge} m");
+        assert_eq!(s.log_odds_at(1.0 + speck, 1.5).unwrap(), -0.4);
+        assert_eq!(s.log_odds_at(1.0 + edge, 1.5).unwrap(), 0.85);
+        // The same rows solid from 294 to 301 (8 rows): an obstacle's foot at row 301.
+        let mut s = session();
+        let solid = FloorMask::from_fn(k.width as usize, k.height as usize, |_, y| {
+            y >= 200 && !(294..=301).contains(&y)
+        });
+        s.step(&pose(1.0, 1.5, 0.0), &solid, &k);
+        assert_eq!(s.log_odds_at(1.0 + speck, 1.5).unwrap(), 0.85);
+        assert_eq!(s.log_odds_at(1.0 + edge, 1.5).unwrap(), 0.0);
+    }
+
+    #[test]
     fn reaching_g1_is_reported_and_the_car_heads_for_another_goal() {
         let mut s = session();
         let k = *s.camera();
@@ -845,25 +967,58 @@ mod tests {
         let k = *s.camera();
         // A wall from (2.8, 0) up to (2.8, 1.0) and along to (4.0, 1.0): g1 (3.2..3.6,
         // 0.2..0.6) is enclosed by it and the area's edges.
-        let grid = s.map.to_grid();
-        for (i, f) in s.fixed.iter_mut().enumerate() {
-            let [x, y] = grid.cell_centre(i % grid.width(), i / grid.width());
-            let west = (2.8..=2.9).contains(&x) && y <= 1.0;
-            let north = (0.9..=1.0).contains(&y) && x >= 2.8;
-            *f = west || north;
-        }
+        wall_off_g1(&mut s, 0.0..0.0);
         let a = s.step(&pose(0.4, 0.4, 0.0), &mask_from_row(&k, 0), &k);
         assert!(a.stop, "{a:?}");
         assert_eq!(a.reason, "no_path");
         assert_eq!(a.plan_version, 0);
     }
 
+    /// Walls the session knows from the start: x in 2.8..2.9 m below y = 1.0 m but for a gap
+    /// of cells whose centres lie in `gap` (metres of y), and y in 0.9..1.0 m east of x = 2.8.
+    /// g1 (3.2..3.6, 0.2..0.6) lies behind them.
+    fn wall_off_g1(s: &mut Session, gap: std::ops::Range<f64>) {
+        let grid = s.map.to_grid();
+        for (i, f) in s.fixed.iter_mut().enumerate() {
+            let [x, y] = grid.cell_centre(i % grid.width(), i / grid.width());
+            let west = (2.8..=2.9).contains(&x) && y <= 1.0 && !gap.contains(&y);
+            let north = (0.9..=1.0).contains(&y) && x >= 2.8;
+            *f = west || north;
+        }
+    }
+
     #[test]
-    fn a_wall_just_ahead_is_escaped_from_then_the_car_stops_short_of_it() {
+    fn a_gap_the_margin_closes_is_planned_through_with_the_radius_alone() {
+        // Radius 0.15 m = 3 cells, margin 0.05 m: the planner keeps 4 cells from a wall. A gap
+        // of 8 cells (0.4 m) has free centre cells for the radius, none for the margin.
         let mut s = session();
         let k = *s.camera();
-        // A wall 0.2 m ahead across the view (about 0.24 m wide), then frames that see no
-        // floor (the map keeps the wall).
+        wall_off_g1(&mut s, 0.3..0.7);
+        let p = pose(0.4, 0.4, 0.0);
+        let grid = s.map.to_grid();
+        let (gc, gr) = grid.cell_at(2.85, 0.5).unwrap();
+        let gap_centre = gr * grid.width() + gc;
+        assert!(s.world(&p, false).unwrap().blocked()[gap_centre]);
+        assert!(!s.world(&p, true).unwrap().blocked()[gap_centre]);
+        let a = s.step(&p, &mask_from_row(&k, 0), &k);
+        assert!(!a.stop, "{a:?}");
+        // g1 is reachable only through the gap, so a plan of the whole mission passes it.
+        assert_eq!(a.reason, "replanned");
+        // A gap of 6 cells (0.3 m) is too narrow for the car itself: no path.
+        let mut s = session();
+        wall_off_g1(&mut s, 0.35..0.65);
+        let a = s.step(&p, &mask_from_row(&k, 0), &k);
+        assert_eq!((a.stop, a.reason), (true, "no_path"));
+    }
+
+    /// A wall 0.2 m ahead across the view (about 0.24 m wide) in the first frame, then
+    /// frames that see no floor (the map keeps the wall); the car (radius 0.15 m) drives by
+    /// the answers for up to 30 frames. The reasons, and the car centre's nearest distance to
+    /// the wall's foot, metres.
+    fn drive_at_a_wall(config: SessionConfig) -> (Vec<&'static str>, f64) {
+        let setup = validate(&hello(), &HelloLimits::default()).unwrap();
+        let mut s = Session::new(setup, config).unwrap();
+        let k = *s.camera();
         let (_, v) = s.mount.floor_to_pixel(&k, 0.2, 0.0).unwrap();
         let wall = mask_from_row(&k, v.ceil() as usize);
         let blind = mask_from_row(&k, k.height as usize);
@@ -892,8 +1047,38 @@ mod tests {
             let dx = (2.2 - p.x_m).max(p.x_m - 2.25).max(0.0);
             nearest = nearest.min(dx.hypot(dy));
         }
-        // Too close to turn away (the turning radius is 0.28 m): it creeps off at half speed
-        // while it can, then stops, without touching the wall.
+        (reasons, nearest)
+    }
+
+    #[test]
+    fn a_wall_just_ahead_is_backed_off_from_then_driven_around_without_touching_it() {
+        // Too close to turn away (the turning radius is 0.28 m): it reverses for the four
+        // periods of the default, plans again and drives on past the wall.
+        let (reasons, nearest) = drive_at_a_wall(SessionConfig::default());
+        let backing_off = [
+            "reversing",
+            "reversing",
+            "reversing",
+            "reversing",
+            "replanned",
+        ];
+        assert_eq!(reasons[..5], backing_off, "{reasons:?}");
+        assert_eq!(reasons.len(), 30, "it never stops: {reasons:?}");
+        assert!(
+            reasons[5..]
+                .iter()
+                .all(|r| *r == "tracking" || *r == "replanned"),
+            "{reasons:?}"
+        );
+        assert!(nearest > 0.15, "came within {nearest} m of the wall");
+    }
+
+    #[test]
+    fn without_reversing_the_car_creeps_off_the_wall_then_stops_short_of_it() {
+        let (reasons, nearest) = drive_at_a_wall(SessionConfig {
+            reverse_periods: 0,
+            ..SessionConfig::default()
+        });
         assert_eq!(reasons[0], "escaping", "{reasons:?}");
         assert_eq!(reasons.last(), Some(&"blocked"), "{reasons:?}");
         assert!(nearest > 0.05, "came within {nearest} m of the wall");
