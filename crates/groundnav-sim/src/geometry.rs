@@ -137,17 +137,40 @@ impl Shape {
 
     /// The nearest hit with `t` in `(t_min, t_max)`, if any.
     pub fn intersect(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<ShapeHit> {
+        self.intersect_with_sin_cos(ray, t_min, t_max, self.yaw_sin_cos())
+    }
+
+    /// `(sin, cos)` of a box's yaw (`(0, 1)` for the other shapes), for
+    /// [`Shape::intersect_with_sin_cos`].
+    pub fn yaw_sin_cos(&self) -> (f32, f32) {
+        match *self {
+            Shape::Box { yaw, .. } => yaw.sin_cos(),
+            _ => (0.0, 1.0),
+        }
+    }
+
+    /// [`Shape::intersect`] with the box's `yaw.sin_cos()` computed once by the caller (see
+    /// [`Shape::yaw_sin_cos`]) rather than per ray; the result is the same bit for bit.
+    /// `sin_cos` is ignored by cylinders and spheres.
+    #[inline]
+    pub fn intersect_with_sin_cos(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        sin_cos: (f32, f32),
+    ) -> Option<ShapeHit> {
         match *self {
             Shape::Box {
                 cx,
                 cy,
                 hx,
                 hy,
-                yaw,
                 z0,
                 z1,
+                ..
             } => {
-                let (s, c) = yaw.sin_cos();
+                let (s, c) = sin_cos;
                 // Into the box's frame: rotate by -yaw about z around the centre.
                 let ox = ray.origin.x - cx;
                 let oy = ray.origin.y - cy;
@@ -263,10 +286,31 @@ impl Shape {
 /// Whether the ray meets the axis-aligned box `[lo, hi]` for some `t` in `(t_min, t_max)`.
 #[inline]
 pub fn ray_hits_aabb(ray: &Ray, lo: &V3, hi: &V3, t_min: f32, t_max: f32) -> bool {
+    ray_hits_aabb_inv(ray, &inverse_dir(ray), lo, hi, t_min, t_max)
+}
+
+/// `1 / ray.dir`, component by component (infinite where a component is zero), for
+/// [`ray_hits_aabb_inv`].
+#[inline]
+pub fn inverse_dir(ray: &Ray) -> V3 {
+    V3::new(1.0 / ray.dir.x, 1.0 / ray.dir.y, 1.0 / ray.dir.z)
+}
+
+/// [`ray_hits_aabb`] with the ray's [`inverse_dir`] computed once by the caller, for a ray
+/// tested against many boxes; the answer is the same.
+#[inline]
+pub fn ray_hits_aabb_inv(
+    ray: &Ray,
+    inv_dir: &V3,
+    lo: &V3,
+    hi: &V3,
+    t_min: f32,
+    t_max: f32,
+) -> bool {
     let mut t0 = t_min;
     let mut t1 = t_max;
     for i in 0..3 {
-        let inv = 1.0 / ray.dir[i];
+        let inv = inv_dir[i];
         let mut ta = (lo[i] - ray.origin[i]) * inv;
         let mut tb = (hi[i] - ray.origin[i]) * inv;
         if ta > tb {

@@ -6,7 +6,7 @@
 //! occlusion term. Visibility is blurred over neighbouring cells to soften the shadow edges, as a
 //! light of finite size does.
 
-use crate::geometry::{Ray, V3, ray_hits_aabb};
+use crate::geometry::{Ray, V3, inverse_dir, ray_hits_aabb_inv};
 use crate::room::Room;
 use rayon::prelude::*;
 
@@ -25,16 +25,22 @@ pub struct Lighting {
     ambient_occlusion: Vec<f32>,
 }
 
-fn segment_blocked(room: &Room, p: V3, q: V3) -> bool {
+/// Whether furniture blocks the segment `p`–`q`; `sin_cos[i]` is solid `i`'s
+/// [`crate::geometry::Shape::yaw_sin_cos`].
+fn segment_blocked(room: &Room, sin_cos: &[(f32, f32)], p: V3, q: V3) -> bool {
     let ray = Ray {
         origin: p,
         dir: q - p,
     };
+    let inv = inverse_dir(&ray);
     room.object_parts.iter().any(|(parts, [lo, hi])| {
-        ray_hits_aabb(&ray, lo, hi, 1e-4, 0.999)
-            && room.solids[parts.clone()]
-                .iter()
-                .any(|s| s.shape.intersect(&ray, 1e-4, 0.999).is_some())
+        ray_hits_aabb_inv(&ray, &inv, lo, hi, 1e-4, 0.999)
+            && parts.clone().any(|i| {
+                room.solids[i]
+                    .shape
+                    .intersect_with_sin_cos(&ray, 1e-4, 0.999, sin_cos[i])
+                    .is_some()
+            })
     })
 }
 
@@ -56,6 +62,7 @@ impl Lighting {
                 (i, (z1.min(0.6) - z0).max(0.02))
             })
             .collect();
+        let sin_cos: Vec<(f32, f32)> = room.solids.iter().map(|s| s.shape.yaw_sin_cos()).collect();
         visibility
             .par_chunks_mut(cols * lights.max(1))
             .zip(ambient_occlusion.par_chunks_mut(cols))
@@ -67,7 +74,7 @@ impl Lighting {
                     let p = V3::new(x, y, 0.003);
                     for (l, light) in room.lights.iter().take(lights).enumerate() {
                         let q = V3::new(light.position[0], light.position[1], light.position[2]);
-                        if segment_blocked(room, p, q) {
+                        if segment_blocked(room, &sin_cos, p, q) {
                             vis_row[col * lights + l] = 0.0;
                         }
                     }
@@ -133,23 +140,70 @@ impl Lighting {
     /// Bilinear sample of light `light`'s visibility and of the ambient occlusion at floor point
     /// `(x, y)` (metres): `(visibility, ao)`.
     pub fn sample(&self, x: f32, y: f32, light: usize) -> (f32, f32) {
+        let cell = self.cell(x, y);
+        (
+            self.visibility_at(&cell, light),
+            self.ambient_occlusion_at(&cell),
+        )
+    }
+
+    /// Where floor point `(x, y)` (metres) falls in the light map: locate a point once, then
+    /// read its occlusion and each light's visibility with [`Lighting::ambient_occlusion_at`]
+    /// and [`Lighting::visibility_at`] (the same values as [`Lighting::sample`]).
+    #[inline]
+    pub fn cell(&self, x: f32, y: f32) -> MapCell {
         let fx = (x / CELL_M).clamp(0.0, (self.cols - 1) as f32);
         let fy = (y / CELL_M).clamp(0.0, (self.rows - 1) as f32);
         // fx, fy >= 0 after the clamp, so truncation is the floor.
         let (c0, r0) = (fx as usize, fy as usize);
         let (c1, r1) = ((c0 + 1).min(self.cols - 1), (r0 + 1).min(self.rows - 1));
-        let (tx, ty) = (fx - c0 as f32, fy - r0 as f32);
-        let bil = |get: &dyn Fn(usize, usize) -> f32| {
-            let a = get(c0, r0) + (get(c1, r0) - get(c0, r0)) * tx;
-            let b = get(c0, r1) + (get(c1, r1) - get(c0, r1)) * tx;
-            a + (b - a) * ty
-        };
-        let ao = bil(&|c, r| self.ambient_occlusion[r * self.cols + c]);
-        let vis = if light < self.lights {
-            bil(&|c, r| self.visibility[(r * self.cols + c) * self.lights + light])
+        MapCell {
+            i00: r0 * self.cols + c0,
+            i10: r0 * self.cols + c1,
+            i01: r1 * self.cols + c0,
+            i11: r1 * self.cols + c1,
+            tx: fx - c0 as f32,
+            ty: fy - r0 as f32,
+        }
+    }
+
+    /// Bilinear ambient occlusion (0..1) at `cell`.
+    #[inline]
+    pub fn ambient_occlusion_at(&self, cell: &MapCell) -> f32 {
+        cell.bilinear(|i| self.ambient_occlusion[i])
+    }
+
+    /// Bilinear visibility (0..1) of light `light` at `cell`; 1 for lights without a baked
+    /// shadow (`light >= MAX_SHADOWED_LIGHTS` or beyond the room's lights).
+    #[inline]
+    pub fn visibility_at(&self, cell: &MapCell, light: usize) -> f32 {
+        if light < self.lights {
+            cell.bilinear(|i| self.visibility[i * self.lights + light])
         } else {
             1.0
-        };
-        (vis, ao)
+        }
+    }
+}
+
+/// A floor point's four neighbouring light-map cells (as indices of cells, row-major) and its
+/// fractional position between them (0..1), from [`Lighting::cell`].
+#[derive(Debug, Clone, Copy)]
+pub struct MapCell {
+    i00: usize,
+    i10: usize,
+    i01: usize,
+    i11: usize,
+    tx: f32,
+    ty: f32,
+}
+
+impl MapCell {
+    /// Bilinear interpolation of the per-cell values `get(cell index)`.
+    #[inline]
+    fn bilinear(&self, get: impl Fn(usize) -> f32) -> f32 {
+        let (v00, v10, v01, v11) = (get(self.i00), get(self.i10), get(self.i01), get(self.i11));
+        let a = v00 + (v10 - v00) * self.tx;
+        let b = v01 + (v11 - v01) * self.tx;
+        a + (b - a) * self.ty
     }
 }

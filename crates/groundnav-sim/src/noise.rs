@@ -47,13 +47,62 @@ pub fn floor_fast(x: f32) -> f32 {
 /// Value noise in `[0, 1)` at `(x, y)` with features of size 1.
 #[inline]
 pub fn value2(x: f32, y: f32, seed: u32) -> f32 {
+    value2_with(x, y, seed, corner_hashes)
+}
+
+/// [`hash01`] of the four lattice corners `(xi, yi)`, `(xi + 1, yi)`, `(xi, yi + 1)` and
+/// `(xi + 1, yi + 1)`, in that order.
+#[inline(always)]
+fn corner_hashes(xi: i32, yi: i32, seed: u32) -> [f32; 4] {
+    [
+        hash01(xi, yi, seed),
+        hash01(xi.wrapping_add(1), yi, seed),
+        hash01(xi, yi.wrapping_add(1), seed),
+        hash01(xi.wrapping_add(1), yi.wrapping_add(1), seed),
+    ]
+}
+
+/// [`corner_hashes`] with the four hashes computed side by side in the lanes of one SSE
+/// register (32-bit multiplies need SSE4.1, which AVX2 implies). Integer arithmetic and exact
+/// conversions (every hash is below 2^24 after the shift), so the same bits as the scalar code.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn corner_hashes_avx2(xi: i32, yi: i32, seed: u32) -> [f32; 4] {
+    use std::arch::x86_64::*;
+    let (x1, y1) = (xi.wrapping_add(1), yi.wrapping_add(1));
+    let xs = _mm_setr_epi32(xi, x1, xi, x1);
+    let ys = _mm_setr_epi32(yi, yi, y1, y1);
+    let k = |c: u32| _mm_set1_epi32(c as i32);
+    let mut h = _mm_xor_si128(
+        _mm_xor_si128(
+            _mm_mullo_epi32(xs, k(0x27d4_eb2d)),
+            _mm_mullo_epi32(ys, k(0x1656_67b1)),
+        ),
+        k(seed.wrapping_mul(0x9e37_79b9)),
+    );
+    h = _mm_xor_si128(h, _mm_srli_epi32::<15>(h));
+    h = _mm_mullo_epi32(h, k(0x2c1b_3c6d));
+    h = _mm_xor_si128(h, _mm_srli_epi32::<12>(h));
+    h = _mm_mullo_epi32(h, k(0x297a_2d39));
+    h = _mm_xor_si128(h, _mm_srli_epi32::<15>(h));
+    let f = _mm_mul_ps(
+        _mm_cvtepi32_ps(_mm_srli_epi32::<8>(h)),
+        _mm_set1_ps(1.0 / (1u32 << 24) as f32),
+    );
+    let mut out = [0.0f32; 4];
+    // SAFETY: `out` has room for the four lanes; the store is unaligned.
+    unsafe { _mm_storeu_ps(out.as_mut_ptr(), f) };
+    out
+}
+
+/// [`value2`] with the corner hashes from `corners` (the scalar or the vector version).
+#[inline(always)]
+fn value2_with(x: f32, y: f32, seed: u32, corners: impl Fn(i32, i32, u32) -> [f32; 4]) -> f32 {
     let (xf, yf) = (floor_fast(x), floor_fast(y));
     let (xi, yi) = (xf as i32, yf as i32);
     let (tx, ty) = (smooth(x - xf), smooth(y - yf));
-    let a = hash01(xi, yi, seed);
-    let b = hash01(xi + 1, yi, seed);
-    let c = hash01(xi, yi + 1, seed);
-    let d = hash01(xi + 1, yi + 1, seed);
+    let [a, b, c, d] = corners(xi, yi, seed);
     let top = a + (b - a) * tx;
     let bottom = c + (d - c) * tx;
     top + (bottom - top) * ty
@@ -62,7 +111,38 @@ pub fn value2(x: f32, y: f32, seed: u32) -> f32 {
 /// Fractal sum of value noise, in `[0, 1)`, mean 0.5: `octaves` octaves starting at feature
 /// size 1, each half the size and `gain` times the amplitude of the one before. Octaves whose
 /// features are smaller than `footprint` fade to their mean.
+///
+/// On x86-64 processors with AVX2 the four corner hashes of each octave are computed in one
+/// vector register; the result is bit-identical to the scalar code.
 pub fn fbm2(x: f32, y: f32, seed: u32, octaves: u32, gain: f32, footprint: f32) -> f32 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        fn with_avx2(x: f32, y: f32, seed: u32, octaves: u32, gain: f32, footprint: f32) -> f32 {
+            fbm2_with(x, y, seed, octaves, gain, footprint, |xi, yi, s| {
+                corner_hashes_avx2(xi, yi, s)
+            })
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor supports AVX2 (checked just above), the only requirement
+            // of calling a `target_feature` function.
+            return unsafe { with_avx2(x, y, seed, octaves, gain, footprint) };
+        }
+    }
+    fbm2_with(x, y, seed, octaves, gain, footprint, corner_hashes)
+}
+
+/// [`fbm2`] with the corner hashes of each octave from `corners`.
+#[inline(always)]
+fn fbm2_with(
+    x: f32,
+    y: f32,
+    seed: u32,
+    octaves: u32,
+    gain: f32,
+    footprint: f32,
+    corners: impl Fn(i32, i32, u32) -> [f32; 4] + Copy,
+) -> f32 {
     let mut sum = 0.0;
     let mut norm = 0.0;
     let mut freq = 1.0;
@@ -71,10 +151,11 @@ pub fn fbm2(x: f32, y: f32, seed: u32, octaves: u32, gain: f32, footprint: f32) 
         // Fraction of this octave that the pixel resolves: 1 when features span >= 2 pixels.
         let resolved = (1.0 - (footprint * freq - 0.5) * 2.0).clamp(0.0, 1.0);
         if resolved > 0.0 {
-            let n = value2(
+            let n = value2_with(
                 x * freq + o as f32 * 17.31,
                 y * freq - o as f32 * 9.73,
                 seed.wrapping_add(o * 101),
+                corners,
             );
             sum += amp * (0.5 + (n - 0.5) * resolved);
         } else {
@@ -112,6 +193,33 @@ mod tests {
             assert_eq!(floor_fast(v), v.floor(), "{v}");
         }
         assert!(floor_fast(f32::NAN).is_nan());
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn vector_corner_hashes_equal_the_scalar_ones() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut rng = crate::rng::Rng::new(3);
+        for _ in 0..10_000 {
+            let x = rng.range(-1e6, 1e6) as i32;
+            let y = rng.range(-1e6, 1e6) as i32;
+            let seed = (rng.unit() * u32::MAX as f64) as u32;
+            // SAFETY: AVX2 is supported (checked above).
+            let v = unsafe { corner_hashes_avx2(x, y, seed) };
+            assert_eq!(
+                v.map(f32::to_bits),
+                corner_hashes(x, y, seed).map(f32::to_bits)
+            );
+        }
+        // And the whole fractal sum, scalar against the dispatched one.
+        for i in 0..2000 {
+            let (x, y) = (i as f32 * 0.137 - 50.0, i as f32 * -0.291 + 7.0);
+            let fp = (i % 13) as f32 * 0.01;
+            let scalar = fbm2_with(x, y, 9, 5, 0.55, fp, corner_hashes);
+            assert_eq!(fbm2(x, y, 9, 5, 0.55, fp).to_bits(), scalar.to_bits());
+        }
     }
 
     #[test]

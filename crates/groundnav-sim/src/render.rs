@@ -6,7 +6,7 @@
 //! through the pixel centre that colours it, so they agree with a ray–plane intersection computed
 //! independently (see the tests).
 
-use crate::geometry::{Ray, Shape, V3, ray_hits_aabb};
+use crate::geometry::{Ray, Shape, V3, inverse_dir, ray_hits_aabb_inv};
 use crate::lighting::Lighting;
 use crate::materials::{Material, Rgb, linear_to_srgb};
 use crate::noise::hash01;
@@ -101,6 +101,10 @@ struct View<'a> {
     tiles_x: usize,
     tile_objects: Vec<Vec<u32>>,
     all_objects: Vec<u32>,
+    /// [`Shape::yaw_sin_cos`] of each solid, computed once per frame rather than per ray.
+    solid_sin_cos: Vec<(f32, f32)>,
+    /// `yaw.sin_cos()` of each rug.
+    rug_sin_cos: Vec<(f32, f32)>,
 }
 
 impl<'a> View<'a> {
@@ -168,6 +172,8 @@ impl<'a> View<'a> {
             tiles_x,
             tile_objects,
             all_objects: (0..room.object_parts.len() as u32).collect(),
+            solid_sin_cos: room.solids.iter().map(|s| s.shape.yaw_sin_cos()).collect(),
+            rug_sin_cos: room.rugs.iter().map(|r| r.yaw.sin_cos()).collect(),
         }
     }
 
@@ -206,8 +212,12 @@ impl<'a> View<'a> {
             }
             let ao = [w.a[0] - ray.origin.x, w.a[1] - ray.origin.y];
             let t = (ao[0] * e[1] - ao[1] * e[0]) / denom;
+            // Only a wall nearer than the best hit needs the position along it.
+            if !(t > 1e-5 && t < best.t) {
+                continue;
+            }
             let s = (ao[0] * ray.dir.y - ao[1] * ray.dir.x) / denom;
-            if t > 1e-5 && t < best.t && (0.0..=1.0).contains(&s) {
+            if (0.0..=1.0).contains(&s) {
                 best = Hit {
                     t,
                     surface: Surface::Wall(i),
@@ -215,13 +225,17 @@ impl<'a> View<'a> {
                 };
             }
         }
+        let inv_dir = inverse_dir(ray);
         for &oi in objects {
             let (parts, [lo, hi]) = &room.object_parts[oi as usize];
-            if !ray_hits_aabb(ray, lo, hi, 1e-5, best.t) {
+            if !ray_hits_aabb_inv(ray, &inv_dir, lo, hi, 1e-5, best.t) {
                 continue;
             }
             for si in parts.clone() {
-                if let Some(h) = room.solids[si].shape.intersect(ray, 1e-5, best.t) {
+                let shape = &room.solids[si].shape;
+                if let Some(h) =
+                    shape.intersect_with_sin_cos(ray, 1e-5, best.t, self.solid_sin_cos[si])
+                {
                     best = Hit {
                         t: h.t,
                         surface: Surface::Solid(si),
@@ -232,7 +246,12 @@ impl<'a> View<'a> {
         }
         if best.surface == Surface::Floor {
             let p = ray.origin + ray.dir * best.t;
-            if let Some(i) = room.rugs.iter().position(|r| r.local(p.x, p.y).is_some()) {
+            if let Some(i) = room
+                .rugs
+                .iter()
+                .zip(&self.rug_sin_cos)
+                .position(|(r, &sc)| r.local_with_sin_cos(p.x, p.y, sc).is_some())
+            {
                 best.surface = Surface::Rug(i);
             }
         }
@@ -304,7 +323,9 @@ impl<'a> View<'a> {
             Surface::Rug(i) => {
                 let rug = &room.rugs[i];
                 let m = &room.materials[rug.material];
-                let [u, v] = rug.local(p.x, p.y).unwrap_or([0.0, 0.0]);
+                let [u, v] = rug
+                    .local_with_sin_cos(p.x, p.y, self.rug_sin_cos[i])
+                    .unwrap_or([0.0, 0.0]);
                 (m, m.albedo(u, v, fp), 1.0, true, None)
             }
             Surface::Ceiling => {
@@ -317,8 +338,8 @@ impl<'a> View<'a> {
                 let m = &room.materials[s.material];
                 let (u, v) = if n.z.abs() > 0.5 {
                     match s.shape {
-                        Shape::Box { yaw, .. } => {
-                            let (sn, c) = yaw.sin_cos();
+                        Shape::Box { .. } => {
+                            let (sn, c) = self.solid_sin_cos[i];
                             (c * p.x + sn * p.y, -sn * p.x + c * p.y)
                         }
                         _ => (p.x, p.y),
@@ -337,10 +358,11 @@ impl<'a> View<'a> {
         // Sky-and-floor ambient: faces turned down still get light bounced off the floor.
         let hemisphere = 0.75 + 0.25 * n.z;
         let mut out = [0.0f32; 3];
-        let (_, floor_ao) = if floor_point {
-            self.lighting.sample(p.x, p.y, usize::MAX)
-        } else {
-            (1.0, 1.0)
+        // The floor point's place in the baked light map, located once for all lights.
+        let cell = floor_point.then(|| self.lighting.cell(p.x, p.y));
+        let floor_ao = match &cell {
+            Some(cell) => self.lighting.ambient_occlusion_at(cell),
+            None => 1.0,
         };
         let ao = ambient_occlusion * floor_ao;
         for k in 0..3 {
@@ -355,10 +377,9 @@ impl<'a> View<'a> {
             if ndotl <= 0.0 {
                 continue;
             }
-            let vis = if floor_point {
-                self.lighting.sample(p.x, p.y, li).0
-            } else {
-                1.0
+            let vis = match &cell {
+                Some(cell) => self.lighting.visibility_at(cell, li),
+                None => 1.0,
             };
             if vis <= 0.0 {
                 continue;

@@ -53,7 +53,13 @@ pub struct Rug {
 impl Rug {
     /// The rug's own coordinates of floor point `(x, y)`, if it lies on the rug.
     pub fn local(&self, x: f32, y: f32) -> Option<[f32; 2]> {
-        let (s, c) = self.yaw.sin_cos();
+        self.local_with_sin_cos(x, y, self.yaw.sin_cos())
+    }
+
+    /// [`Rug::local`] with `self.yaw.sin_cos()` computed once by the caller; the same result.
+    #[inline]
+    pub fn local_with_sin_cos(&self, x: f32, y: f32, sin_cos: (f32, f32)) -> Option<[f32; 2]> {
+        let (s, c) = sin_cos;
         let (dx, dy) = (x - self.centre[0], y - self.centre[1]);
         let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
         (u.abs() <= self.half[0] && v.abs() <= self.half[1]).then_some([u, v])
