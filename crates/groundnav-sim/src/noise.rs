@@ -119,6 +119,9 @@ pub fn fbm2(x: f32, y: f32, seed: u32, octaves: u32, gain: f32, footprint: f32) 
     {
         #[target_feature(enable = "avx2")]
         fn with_avx2(x: f32, y: f32, seed: u32, octaves: u32, gain: f32, footprint: f32) -> f32 {
+            if let Some(v) = fbm2_octave_lanes(x, y, seed, octaves, gain, footprint) {
+                return v;
+            }
             fbm2_with(x, y, seed, octaves, gain, footprint, |xi, yi, s| {
                 corner_hashes_avx2(xi, yi, s)
             })
@@ -130,6 +133,116 @@ pub fn fbm2(x: f32, y: f32, seed: u32, octaves: u32, gain: f32, footprint: f32) 
         }
     }
     fbm2_with(x, y, seed, octaves, gain, footprint, corner_hashes)
+}
+
+/// [`fbm2`] with up to 8 octaves' value noise computed at once, one octave per lane of an AVX2
+/// register: every lane performs the scalar code's operations in the scalar code's order (no
+/// FMA), and the octaves are then summed one by one as in [`fbm2_with`], so the result has the
+/// same bits. `None` (use the scalar loop) for more than 8 octaves, or when a noise coordinate
+/// is so large (or NaN) that the vector float-to-integer conversion would differ from Rust's
+/// saturating `as i32`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn fbm2_octave_lanes(
+    x: f32,
+    y: f32,
+    seed: u32,
+    octaves: u32,
+    gain: f32,
+    footprint: f32,
+) -> Option<f32> {
+    use std::arch::x86_64::*;
+    const LANES: usize = 8;
+    if octaves as usize > LANES {
+        return None;
+    }
+    let (mut px, mut py, mut seeds) = ([0.0f32; LANES], [0.0f32; LANES], [0u32; LANES]);
+    let mut freq = 1.0f32;
+    for o in 0..octaves {
+        let i = o as usize;
+        px[i] = x * freq + o as f32 * 17.31;
+        py[i] = y * freq - o as f32 * 9.73;
+        seeds[i] = seed.wrapping_add(o * 101).wrapping_mul(0x9e37_79b9);
+        // Far inside i32's range, where truncation cannot saturate (NaN fails too).
+        if !(px[i].abs() < 1e9 && py[i].abs() < 1e9) {
+            return None;
+        }
+        freq *= 2.0;
+    }
+    // SAFETY: the arrays hold the 8 lanes of each unaligned load.
+    let (vx, vy, vseed) = unsafe {
+        (
+            _mm256_loadu_ps(px.as_ptr()),
+            _mm256_loadu_ps(py.as_ptr()),
+            _mm256_loadu_si256(seeds.as_ptr().cast()),
+        )
+    };
+    // floor_fast, lane by lane.
+    let floor = |v: __m256| {
+        let abs = _mm256_andnot_ps(_mm256_set1_ps(-0.0), v);
+        let small = _mm256_cmp_ps::<_CMP_LT_OQ>(abs, _mm256_set1_ps(8_388_608.0));
+        let t = _mm256_cvtepi32_ps(_mm256_cvttps_epi32(v));
+        let above = _mm256_cmp_ps::<_CMP_GT_OQ>(t, v);
+        let t = _mm256_blendv_ps(t, _mm256_sub_ps(t, _mm256_set1_ps(1.0)), above);
+        _mm256_blendv_ps(v, t, small)
+    };
+    let smooth = |t: __m256| {
+        _mm256_mul_ps(
+            _mm256_mul_ps(t, t),
+            _mm256_sub_ps(_mm256_set1_ps(3.0), _mm256_mul_ps(_mm256_set1_ps(2.0), t)),
+        )
+    };
+    let (xf, yf) = (floor(vx), floor(vy));
+    let (xi, yi) = (_mm256_cvttps_epi32(xf), _mm256_cvttps_epi32(yf));
+    let (tx, ty) = (smooth(_mm256_sub_ps(vx, xf)), smooth(_mm256_sub_ps(vy, yf)));
+    let one = _mm256_set1_epi32(1);
+    let (x1, y1) = (_mm256_add_epi32(xi, one), _mm256_add_epi32(yi, one));
+    let k = |c: u32| _mm256_set1_epi32(c as i32);
+    let (hx0, hx1) = (
+        _mm256_mullo_epi32(xi, k(0x27d4_eb2d)),
+        _mm256_mullo_epi32(x1, k(0x27d4_eb2d)),
+    );
+    let (hy0, hy1) = (
+        _mm256_mullo_epi32(yi, k(0x1656_67b1)),
+        _mm256_mullo_epi32(y1, k(0x1656_67b1)),
+    );
+    let hash01 = |hx: __m256i, hy: __m256i| {
+        let mut h = _mm256_xor_si256(_mm256_xor_si256(hx, hy), vseed);
+        h = _mm256_xor_si256(h, _mm256_srli_epi32::<15>(h));
+        h = _mm256_mullo_epi32(h, k(0x2c1b_3c6d));
+        h = _mm256_xor_si256(h, _mm256_srli_epi32::<12>(h));
+        h = _mm256_mullo_epi32(h, k(0x297a_2d39));
+        h = _mm256_xor_si256(h, _mm256_srli_epi32::<15>(h));
+        _mm256_mul_ps(
+            _mm256_cvtepi32_ps(_mm256_srli_epi32::<8>(h)),
+            _mm256_set1_ps(1.0 / (1u32 << 24) as f32),
+        )
+    };
+    let (a, b) = (hash01(hx0, hy0), hash01(hx1, hy0));
+    let (c, d) = (hash01(hx0, hy1), hash01(hx1, hy1));
+    let lerp =
+        |p: __m256, q: __m256, t: __m256| _mm256_add_ps(p, _mm256_mul_ps(_mm256_sub_ps(q, p), t));
+    let n = lerp(lerp(a, b, tx), lerp(c, d, tx), ty);
+    let mut noise = [0.0f32; LANES];
+    // SAFETY: `noise` has room for the 8 lanes; the store is unaligned.
+    unsafe { _mm256_storeu_ps(noise.as_mut_ptr(), n) };
+    // The sum, octave by octave, exactly as in `fbm2_with`.
+    let mut sum = 0.0;
+    let mut norm = 0.0;
+    let mut freq = 1.0;
+    let mut amp = 1.0;
+    for &n in &noise[..octaves as usize] {
+        let resolved = (1.0 - (footprint * freq - 0.5) * 2.0).clamp(0.0, 1.0);
+        if resolved > 0.0 {
+            sum += amp * (0.5 + (n - 0.5) * resolved);
+        } else {
+            sum += amp * 0.5;
+        }
+        norm += amp;
+        freq *= 2.0;
+        amp *= gain;
+    }
+    Some(sum / norm)
 }
 
 /// [`fbm2`] with the corner hashes of each octave from `corners`.
@@ -213,12 +326,16 @@ mod tests {
                 corner_hashes(x, y, seed).map(f32::to_bits)
             );
         }
-        // And the whole fractal sum, scalar against the dispatched one.
-        for i in 0..2000 {
-            let (x, y) = (i as f32 * 0.137 - 50.0, i as f32 * -0.291 + 7.0);
+        // And the whole fractal sum (one octave per lane), scalar against the dispatched one,
+        // for every octave count up to beyond the 8 lanes, and large coordinates.
+        for i in 0..20_000 {
+            let scale = [1.0f32, 250.0, 1e5, 3e8][i % 4];
+            let x = rng.range(-1.0, 1.0) as f32 * scale;
+            let y = rng.range(-1.0, 1.0) as f32 * scale;
+            let octaves = 1 + (i % 10) as u32;
             let fp = (i % 13) as f32 * 0.01;
-            let scalar = fbm2_with(x, y, 9, 5, 0.55, fp, corner_hashes);
-            assert_eq!(fbm2(x, y, 9, 5, 0.55, fp).to_bits(), scalar.to_bits());
+            let scalar = fbm2_with(x, y, 9, octaves, 0.55, fp, corner_hashes);
+            assert_eq!(fbm2(x, y, 9, octaves, 0.55, fp).to_bits(), scalar.to_bits());
         }
     }
 
