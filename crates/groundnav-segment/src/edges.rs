@@ -179,17 +179,29 @@ dispatch_avx2! {
         sobel_row_body
 }
 
+/// The Sobel derivatives `(dx, dy)` of a 3x3 neighbourhood: the row above (left, centre,
+/// right), the centre row's left and right, and the row below.
+#[inline(always)]
+fn sobel(up: [u8; 3], mid: [u8; 2], dn: [u8; 3]) -> (i32, i32) {
+    let [a, b, c] = up.map(i32::from);
+    let [d, f] = mid.map(i32::from);
+    let [g, h, i] = dn.map(i32::from);
+    let gx = (c + 2 * f + i) - (a + 2 * d + g);
+    let gy = (g + 2 * h + i) - (a + 2 * b + c);
+    (gx, gy)
+}
+
 #[inline(always)]
 fn sobel_row_body(rows: &SobelRows, dx: &mut [i16], dy: &mut [i16], mag: &mut [i32]) {
     let (up, mid, dn) = (rows.up, rows.mid, rows.dn);
     let w = mid.len();
     // One pixel from its left, centre and right columns (indices into the rows).
     let mut pixel = |x: usize, xl: usize, xr: usize| {
-        let (a, b, c) = (up[xl] as i32, up[x] as i32, up[xr] as i32);
-        let (d, f) = (mid[xl] as i32, mid[xr] as i32);
-        let (g, hh, i) = (dn[xl] as i32, dn[x] as i32, dn[xr] as i32);
-        let gx = (c + 2 * f + i) - (a + 2 * d + g);
-        let gy = (g + 2 * hh + i) - (a + 2 * b + c);
+        let (gx, gy) = sobel(
+            [up[xl], up[x], up[xr]],
+            [mid[xl], mid[xr]],
+            [dn[xl], dn[x], dn[xr]],
+        );
         dx[x] = gx as i16;
         dy[x] = gy as i16;
         mag[x] = gx.abs() + gy.abs();
@@ -209,11 +221,7 @@ fn sobel_row_body(rows: &SobelRows, dx: &mut [i16], dy: &mut [i16], mag: &mut [i
     let (dl, dc, dr) = (&dn[..n], &dn[1..n + 1], &dn[2..n + 2]);
     let (dx, dy, mag) = (&mut dx[1..n + 1], &mut dy[1..n + 1], &mut mag[1..n + 1]);
     for x in 0..n {
-        let (a, b, c) = (ul[x] as i32, uc[x] as i32, ur[x] as i32);
-        let (d, f) = (ml[x] as i32, mr[x] as i32);
-        let (g, hh, i) = (dl[x] as i32, dc[x] as i32, dr[x] as i32);
-        let gx = (c + 2 * f + i) - (a + 2 * d + g);
-        let gy = (g + 2 * hh + i) - (a + 2 * b + c);
+        let (gx, gy) = sobel([ul[x], uc[x], ur[x]], [ml[x], mr[x]], [dl[x], dc[x], dr[x]]);
         dx[x] = gx as i16;
         dy[x] = gy as i16;
         mag[x] = gx.abs() + gy.abs();

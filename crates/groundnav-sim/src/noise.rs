@@ -227,22 +227,52 @@ fn fbm2_octave_lanes(
     // SAFETY: `noise` has room for the 8 lanes; the store is unaligned.
     unsafe { _mm256_storeu_ps(noise.as_mut_ptr(), n) };
     // The sum, octave by octave, exactly as in `fbm2_with`.
-    let mut sum = 0.0;
-    let mut norm = 0.0;
-    let mut freq = 1.0;
-    let mut amp = 1.0;
+    let mut acc = OctaveSum::new();
     for &n in &noise[..octaves as usize] {
-        let resolved = (1.0 - (footprint * freq - 0.5) * 2.0).clamp(0.0, 1.0);
-        if resolved > 0.0 {
-            sum += amp * (0.5 + (n - 0.5) * resolved);
-        } else {
-            sum += amp * 0.5;
-        }
-        norm += amp;
-        freq *= 2.0;
-        amp *= gain;
+        acc.add(footprint, gain, |_| n);
     }
-    Some(sum / norm)
+    Some(acc.value())
+}
+
+/// fbm's running sum over the octaves, one [`OctaveSum::add`] per octave in order: shared by
+/// the scalar and the 8-lane variant, so that both round every operation the same way.
+struct OctaveSum {
+    sum: f32,
+    norm: f32,
+    freq: f32,
+    amp: f32,
+}
+
+impl OctaveSum {
+    fn new() -> Self {
+        Self {
+            sum: 0.0,
+            norm: 0.0,
+            freq: 1.0,
+            amp: 1.0,
+        }
+    }
+
+    /// Adds the next octave; `noise(freq)` is its value noise in `[0, 1]` at that octave's
+    /// frequency, evaluated only when the pixel resolves part of the octave.
+    #[inline(always)]
+    fn add(&mut self, footprint: f32, gain: f32, noise: impl FnOnce(f32) -> f32) {
+        // Fraction of this octave that the pixel resolves: 1 when features span >= 2 pixels.
+        let resolved = (1.0 - (footprint * self.freq - 0.5) * 2.0).clamp(0.0, 1.0);
+        if resolved > 0.0 {
+            self.sum += self.amp * (0.5 + (noise(self.freq) - 0.5) * resolved);
+        } else {
+            self.sum += self.amp * 0.5;
+        }
+        self.norm += self.amp;
+        self.freq *= 2.0;
+        self.amp *= gain;
+    }
+
+    /// The normalised sum.
+    fn value(&self) -> f32 {
+        self.sum / self.norm
+    }
 }
 
 /// [`fbm2`] with the corner hashes of each octave from `corners`.
@@ -256,29 +286,18 @@ fn fbm2_with(
     footprint: f32,
     corners: impl Fn(i32, i32, u32) -> [f32; 4] + Copy,
 ) -> f32 {
-    let mut sum = 0.0;
-    let mut norm = 0.0;
-    let mut freq = 1.0;
-    let mut amp = 1.0;
+    let mut acc = OctaveSum::new();
     for o in 0..octaves {
-        // Fraction of this octave that the pixel resolves: 1 when features span >= 2 pixels.
-        let resolved = (1.0 - (footprint * freq - 0.5) * 2.0).clamp(0.0, 1.0);
-        if resolved > 0.0 {
-            let n = value2_with(
+        acc.add(footprint, gain, |freq| {
+            value2_with(
                 x * freq + o as f32 * 17.31,
                 y * freq - o as f32 * 9.73,
                 seed.wrapping_add(o * 101),
                 corners,
-            );
-            sum += amp * (0.5 + (n - 0.5) * resolved);
-        } else {
-            sum += amp * 0.5;
-        }
-        norm += amp;
-        freq *= 2.0;
-        amp *= gain;
+            )
+        });
     }
-    sum / norm
+    acc.value()
 }
 
 /// Antialiased line coverage: 1 inside a line of half-width `half_width` centred on 0 in `d`,

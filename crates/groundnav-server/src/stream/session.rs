@@ -628,10 +628,9 @@ impl Session {
         let next_goal = self.next_goal(world);
         if d.forced {
             // Already within the car's radius of a mapped obstacle (seen late): every motion
-            // stays too close. Drive off slowly along the motion that gets farthest from
-            // every occupied cell, if one touches none; otherwise stop.
-            // Back off first (the car has a reversible motor, and behind it lies the floor it
-            // came over), for several periods, then plan again from there.
+            // stays too close. Back off first (the car has a reversible motor, and behind it
+            // lies the floor it came over), for several periods, then plan again from there;
+            // else creep off forwards along a motion that touches nothing; else stop.
             if self.config.reverse_periods > 0
                 && let Some(answer) = self.back_off(world, plan_pose, timings)
             {
@@ -845,8 +844,12 @@ mod tests {
     use super::*;
 
     fn session() -> Session {
+        session_with(SessionConfig::default())
+    }
+
+    fn session_with(config: SessionConfig) -> Session {
         let setup = validate(&hello(), &HelloLimits::default()).unwrap();
-        Session::new(setup, SessionConfig::default()).unwrap()
+        Session::new(setup, config).unwrap()
     }
 
     fn pose(x: f64, y: f64, yaw: f64) -> Pose {
@@ -1016,8 +1019,7 @@ mod tests {
     /// the answers for up to 30 frames. The reasons, and the car centre's nearest distance to
     /// the wall's foot, metres.
     fn drive_at_a_wall(config: SessionConfig) -> (Vec<&'static str>, f64) {
-        let setup = validate(&hello(), &HelloLimits::default()).unwrap();
-        let mut s = Session::new(setup, config).unwrap();
+        let mut s = session_with(config);
         let k = *s.camera();
         let (_, v) = s.mount.floor_to_pixel(&k, 0.2, 0.0).unwrap();
         let wall = mask_from_row(&k, v.ceil() as usize);
