@@ -4,11 +4,20 @@
 //! admission slot (`workers + queue` of them): when none is free the request is refused at once
 //! with 503 and `Retry-After`, so a burst is shed instead of queued without bound and the latency
 //! of admitted requests stays bounded. An admitted job then waits for one of `workers` execution
-//! slots and runs on tokio's blocking threads.
+//! slots and runs on one of tokio's blocking threads. Both slots stay taken until the job has
+//! finished, even when the request that asked for it timed out or went away, so no more than
+//! `workers` jobs ever run.
+//!
+//! A job that starts while no other runs is moved onto rayon's global pool, and the pipeline's
+//! parallel stages spread over every core: the lowest latency for a lone car. A job that starts while others run
+//! keeps its stages on one thread of its own (a one-thread rayon pool per blocking thread): the
+//! cores are already busy, and splitting would only add overhead and make the jobs wait on each
+//! other's pieces.
 
 use crate::error::ApiError;
 use crate::metrics::Metrics;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use tokio::sync::Semaphore;
 
 /// Execution and admission slots.
@@ -16,8 +25,19 @@ use tokio::sync::Semaphore;
 pub struct CpuPool {
     execute: Arc<Semaphore>,
     admit: Arc<Semaphore>,
+    running: Arc<AtomicUsize>,
     workers: usize,
     queue: usize,
+}
+
+thread_local! {
+    /// The one-thread pool that runs this blocking thread's jobs when others run beside them
+    /// (`None` if the thread could not be started: the job then runs on the global pool).
+    static LANE: Option<rayon::ThreadPool> = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .thread_name(|_| "groundnav-lane".into())
+        .build()
+        .ok();
 }
 
 impl CpuPool {
@@ -27,6 +47,7 @@ impl CpuPool {
         Self {
             execute: Arc::new(Semaphore::new(workers)),
             admit: Arc::new(Semaphore::new(workers + queue)),
+            running: Arc::new(AtomicUsize::new(0)),
             workers,
             queue,
         }
@@ -43,25 +64,65 @@ impl CpuPool {
     }
 
     /// Runs `job` on a blocking thread, or refuses with 503 when the pool and its queue are full.
+    ///
+    /// A job that panics is answered with a 500 (`internal`); the pool goes on.
     pub async fn run<T, F>(&self, metrics: &Metrics, job: F) -> Result<T, ApiError>
     where
         F: FnOnce() -> T + Send + 'static,
         T: Send + 'static,
     {
-        let Ok(_admitted) = self.admit.clone().try_acquire_owned() else {
+        let Ok(admitted) = self.admit.clone().try_acquire_owned() else {
             metrics.count_shed();
             return Err(ApiError::overloaded());
         };
-        let _slot = self
+        let slot = self
             .execute
             .clone()
             .acquire_owned()
             .await
             .map_err(|_| ApiError::internal("the worker pool is closed"))?;
-        tokio::task::spawn_blocking(job)
-            .await
-            .map_err(|e| ApiError::internal(format!("a worker failed: {e}")))
+        let running = self.running.clone();
+        tokio::task::spawn_blocking(move || {
+            let _release = Release(running.clone(), (slot, admitted));
+            if running.fetch_add(1, Ordering::SeqCst) == 0 {
+                // On one of the global pool's own threads, so that the stages' parallel pieces
+                // are shared out by work stealing rather than injected from outside one by one.
+                rayon::scope(|_| job())
+            } else {
+                LANE.with(|lane| match lane {
+                    Some(lane) => lane.install(job),
+                    None => job(),
+                })
+            }
+        })
+        .await
+        .map_err(|e| {
+            let why = if e.is_panic() {
+                panic_message(e.into_panic().as_ref()).to_string()
+            } else {
+                "cancelled".to_string()
+            };
+            ApiError::internal(format!("a worker failed: {why}"))
+        })
     }
+}
+
+/// Gives a finished (or panicked) job's slots back and counts it out of the running jobs.
+struct Release<S>(Arc<AtomicUsize>, S);
+
+impl<S> Drop for Release<S> {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::SeqCst);
+    }
+}
+
+/// The text of a panic's payload, when it has one.
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> &str {
+    payload
+        .downcast_ref::<&str>()
+        .copied()
+        .or_else(|| payload.downcast_ref::<String>().map(String::as_str))
+        .unwrap_or("panicked")
 }
 
 #[cfg(test)]
@@ -99,5 +160,93 @@ mod tests {
         assert!(metrics.render().contains("groundnav_requests_shed_total 7"));
         // Once the burst is over, the pool admits again.
         assert!(pool.run(&metrics, || 1).await.is_ok());
+    }
+
+    /// A job that panics is a 500 naming the panic, and its slots are given back.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_panicking_job_is_an_internal_error_and_frees_its_slot() {
+        let pool = CpuPool::new(1, 0);
+        let metrics = Metrics::default();
+        let err = pool
+            .run(&metrics, || -> u32 { panic!("bad frame") })
+            .await
+            .unwrap_err();
+        assert_eq!(err.status, axum::http::StatusCode::INTERNAL_SERVER_ERROR);
+        assert!(err.message.contains("bad frame"), "{}", err.message);
+        assert_eq!(pool.run(&metrics, || 7).await.unwrap(), 7);
+    }
+
+    /// A request that goes away does not free its slots before its job ends: with one worker
+    /// and no queue, a second job is shed while the abandoned one still runs.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn an_abandoned_job_keeps_its_slot_until_it_ends() {
+        let pool = CpuPool::new(1, 0);
+        let metrics = Arc::new(Metrics::default());
+        let (started_tx, started_rx) = std::sync::mpsc::channel();
+        let (release_tx, release_rx) = std::sync::mpsc::channel::<()>();
+        let abandoned = {
+            let (pool, metrics) = (pool.clone(), metrics.clone());
+            tokio::spawn(async move {
+                pool.run(&metrics, move || {
+                    started_tx.send(()).unwrap();
+                    release_rx.recv().unwrap();
+                })
+                .await
+            })
+        };
+        tokio::task::spawn_blocking(move || started_rx.recv().unwrap())
+            .await
+            .unwrap();
+        abandoned.abort();
+        let _ = abandoned.await;
+        let shed = pool.run(&metrics, || ()).await.unwrap_err();
+        assert_eq!(shed.status, axum::http::StatusCode::SERVICE_UNAVAILABLE);
+        release_tx.send(()).unwrap();
+        // The job ends, its slots come back, and the pool admits again.
+        let mut admitted = false;
+        for _ in 0..200 {
+            if pool.run(&metrics, || ()).await.is_ok() {
+                admitted = true;
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+        assert!(admitted);
+    }
+
+    /// A lone job runs on the global pool's threads; a job that starts while another runs gets a
+    /// pool of one thread to itself.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_lone_job_spreads_and_a_job_with_company_keeps_to_one_thread() {
+        let pool = CpuPool::new(2, 0);
+        let metrics = Arc::new(Metrics::default());
+        let threads = || {
+            (
+                rayon::current_num_threads(),
+                rayon::current_thread_index().is_some(),
+            )
+        };
+        let global = rayon::current_num_threads();
+        assert_eq!(pool.run(&metrics, threads).await.unwrap(), (global, true));
+
+        let (started_tx, started_rx) = std::sync::mpsc::channel();
+        let (release_tx, release_rx) = std::sync::mpsc::channel::<()>();
+        let first = {
+            let (pool, metrics) = (pool.clone(), metrics.clone());
+            tokio::spawn(async move {
+                pool.run(&metrics, move || {
+                    started_tx.send(()).unwrap();
+                    release_rx.recv().unwrap();
+                    threads()
+                })
+                .await
+            })
+        };
+        tokio::task::spawn_blocking(move || started_rx.recv().unwrap())
+            .await
+            .unwrap();
+        assert_eq!(pool.run(&metrics, threads).await.unwrap(), (1, true));
+        release_tx.send(()).unwrap();
+        assert_eq!(first.await.unwrap().unwrap(), (global, true));
     }
 }
