@@ -7,6 +7,28 @@ fn groundnav() -> Command {
     Command::cargo_bin("groundnav").expect("the groundnav binary is built for tests")
 }
 
+/// Renders `count` simulator scenes of `seed` into `out` (a DATASET.md folder).
+fn sim_dataset(seed: u32, count: u32, out: &std::path::Path) {
+    groundnav()
+        .args(["sim", "dataset", "--seed", &seed.to_string()])
+        .args(["--count", &count.to_string(), "--out"])
+        .arg(out)
+        .assert()
+        .success();
+}
+
+/// Runs `groundnav ARGS... PATH`, requires success and parses its standard output as JSON.
+fn json_of(args: &[&str], path: &std::path::Path) -> serde_json::Value {
+    let output = groundnav().args(args).arg(path).output().unwrap();
+    assert!(
+        output.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).unwrap()
+}
+
 fn blender_dev() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/datasets/blender-dev")
 }
@@ -15,11 +37,7 @@ fn blender_dev() -> PathBuf {
 fn sim_dataset_writes_scenes_that_pass_the_check() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("ds");
-    groundnav()
-        .args(["sim", "dataset", "--seed", "21", "--count", "2", "--out"])
-        .arg(&out)
-        .assert()
-        .success();
+    sim_dataset(21, 2, &out);
     for scene in ["000", "001"] {
         for f in [
             "frame0.png",
@@ -35,17 +53,7 @@ fn sim_dataset_writes_scenes_that_pass_the_check() {
             );
         }
     }
-    let output = groundnav()
-        .args(["dataset", "check", "--json"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stdout)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let report = json_of(&["dataset", "check", "--json"], &out);
     assert_eq!(report["scenes"], 2);
     assert_eq!(report["scenes_with_problems"], 0);
     let floor = report["mean_floor_fraction"].as_f64().unwrap();
@@ -212,4 +220,26 @@ fn segment_with_the_embedded_models_finds_the_floor_of_a_validation_frame() {
     let iou = inter as f64 / union as f64;
     assert!(iou > 0.85, "IoU {iou}");
     assert!(tmp.path().join("frame0-overlay.png").is_file());
+}
+
+/// The accuracy bar, end to end: the embedded default models on the 20 simulator scenes
+/// of seed 2 (never trained on; the models were trained on seeds 1 and 3) reach a mean IoU of
+/// 0.93, and each refinement beats what it refines: the final mask beats the generic mask, which
+/// beats each single cue.
+#[test]
+fn the_default_models_reach_the_iou_bar_on_held_out_simulator_scenes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("held-out");
+    sim_dataset(2, 20, &out);
+    let report = json_of(&["eval", "--json", "--dataset"], &out);
+    assert_eq!(report["scenes"], 20);
+    let iou = report["mean_iou"].as_f64().unwrap();
+    assert!(iou >= 0.93, "mean IoU {iou}");
+    let ablation = &report["ablation_mean_iou"];
+    let generic = ablation["generic"].as_f64().unwrap();
+    assert!(iou > generic, "final {iou} against generic {generic}");
+    for cue in ["wa_only", "wb_only", "wc_only"] {
+        let single = ablation[cue].as_f64().unwrap();
+        assert!(generic > single, "generic {generic} against {cue} {single}");
+    }
 }

@@ -16,9 +16,14 @@
 //!    horizontal line too (a floor boundary seen by a level camera is never that steep);
 //!    with no inclined segment it is the horizontal line through the median lower end of
 //!    the long vertical segments (where walls and furniture meet the floor: a low, level
-//!    camera sees the wall base as a nearly horizontal line, which is not "inclined"), and
-//!    with neither the line `y = fallback_threshold_y * height` (0.5: the horizon of a level
-//!    camera).
+//!    camera sees the wall base as a nearly horizontal line, which is not "inclined"). With
+//!    neither (a bare floor before a bare wall, often a carpet, whose lines are all nearly
+//!    horizontal) it is the horizontal line through the median midpoint height of the
+//!    remaining, near-horizontal segments (less than `inclined_min_deg` from horizontal: the
+//!    wall base, skirting boards, the edges of rugs and furniture), when
+//!    `horizontal_fallback` is on (the default; the report gives no rule here, and a fixed
+//!    line at mid-height cut off the far floor of such frames), and with no segment at all
+//!    the line `y = fallback_threshold_y * height` (0.5: the horizon of a level camera).
 //! 5. The **floor polygon**: the region below the threshold line and below the lower ends of
 //!    the long vertical segments (length at least `long_vertical_px`; their lower ends are
 //!    where walls' corners, door frames and furniture legs meet the floor). Its upper
@@ -55,8 +60,16 @@ pub struct GeometryParams {
     pub long_vertical_px: f64,
     /// Steepest accepted threshold line, |dy/dx|.
     pub max_threshold_slope: f64,
+    /// With neither inclined nor long vertical segments, take the threshold line through the
+    /// median midpoint height of the near-horizontal segments (module doc, step 4).
+    #[serde(default = "horizontal_fallback_default")]
+    pub horizontal_fallback: bool,
     /// Height of the fallback threshold line, as a fraction of the image height.
     pub fallback_threshold_y: f64,
+}
+
+fn horizontal_fallback_default() -> bool {
+    true
 }
 
 impl Default for GeometryParams {
@@ -69,6 +82,7 @@ impl Default for GeometryParams {
             inclined_max_deg: 65.0,
             long_vertical_px: 70.0,
             max_threshold_slope: 1.0,
+            horizontal_fallback: true,
             fallback_threshold_y: 0.5,
         }
     }
@@ -95,7 +109,10 @@ pub enum LineSource {
     /// No inclined segments: the horizontal line through the median lower end of the long
     /// vertical segments.
     VerticalEnds,
-    /// Neither inclined nor vertical segments: the fallback horizontal line.
+    /// Neither inclined nor long vertical segments: the horizontal line through the median
+    /// midpoint height of the near-horizontal segments.
+    HorizontalMedian,
+    /// No usable segment at all: the fallback horizontal line.
     Fallback,
 }
 
@@ -234,6 +251,20 @@ pub fn geometry_cue(
     cue_from_edges(edges, superpixels, params, ws)
 }
 
+/// The median of `values` (the mean of the middle two for an even count); `None` when empty.
+fn median(mut values: Vec<f64>) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(f64::total_cmp);
+    let m = values.len() / 2;
+    Some(if values.len() % 2 == 1 {
+        values[m]
+    } else {
+        0.5 * (values[m - 1] + values[m])
+    })
+}
+
 /// The geometry cue from a precomputed edge map (steps 2–6 of the module doc).
 pub fn cue_from_edges(
     edges: EdgeMap,
@@ -267,20 +298,29 @@ pub fn cue_from_edges(
         })
         .collect();
     let mut line = threshold_line(&midpoints, h, params);
-    if line.source == LineSource::Fallback && !ends.is_empty() {
-        let mut ys: Vec<f64> = ends.iter().map(|e| e[1]).collect();
-        ys.sort_by(f64::total_cmp);
-        let m = ys.len() / 2;
-        let median = if ys.len() % 2 == 1 {
-            ys[m]
-        } else {
-            0.5 * (ys[m - 1] + ys[m])
-        };
+    if line.source == LineSource::Fallback
+        && let Some(y) = median(ends.iter().map(|e| e[1]).collect())
+    {
         line = ThresholdLine {
             slope: 0.0,
-            intercept: median,
+            intercept: y,
             source: LineSource::VerticalEnds,
         };
+    }
+    if line.source == LineSource::Fallback && params.horizontal_fallback {
+        let heights: Vec<f64> = hough
+            .segments
+            .iter()
+            .filter(|s| s.angle_from_horizontal_deg() < params.inclined_min_deg)
+            .map(|s| s.midpoint()[1])
+            .collect();
+        if let Some(y) = median(heights) {
+            line = ThresholdLine {
+                slope: 0.0,
+                intercept: y,
+                source: LineSource::HorizontalMedian,
+            };
+        }
     }
     let polygon = floor_polygon(&line, &ends, w, h);
     let inside = fill_polygon(&polygon, edges.width, edges.height);
@@ -394,19 +434,18 @@ mod tests {
         assert_eq!(wc, vec![0.0, 0.0, 0.5, 0.5]);
     }
 
-    #[test]
-    fn without_inclined_lines_the_median_vertical_end_sets_the_line() {
-        // Three vertical lines ending at y = 200, 210 and 300: the threshold line is y = 210
-        // and only the end at 300 lies below it.
+    /// A 320 x 400 edge map with `lines` drawn (pixels, end to end), one superpixel covering
+    /// it, and parameters that accept a single Hough segment.
+    fn drawn_lines(lines: &[[[i32; 2]; 2]]) -> (EdgeMap, Superpixels, GeometryParams) {
         let (w, h) = (320usize, 400usize);
         let mut e = EdgeMap {
             width: w,
             height: h,
             edges: vec![false; w * h],
         };
-        draw_line(&mut e, [50, 20], [50, 200]);
-        draw_line(&mut e, [150, 30], [150, 210]);
-        draw_line(&mut e, [250, 100], [250, 300]);
+        for &[a, b] in lines {
+            draw_line(&mut e, a, b);
+        }
         let sp = Superpixels::from_labels(w as u32, h as u32, vec![0; w * h]).unwrap();
         let params = GeometryParams {
             hough: AdaptiveHoughParams {
@@ -415,6 +454,19 @@ mod tests {
             },
             ..GeometryParams::default()
         };
+        (e, sp, params)
+    }
+
+    #[test]
+    fn without_inclined_lines_the_median_vertical_end_sets_the_line() {
+        // Three vertical lines ending at y = 200, 210 and 300: the threshold line is y = 210
+        // and only the end at 300 lies below it.
+        let lines = [
+            [[50, 20], [50, 200]],
+            [[150, 30], [150, 210]],
+            [[250, 100], [250, 300]],
+        ];
+        let (e, sp, params) = drawn_lines(&lines);
         let cue = cue_from_edges(e, &sp, &params, &mut HoughWorkspace::default()).unwrap();
         assert_eq!(cue.vertical.len(), 3);
         let l = cue.threshold_line;
@@ -423,6 +475,48 @@ mod tests {
             (0.0, 210.0, LineSource::VerticalEnds)
         );
         assert_eq!(cue.polygon[1], [250.0, 300.0]);
+    }
+
+    #[test]
+    fn with_only_near_horizontal_lines_their_median_height_sets_the_line() {
+        // A wall base at y = 120, a skirting board's top at y = 100 and a rug edge at y = 300,
+        // all level or nearly so (the rug edge rises 20 px over 200 px, under 6 degrees), and
+        // nothing inclined or vertical: the line is level through the median midpoint, y = 120,
+        // and everything below it is floor. Without the rule it is the mid-height fallback.
+        let lines = [
+            [[10, 120], [300, 120]],
+            [[20, 100], [290, 100]],
+            [[60, 310], [260, 290]],
+        ];
+        let (e, sp, params) = drawn_lines(&lines);
+        let (w, h) = (e.width, e.height);
+        let cue = cue_from_edges(e.clone(), &sp, &params, &mut HoughWorkspace::default()).unwrap();
+        assert!(cue.vertical.is_empty() && cue.inclined.is_empty());
+        assert_eq!(cue.segments.len(), 3, "{:?}", cue.segments);
+        let l = cue.threshold_line;
+        assert_eq!(l.source, LineSource::HorizontalMedian);
+        assert_eq!(l.slope, 0.0);
+        assert!((l.intercept - 120.0).abs() <= 1.0, "{l:?}");
+        let floor_rows = cue
+            .inside
+            .chunks(w)
+            .filter(|r| r.iter().all(|&i| i))
+            .count();
+        assert!(
+            (floor_rows as f64 - (h as f64 - 120.0)).abs() <= 1.0,
+            "{floor_rows}"
+        );
+
+        let off = GeometryParams {
+            horizontal_fallback: false,
+            ..params
+        };
+        let cue = cue_from_edges(e, &sp, &off, &mut HoughWorkspace::default()).unwrap();
+        let l = cue.threshold_line;
+        assert_eq!(
+            (l.slope, l.intercept, l.source),
+            (0.0, 200.0, LineSource::Fallback)
+        );
     }
 
     #[test]
