@@ -261,77 +261,75 @@ pub fn compute_features(image: &RgbImage, superpixels: &Superpixels) -> Result<F
     let raw = image.as_raw();
 
     // Pass 1 (parallel over bands of rows): colour, histograms, positions, bounding boxes,
-    // and the grey image for the Gabor bank.
+    // and the grey image for the Gabor bank. Each band of BAND rows gets its own sums, merged
+    // band after band in order, so the floating-point sums do not depend on how the bands were
+    // shared out among threads.
     let mut grey_full = Plane::zeros(w, h);
     const BAND: usize = 16;
-    let sums = grey_full
+    let band_sums: Vec<Vec<Sums>> = grey_full
         .data
         .par_chunks_mut(w * BAND)
         .enumerate()
-        .fold(
-            || (vec![Sums::default(); n], vec![[0f32; 3]; w]),
-            |(mut acc, mut hsv_row), (band, grey_rows)| {
-                let y0 = band * BAND;
-                for (dy, grey_row) in grey_rows.chunks_mut(w).enumerate() {
-                    let y = y0 + dy;
-                    let lrow = &labels[y * w..(y + 1) * w];
-                    let prow = &raw[y * w * 3..(y + 1) * w * 3];
-                    colour_row(prow, grey_row, &mut hsv_row);
-                    // Runs of one label: integer sums (colour, position, counts) and the
-                    // bounding box per run, exact as before; the HSV sums are still added
-                    // pixel by pixel in the same order, so the result is bit-identical.
-                    let mut x = 0;
-                    while x < w {
-                        let l = lrow[x];
-                        let mut x1 = x + 1;
-                        while x1 < w && lrow[x1] == l {
-                            x1 += 1;
-                        }
-                        let s = &mut acc[l as usize];
-                        let mut rgb = [0u32; 3];
-                        let mut hs = s.hsv;
-                        for xx in x..x1 {
-                            let (r, g, b) = (prow[3 * xx], prow[3 * xx + 1], prow[3 * xx + 2]);
-                            let gv = grey_row[xx];
-                            rgb[0] += r as u32;
-                            rgb[1] += g as u32;
-                            rgb[2] += b as u32;
-                            let hv = hsv_row[xx];
-                            hs[0] += hv[0] as f64;
-                            hs[1] += hv[1] as f64;
-                            hs[2] += hv[2] as f64;
-                            s.hist5[((gv * 5.0) as usize).min(4)] += 1;
-                            s.hist3[((gv * 3.0) as usize).min(2)] += 1;
-                        }
-                        s.hsv = hs;
-                        for (sum, v) in s.rgb.iter_mut().zip(rgb) {
-                            *sum += v as f64;
-                        }
-                        let n = (x1 - x) as u64;
-                        // x + (x + 1) + ... + (x1 - 1), an integer.
-                        s.xy[0] += ((x + x1 - 1) as u64 * n / 2) as f64;
-                        s.xy[1] += (y as u64 * n) as f64;
-                        s.count += n as u32;
-                        let (xu, yu) = (x as u32, y as u32);
-                        s.min = [s.min[0].min(xu), s.min[1].min(yu)];
-                        s.max = [s.max[0].max(x1 as u32 - 1), s.max[1].max(yu)];
-                        s.first = s.first.min((y * w + x) as u32);
-                        x = x1;
+        .map(|(band, grey_rows)| {
+            let mut acc = vec![Sums::default(); n];
+            let mut hsv_row = vec![[0f32; 3]; w];
+            let y0 = band * BAND;
+            for (dy, grey_row) in grey_rows.chunks_mut(w).enumerate() {
+                let y = y0 + dy;
+                let lrow = &labels[y * w..(y + 1) * w];
+                let prow = &raw[y * w * 3..(y + 1) * w * 3];
+                colour_row(prow, grey_row, &mut hsv_row);
+                // Runs of one label: integer sums (colour, position, counts) and the
+                // bounding box per run, exact as before; the HSV sums are still added
+                // pixel by pixel in the same order, so the result is bit-identical.
+                let mut x = 0;
+                while x < w {
+                    let l = lrow[x];
+                    let mut x1 = x + 1;
+                    while x1 < w && lrow[x1] == l {
+                        x1 += 1;
                     }
+                    let s = &mut acc[l as usize];
+                    let mut rgb = [0u32; 3];
+                    let mut hs = s.hsv;
+                    for xx in x..x1 {
+                        let (r, g, b) = (prow[3 * xx], prow[3 * xx + 1], prow[3 * xx + 2]);
+                        let gv = grey_row[xx];
+                        rgb[0] += r as u32;
+                        rgb[1] += g as u32;
+                        rgb[2] += b as u32;
+                        let hv = hsv_row[xx];
+                        hs[0] += hv[0] as f64;
+                        hs[1] += hv[1] as f64;
+                        hs[2] += hv[2] as f64;
+                        s.hist5[((gv * 5.0) as usize).min(4)] += 1;
+                        s.hist3[((gv * 3.0) as usize).min(2)] += 1;
+                    }
+                    s.hsv = hs;
+                    for (sum, v) in s.rgb.iter_mut().zip(rgb) {
+                        *sum += v as f64;
+                    }
+                    let n = (x1 - x) as u64;
+                    // x + (x + 1) + ... + (x1 - 1), an integer.
+                    s.xy[0] += ((x + x1 - 1) as u64 * n / 2) as f64;
+                    s.xy[1] += (y as u64 * n) as f64;
+                    s.count += n as u32;
+                    let (xu, yu) = (x as u32, y as u32);
+                    s.min = [s.min[0].min(xu), s.min[1].min(yu)];
+                    s.max = [s.max[0].max(x1 as u32 - 1), s.max[1].max(yu)];
+                    s.first = s.first.min((y * w + x) as u32);
+                    x = x1;
                 }
-                (acc, hsv_row)
-            },
-        )
-        .map(|(acc, _)| acc)
-        .reduce(
-            || vec![Sums::default(); n],
-            |mut a, b| {
-                for (x, y) in a.iter_mut().zip(&b) {
-                    x.merge(y);
-                }
-                a
-            },
-        );
+            }
+            acc
+        })
+        .collect();
+    let mut sums = vec![Sums::default(); n];
+    for band in &band_sums {
+        for (total, part) in sums.iter_mut().zip(band) {
+            total.merge(part);
+        }
+    }
 
     let percentiles = position_percentiles(w, h, labels, &sums);
     let gabor = gabor_means(&grey_full, superpixels, &sums);
@@ -479,11 +477,14 @@ fn gabor_means(grey_full: &Plane, sp: &Superpixels, sums: &[Sums]) -> Vec<[f32; 
         }
         v
     };
-    let (acc, counts) = (0..hh)
+    // Sums per band of BAND rows, merged in band order: the result does not depend on how
+    // the bands were shared out among threads.
+    const BAND: usize = 16;
+    let bands: Vec<(Vec<[f32; 12]>, Vec<u32>)> = (0..hh.div_ceil(BAND))
         .into_par_iter()
-        .fold(
-            || (vec![[0f32; 12]; n], vec![0u32; n]),
-            |(mut acc, mut counts), y| {
+        .map(|band| {
+            let (mut acc, mut counts) = (vec![[0f32; 12]; n], vec![0u32; n]);
+            for y in band * BAND..((band + 1) * BAND).min(hh) {
                 for x in 0..hw {
                     let l = labels[2 * y * full_w + 2 * x] as usize;
                     let v = sample(x, y);
@@ -492,21 +493,19 @@ fn gabor_means(grey_full: &Plane, sp: &Superpixels, sums: &[Sums]) -> Vec<[f32; 
                     }
                     counts[l] += 1;
                 }
-                (acc, counts)
-            },
-        )
-        .reduce(
-            || (vec![[0f32; 12]; n], vec![0u32; n]),
-            |(mut a, mut ca), (b, cb)| {
-                for i in 0..n {
-                    for k in 0..12 {
-                        a[i][k] += b[i][k];
-                    }
-                    ca[i] += cb[i];
-                }
-                (a, ca)
-            },
-        );
+            }
+            (acc, counts)
+        })
+        .collect();
+    let (mut acc, mut counts) = (vec![[0f32; 12]; n], vec![0u32; n]);
+    for (band_acc, band_counts) in &bands {
+        for i in 0..n {
+            for k in 0..12 {
+                acc[i][k] += band_acc[i][k];
+            }
+            counts[i] += band_counts[i];
+        }
+    }
     acc.into_iter()
         .zip(counts)
         .zip(sums)
@@ -693,6 +692,40 @@ mod tests {
                 assert!(close(r[index::GABOR_MAX], g[best] as f64, 1e-7));
             }
         }
+    }
+
+    /// The features are the same bits whatever the number of threads: the per-band sums are
+    /// merged in a fixed order. A noisy 320 x 240 frame with 4 x 3 square superpixels, on one
+    /// thread and on three.
+    #[test]
+    fn features_do_not_depend_on_the_number_of_threads() {
+        let (w, h) = (320u32, 240u32);
+        let mut state = 12345u32;
+        let img = RgbImage::from_fn(w, h, |x, y| {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            let noise = (state >> 24) as u8 / 4;
+            Rgb([
+                (x / 2) as u8 / 2 + noise,
+                (y / 2) as u8 + noise,
+                ((x + y) / 4) as u8 + noise,
+            ])
+        });
+        let labels = (0..w * h)
+            .map(|i| (i % w) / 80 + 4 * ((i / w) / 80))
+            .collect();
+        let sp = Superpixels::from_labels(w, h, labels).unwrap();
+        let on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| compute_features(&img, &sp).unwrap())
+        };
+        let bits =
+            |f: &Features| -> Vec<u32> { f.rows().iter().flatten().map(|v| v.to_bits()).collect() };
+        let one = on(1);
+        assert_eq!(one.len(), 12);
+        assert_eq!(bits(&one), bits(&on(3)));
     }
 
     #[test]
