@@ -6,6 +6,7 @@
 //! - [`texture`]: the structure tensor measure of texture.
 //! - [`triangulation`]: depth from flow with a known motion, validity and confidence.
 //! - [`floor_geometry`]: inverse perspective, the flat-floor flow prior, floor-boundary distances.
+//! - [`photometric`]: the warped photometric residual of a flow.
 //! - [`pair`]: the whole depth computation for one frame pair.
 //! - [`eval`]: depth metrics against ground truth.
 //! - [`mapping`]: occupancy grids from frames, fused over poses with bounded log-odds.
@@ -18,6 +19,7 @@ pub mod flow;
 pub mod mapping;
 pub mod motion;
 pub mod pair;
+pub mod photometric;
 pub mod pictures;
 pub mod plane;
 pub mod texture;

@@ -10,7 +10,7 @@ use crate::flow::{
 };
 use crate::motion::CameraMotion;
 use crate::plane::Plane;
-use crate::triangulation::{DepthError, DepthMap, TriangulationParams, triangulate};
+use crate::triangulation::{DepthError, DepthMap, TriangulationParams, triangulate_checked};
 use groundnav_core::camera::{CameraMount, Intrinsics};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -166,10 +166,10 @@ pub fn depth_from_pair(input: &PairInput, opts: &PairOptions) -> Result<PairResu
         ),
     };
     let (forward, backward) = (forward?, backward?);
-    let depth = triangulate(
+    let depth = triangulate_checked(
         k,
         &input.motion,
-        input.frame0,
+        (input.frame0, input.frame1),
         &forward,
         Some(&backward),
         &opts.triangulation,

@@ -12,6 +12,7 @@
 
 use crate::flow::FlowField;
 use crate::motion::CameraMotion;
+use crate::photometric;
 use crate::plane::Plane;
 use crate::texture;
 use groundnav_core::camera::Intrinsics;
@@ -44,6 +45,24 @@ pub struct TriangulationParams {
     pub min_depth_m: f32,
     /// See `min_depth_m`, metres.
     pub max_depth_m: f32,
+    /// Apply the photometric tests of [`triangulate_checked`] (ignored by [`triangulate`],
+    /// which does not see the second frame). Off by default: see [`Default`].
+    pub photometric_check: bool,
+    /// Pixels whose window-averaged warped residual `|frame0(x) - frame1(x + flow(x))|` exceeds
+    /// this are invalid ([`Validity::Photometric`]), grey levels (0-255 scale): a flow that
+    /// does not carry the first frame's window onto the second (e.g. a wall pixel that a wrong
+    /// floor label put on the floor plane, beyond the wall, where the flow could not recover).
+    pub max_photometric_residual: f32,
+    /// When set, pixels whose match is not distinct along the epipolar line are invalid
+    /// ([`Validity::Ambiguous`]): the window residual must grow by at least this much when the
+    /// match moves by `photometric_shift_px` either way along the line, grey levels. Such
+    /// pixels' flow, and depth, is the prior's rather than the frames'. Off by default: on the
+    /// simulator's weakly textured frames it leaves only 5-14% of the pixels valid.
+    pub min_photometric_margin: Option<f32>,
+    /// The shift of the distinctness test, pixels.
+    pub photometric_shift_px: f32,
+    /// Radius of the residual's averaging window (side `2 r + 1`), pixels.
+    pub photometric_radius: usize,
 }
 
 impl Default for TriangulationParams {
@@ -52,6 +71,17 @@ impl Default for TriangulationParams {
     /// forward–backward thresholds whose AbsRel stays within 10% of that of the earlier,
     /// stricter defaults (texture 0.1, forward–backward 1.5 px: coverage 0.547, AbsRel 0.047;
     /// these: coverage 0.618, AbsRel 0.050 on the simulator pairs).
+    ///
+    /// The photometric residual bar (10 grey levels over 7x7 windows) was chosen on simulator
+    /// pairs only, with the floor segmentation's masks as the prior (seeds 11 and 12, 20 and 40
+    /// scenes, swept with `--example photometric_sweep`): the strictest of 3, 4, 5, 6, 8, 10,
+    /// 12 and 20 that keeps at least 95% of the unchecked coverage on each set (seed 11:
+    /// coverage 0.563 to 0.546, AbsRel 0.121 to 0.116; seed 12: 0.562 to 0.539, 0.196 to
+    /// 0.190). The check is nevertheless off (`photometric_check: false`): on blender-dev it
+    /// takes the coverage from 0.525 to 0.478, below issue #4's bar of 0.5, and on the
+    /// simulator report sets it gains little AbsRel (seed 2: 0.114 to 0.113). The frames'
+    /// texture is too weak for the residual to tell a wrong prior from the right one: most
+    /// wrongly placed pixels are untextured walls whose flow is the prior's.
     fn default() -> Self {
         Self {
             min_disparity_px: 2.0,
@@ -62,6 +92,11 @@ impl Default for TriangulationParams {
             max_epipolar_error_px: 1.5,
             min_depth_m: 0.05,
             max_depth_m: 20.0,
+            photometric_check: false,
+            max_photometric_residual: 10.0,
+            min_photometric_margin: None,
+            photometric_shift_px: 2.0,
+            photometric_radius: 3,
         }
     }
 }
@@ -83,6 +118,12 @@ pub enum Validity {
     SmallDisparity,
     /// The depth is negative or outside the accepted range.
     OutOfRange,
+    /// The second frame, sampled at the match, does not reproduce the first frame's window
+    /// ([`TriangulationParams::max_photometric_residual`]).
+    Photometric,
+    /// The frames cannot tell the match from its neighbours along the epipolar line
+    /// ([`TriangulationParams::min_photometric_margin`]).
+    Ambiguous,
 }
 
 /// Per-pixel depth with its validity and confidence.
@@ -119,7 +160,8 @@ impl DepthMap {
 
     /// Confidence at `(x, y)` in `[0, 1]` (0 where invalid): the product of
     /// `exp(-2 (fb / max_fb)^2)` (forward–backward agreement), `λ / (λ + min_texture)` (texture)
-    /// and `d / (d + min_disparity)` (parallax).
+    /// and `d / (d + min_disparity)` (parallax), and from [`triangulate_checked`] the photometric
+    /// terms (see there).
     pub fn confidence(&self, x: usize, y: usize) -> f32 {
         self.confidence[y * self.width + x]
     }
@@ -148,6 +190,100 @@ impl DepthMap {
             image::Luma([mm.clamp(0.0, 65535.0) as u16])
         })
     }
+}
+
+/// [`triangulate`], then the photometric tests of [`TriangulationParams`] (when
+/// `photometric_check` is set): valid pixels whose window residual `r` exceeds
+/// `max_photometric_residual` become [`Validity::Photometric`], and with
+/// `min_photometric_margin` those whose match is not distinct along the epipolar line
+/// [`Validity::Ambiguous`]. The confidence of the others is multiplied by
+/// `1 / (1 + (r / max_photometric_residual)²)` (and by `m / (m + min_photometric_margin)`, `m`
+/// the margin, with the distinctness test).
+pub fn triangulate_checked(
+    k: &Intrinsics,
+    motion: &CameraMotion,
+    frames: (&Plane, &Plane),
+    forward: &FlowField,
+    backward: Option<&FlowField>,
+    params: &TriangulationParams,
+) -> Result<DepthMap, DepthError> {
+    let (frame0, frame1) = frames;
+    let mut depth = triangulate(k, motion, frame0, forward, backward, params)?;
+    if !params.photometric_check {
+        return Ok(depth);
+    }
+    let (w, h) = (frame0.width(), frame0.height());
+    check_size("the second frame", frame1.width(), frame1.height(), w, h)?;
+    let (residual, margin) = match params.min_photometric_margin {
+        Some(_) => {
+            let dirs = epipolar_directions(k, motion, w, h);
+            let d = photometric::distinctness(
+                frame0,
+                frame1,
+                forward,
+                &dirs,
+                params.photometric_shift_px,
+                params.photometric_radius,
+            );
+            (d.residual, Some(d.margin))
+        }
+        None => (
+            photometric::window_residual(frame0, frame1, forward, params.photometric_radius),
+            None,
+        ),
+    };
+    let max_r = params.max_photometric_residual.max(1e-6);
+    for (i, v) in depth.validity.iter_mut().enumerate() {
+        if *v != Validity::Valid {
+            continue;
+        }
+        let r = residual.data()[i];
+        // NaN (unmeasurable) fails both tests.
+        if r.is_nan() || r > params.max_photometric_residual {
+            *v = Validity::Photometric;
+            depth.confidence[i] = 0.0;
+            continue;
+        }
+        depth.confidence[i] /= 1.0 + (r / max_r).powi(2);
+        if let (Some(min_m), Some(margin)) = (params.min_photometric_margin, &margin) {
+            let m = margin.data()[i];
+            if m.is_nan() || m < min_m {
+                *v = Validity::Ambiguous;
+                depth.confidence[i] = 0.0;
+            } else {
+                depth.confidence[i] *= m / (m + min_m.max(1e-6));
+            }
+        }
+    }
+    Ok(depth)
+}
+
+/// The unit direction, per pixel of the first frame, in which its match moves in the second
+/// as its depth decreases (the epipolar line's direction), from the image of the pixel's ray
+/// at infinity to its image at 1 m; `[1, 0]` where either does not project.
+pub fn epipolar_directions(
+    k: &Intrinsics,
+    motion: &CameraMotion,
+    w: usize,
+    h: usize,
+) -> Vec<[f32; 2]> {
+    let mut dirs = vec![[1f32, 0.0]; w * h];
+    dirs.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (x, e) in row.iter_mut().enumerate() {
+            let (u, v) = (x as f64, y as f64);
+            if let (Some(inf), Some(near)) = (
+                motion.reproject_at_infinity(k, u, v),
+                motion.reproject(k, u, v, 1.0),
+            ) {
+                let (dx, dy) = (near.0 - inf.0, near.1 - inf.1);
+                let n = dx.hypot(dy);
+                if n > 1e-9 {
+                    *e = [(dx / n) as f32, (dy / n) as f32];
+                }
+            }
+        }
+    });
+    dirs
 }
 
 /// Why depth cannot be computed.
@@ -305,4 +441,24 @@ pub fn triangulate(
         confidence,
         validity,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_move_to_the_right_moves_matches_left_and_a_move_forward_moves_them_outwards() {
+        let k = Intrinsics::raspberry_pi_640x480().scaled_to(64, 48);
+        let right = epipolar_directions(&k, &CameraMotion::translation([0.1, 0.0, 0.0]), 64, 48);
+        for e in &right {
+            assert!((e[0] + 1.0).abs() < 1e-6 && e[1].abs() < 1e-6, "{e:?}");
+        }
+        // Forward: away from the principal point (the epipole).
+        let fwd = epipolar_directions(&k, &CameraMotion::translation([0.0, 0.0, 0.1]), 64, 48);
+        let e = fwd[5 * 64 + 60];
+        let (dx, dy) = (60.0 - k.cx, 5.0 - k.cy);
+        let n = (dx * dx + dy * dy).sqrt();
+        assert!((e[0] as f64 - dx / n).abs() < 1e-5 && (e[1] as f64 - dy / n).abs() < 1e-5);
+    }
 }
