@@ -2,12 +2,12 @@
 //! (`min_photometric_margin`, `max_photometric_residual`): for choosing them on simulator data.
 //!
 //! `cargo run --release -p groundnav-depth --example photometric_sweep -- DATASET [MASKS]
-//! [margin residual shift ...]`: `MASKS` is a folder of predicted floor masks `MASKS/<scene>/frame0.png`
-//! (as written by `groundnav segment --out MASKS/<scene>`) used for the prior instead of the
-//! scene's true `floor0.png` (`-` for the true mask); then quadruples of `min_photometric_margin
-//! max_photometric_residual photometric_shift_px` values to try (grey levels or `off`,
-//! grey levels, pixels, pixels). Without the photometric check and
-//! with it at the default thresholds are always tried.
+//! [margin residual shift radius ...]`: `MASKS` is a folder of predicted floor masks
+//! `MASKS/<scene>/frame0.png` (as written by `groundnav segment --out MASKS/<scene>`) used for
+//! the prior instead of the scene's true `floor0.png` (`-` for the true mask); then
+//! quadruples of `min_photometric_margin max_photometric_residual photometric_shift_px
+//! photometric_radius` to try (grey levels or `off`, grey levels, pixels, pixels). Without the
+//! photometric check and with it at the default thresholds are always tried.
 
 use groundnav_core::dataset::Dataset;
 use groundnav_depth::eval::{DepthSums, PriorMode, evaluate_scene_with_prior_mask, score_pair};
@@ -21,7 +21,7 @@ use std::path::Path;
 
 fn main() -> Result<(), Box<dyn Error>> {
     let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: photometric_sweep DATASET [MASKS|-] [margin residual shift ...]";
+    let usage = "usage: photometric_sweep DATASET [MASKS|-] [margin residual shift radius ...]";
     let dir = args.get(1).ok_or(usage)?;
     let masks = args.get(2).filter(|m| m.as_str() != "-");
     let checked = TriangulationParams {
