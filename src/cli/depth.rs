@@ -39,6 +39,10 @@ pub struct DepthArgs {
     /// columns.json.
     #[arg(long)]
     pub out: PathBuf,
+    /// Also mark pixels invalid whose warped photometric residual (7x7 mean) exceeds 10 grey
+    /// levels (off by default).
+    #[arg(long)]
+    pub photometric_check: bool,
     /// Print the floor-boundary distances per column as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -119,7 +123,9 @@ pub fn run(args: DepthArgs) -> anyhow::Result<ExitCode> {
         floor: mask.as_ref(),
     };
     let t = std::time::Instant::now();
-    let result = depth_from_pair(&input, &PairOptions::default())?;
+    let mut opts = PairOptions::default();
+    opts.triangulation.photometric_check = args.photometric_check;
+    let result = depth_from_pair(&input, &opts)?;
     let elapsed = t.elapsed();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;

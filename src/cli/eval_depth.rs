@@ -34,6 +34,10 @@ pub struct EvalDepthArgs {
     /// The prior flow.
     #[arg(long, value_enum, default_value = "mask")]
     pub prior: PriorArg,
+    /// Also mark pixels invalid whose warped photometric residual (7x7 mean) exceeds 10 grey
+    /// levels (off by default: README.md has what it does on each set).
+    #[arg(long)]
+    pub photometric_check: bool,
     /// Print the metrics as JSON.
     #[arg(long)]
     pub json: bool,
@@ -55,7 +59,8 @@ pub fn run(args: EvalDepthArgs) -> anyhow::Result<ExitCode> {
         )?),
         _ => None,
     };
-    let opts = PairOptions::default();
+    let mut opts = PairOptions::default();
+    opts.triangulation.photometric_check = args.photometric_check;
     let mut total = DepthSums::default();
     let mut scenes = Vec::new();
     for scene in ds.scenes() {
