@@ -236,6 +236,11 @@ fn colour_row_body(rgb: &[u8], grey_out: &mut [f32], hsv_out: &mut [[f32; 3]]) {
     }
 }
 
+/// Rows per band of the parallel passes. Each band gets its own sums, and the bands are merged
+/// one after another in order, so the floating-point sums do not depend on how the bands were
+/// shared out among threads.
+const BAND: usize = 16;
+
 /// Computes the 41 features (module table) of every superpixel of `image`.
 pub fn compute_features(image: &RgbImage, superpixels: &Superpixels) -> Result<Features> {
     let (w, h) = (image.width() as usize, image.height() as usize);
@@ -260,12 +265,9 @@ pub fn compute_features(image: &RgbImage, superpixels: &Superpixels) -> Result<F
     let labels = superpixels.labels();
     let raw = image.as_raw();
 
-    // Pass 1 (parallel over bands of rows): colour, histograms, positions, bounding boxes,
-    // and the grey image for the Gabor bank. Each band of BAND rows gets its own sums, merged
-    // band after band in order, so the floating-point sums do not depend on how the bands were
-    // shared out among threads.
+    // Pass 1 (parallel over bands of BAND rows): colour, histograms, positions, bounding
+    // boxes, and the grey image for the Gabor bank.
     let mut grey_full = Plane::zeros(w, h);
-    const BAND: usize = 16;
     let band_sums: Vec<Vec<Sums>> = grey_full
         .data
         .par_chunks_mut(w * BAND)
@@ -280,8 +282,7 @@ pub fn compute_features(image: &RgbImage, superpixels: &Superpixels) -> Result<F
                 let prow = &raw[y * w * 3..(y + 1) * w * 3];
                 colour_row(prow, grey_row, &mut hsv_row);
                 // Runs of one label: integer sums (colour, position, counts) and the
-                // bounding box per run, exact as before; the HSV sums are still added
-                // pixel by pixel in the same order, so the result is bit-identical.
+                // bounding box per run; the HSV sums are added pixel by pixel.
                 let mut x = 0;
                 while x < w {
                     let l = lrow[x];
@@ -477,9 +478,6 @@ fn gabor_means(grey_full: &Plane, sp: &Superpixels, sums: &[Sums]) -> Vec<[f32; 
         }
         v
     };
-    // Sums per band of BAND rows, merged in band order: the result does not depend on how
-    // the bands were shared out among threads.
-    const BAND: usize = 16;
     let bands: Vec<(Vec<[f32; 12]>, Vec<u32>)> = (0..hh.div_ceil(BAND))
         .into_par_iter()
         .map(|band| {

@@ -17,7 +17,6 @@
 use crate::error::ApiError;
 use crate::metrics::Metrics;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use tokio::sync::Semaphore;
 
 /// Execution and admission slots.
@@ -25,7 +24,6 @@ use tokio::sync::Semaphore;
 pub struct CpuPool {
     execute: Arc<Semaphore>,
     admit: Arc<Semaphore>,
-    running: Arc<AtomicUsize>,
     workers: usize,
     queue: usize,
 }
@@ -47,7 +45,6 @@ impl CpuPool {
         Self {
             execute: Arc::new(Semaphore::new(workers)),
             admit: Arc::new(Semaphore::new(workers + queue)),
-            running: Arc::new(AtomicUsize::new(0)),
             workers,
             queue,
         }
@@ -81,10 +78,12 @@ impl CpuPool {
             .acquire_owned()
             .await
             .map_err(|_| ApiError::internal("the worker pool is closed"))?;
-        let running = self.running.clone();
+        let (execute, workers) = (self.execute.clone(), self.workers);
         tokio::task::spawn_blocking(move || {
-            let _release = Release(running.clone(), (slot, admitted));
-            if running.fetch_add(1, Ordering::SeqCst) == 0 {
+            // Held until the job ends or unwinds.
+            let _slots = (slot, admitted);
+            // Only this job holds an execution slot: it runs alone.
+            if execute.available_permits() + 1 >= workers {
                 // On one of the global pool's own threads, so that the stages' parallel pieces
                 // are shared out by work stealing rather than injected from outside one by one.
                 rayon::scope(|_| job())
@@ -104,15 +103,6 @@ impl CpuPool {
             };
             ApiError::internal(format!("a worker failed: {why}"))
         })
-    }
-}
-
-/// Gives a finished (or panicked) job's slots back and counts it out of the running jobs.
-struct Release<S>(Arc<AtomicUsize>, S);
-
-impl<S> Drop for Release<S> {
-    fn drop(&mut self) {
-        self.0.fetch_sub(1, Ordering::SeqCst);
     }
 }
 
