@@ -7,6 +7,7 @@ use groundnav_core::image_io::{DecodeLimits, read_file};
 use groundnav_segment::models::Models;
 use groundnav_segment::overlay::{draw_line, tint_mask};
 use groundnav_segment::pipeline::{FusionSource, PipelineParams, Segmenter, UnaryModel};
+use groundnav_segment::threshold::ThresholdRule;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -50,6 +51,13 @@ pub struct PipelineArgs {
     /// Smoothness scale k of the cut's pairwise term (default: the pipeline's, 800).
     #[arg(long)]
     pub cut_k: Option<f64>,
+    /// Set the generic mask's threshold per frame by Otsu's rule on the fused scores, within
+    /// `--threshold-max-shift` of the fusion's threshold.
+    #[arg(long)]
+    pub adaptive_threshold: bool,
+    /// With `--adaptive-threshold`: the largest shift from the fusion's threshold (0 to 1).
+    #[arg(long, default_value_t = 0.15)]
+    pub threshold_max_shift: f32,
 }
 
 impl PipelineArgs {
@@ -66,6 +74,13 @@ impl PipelineArgs {
                 bail!("--cut-k must be a positive number, not {k}");
             }
             params.cut.k = k;
+        }
+        if self.adaptive_threshold {
+            let max_shift = self.threshold_max_shift;
+            if !(max_shift.is_finite() && (0.0..=1.0).contains(&max_shift)) {
+                bail!("--threshold-max-shift must be between 0 and 1, not {max_shift}");
+            }
+            params.threshold_rule = ThresholdRule::Otsu { max_shift };
         }
         Ok(params)
     }

@@ -9,7 +9,8 @@
 //! - [`edges`], [`hough`], [`polygon`], [`geometry`]: the line-geometry cue Wc (Canny,
 //!   probabilistic Hough, vertical / inclined segments, the floor polygon).
 //!
-//! - [`pipeline`]: the whole segmentation (cues, fusion, GMM + graph cut), with [`models`]
+//! - [`pipeline`]: the whole segmentation (cues, fusion with a fixed or per-frame
+//!   [`threshold`], GMM + graph cut), with [`models`]
 //!   holding the trained SVM and KDE, [`training`] building them from DATASET.md scenes,
 //!   ([`labelme`]: LabelMe JSON polygon annotations as training labels),
 //!   and [`metrics`] scoring masks (IoU, precision, recall, boundary F).
@@ -52,6 +53,7 @@ pub mod plane;
 pub mod polygon;
 mod simd;
 pub mod superpixels;
+pub mod threshold;
 pub mod training;
 
 pub use error::{Result, SegmentError};

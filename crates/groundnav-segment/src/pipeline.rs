@@ -76,6 +76,7 @@ use crate::hough::HoughWorkspace;
 use crate::models::{Models, position_cue};
 use crate::simd::dispatch_avx2;
 use crate::superpixels::{SlicParams, Superpixels, slic};
+use crate::threshold::ThresholdRule;
 use groundnav_learn::{Gmm, GmmParams};
 use groundnav_maxflow::{GridGraph, Quantizer};
 use image::RgbImage;
@@ -190,6 +191,9 @@ pub struct PipelineParams {
     /// Fixed or learned fusion weights.
     #[serde(default)]
     pub fusion_source: FusionSource,
+    /// The generic mask's threshold: the fusion's, or set per frame ([`crate::threshold`]).
+    #[serde(default)]
+    pub threshold_rule: ThresholdRule,
     /// GMM + cut refinement.
     pub cut: CutParams,
 }
@@ -202,6 +206,7 @@ impl Default for PipelineParams {
             geometry: GeometryParams::default(),
             fusion: FusionParams::default(),
             fusion_source: FusionSource::default(),
+            threshold_rule: ThresholdRule::default(),
             cut: CutParams::default(),
         }
     }
@@ -266,6 +271,8 @@ pub struct Segmentation {
     pub wc: Vec<f32>,
     /// Fused score per superpixel.
     pub fused: Vec<f32>,
+    /// The threshold the generic mask used on this frame (see [`ThresholdRule`]).
+    pub threshold: f32,
     /// Generic mask (working size).
     pub generic_mask: Vec<bool>,
     /// Floor mask after each cut (working size).
@@ -427,7 +434,11 @@ impl Segmenter {
         let fused: Vec<f32> = (0..sp.count())
             .map(|l| f.a * wa[l] + f.b * wb[l] + f.c * geometry.wc[l])
             .collect();
-        let sp_floor: Vec<bool> = fused.iter().map(|&s| s > f.threshold).collect();
+        let threshold = self
+            .params
+            .threshold_rule
+            .threshold(f.threshold, &fused, &sp.sizes());
+        let sp_floor: Vec<bool> = fused.iter().map(|&s| s > threshold).collect();
         let mut generic_mask: Vec<bool> =
             sp.labels().iter().map(|&l| sp_floor[l as usize]).collect();
         if !generic_mask.iter().any(|&m| m) {
@@ -485,6 +496,7 @@ impl Segmenter {
             wb,
             wc: geometry.wc.clone(),
             fused,
+            threshold,
             generic_mask,
             cut_masks,
             rounds,

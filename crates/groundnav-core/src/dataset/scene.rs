@@ -60,21 +60,37 @@ pub struct Dataset {
 impl Dataset {
     /// Opens a dataset: lists the scene folders under `dir/scenes`, sorted by name. Nothing is
     /// read until a scene's file is asked for.
+    ///
+    /// Files beside the scene folders are ignored, but a link under `scenes/` that leads nowhere
+    /// and a `scenes/` folder with no scene in it are errors: an evaluation over no scenes, or
+    /// over fewer than the user linked, would otherwise report a result for data it never read.
     pub fn open(dir: &Path) -> Result<Self, DatasetError> {
-        let scenes_dir = dir.join("scenes");
-        let entries = std::fs::read_dir(&scenes_dir).map_err(|e| DatasetError::NotADataset {
+        let not_a_dataset = |reason: String| DatasetError::NotADataset {
             path: dir.display().to_string(),
-            reason: format!("cannot list {}: {e}", scenes_dir.display()),
-        })?;
+            reason,
+        };
+        let scenes_dir = dir.join("scenes");
+        let entries = std::fs::read_dir(&scenes_dir)
+            .map_err(|e| not_a_dataset(format!("cannot list {}: {e}", scenes_dir.display())))?;
         let mut scenes = Vec::new();
         for entry in entries {
-            let entry = entry.map_err(|e| DatasetError::NotADataset {
-                path: dir.display().to_string(),
-                reason: e.to_string(),
-            })?;
-            if entry.path().is_dir() {
-                scenes.push(Scene::at(&entry.path()));
+            let entry = entry.map_err(|e| not_a_dataset(e.to_string()))?;
+            let path = entry.path();
+            if path.is_dir() {
+                scenes.push(Scene::at(&path));
+            } else if !path.exists() {
+                // `exists` follows links: only a dangling link gets here.
+                return Err(not_a_dataset(format!(
+                    "{} is a link to nothing",
+                    path.display()
+                )));
             }
+        }
+        if scenes.is_empty() {
+            return Err(not_a_dataset(format!(
+                "{} holds no scene folders",
+                scenes_dir.display()
+            )));
         }
         scenes.sort_by(|a, b| a.name.cmp(&b.name));
         Ok(Self {

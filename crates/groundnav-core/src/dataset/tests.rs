@@ -98,6 +98,29 @@ fn not_a_dataset_says_so() {
 }
 
 #[test]
+fn a_dataset_without_scenes_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::create_dir(tmp.path().join("scenes")).unwrap();
+    std::fs::write(tmp.path().join("scenes/README.txt"), "no scenes here").unwrap();
+    let e = Dataset::open(tmp.path()).unwrap_err().to_string();
+    assert!(e.contains("holds no scene folders"), "{e}");
+}
+
+#[cfg(unix)]
+#[test]
+fn a_dangling_scene_link_is_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    write_sample(tmp.path());
+    let link = tmp.path().join("scenes/001");
+    std::os::unix::fs::symlink(tmp.path().join("nowhere"), &link).unwrap();
+    let e = Dataset::open(tmp.path()).unwrap_err().to_string();
+    assert!(e.contains("001") && e.contains("a link to nothing"), "{e}");
+    // The same dataset without the bad link opens with its one scene.
+    std::fs::remove_file(&link).unwrap();
+    assert_eq!(Dataset::open(tmp.path()).unwrap().scenes().len(), 1);
+}
+
+#[test]
 fn each_missing_file_is_named() {
     let tmp = tempfile::tempdir().unwrap();
     write_sample(tmp.path());
