@@ -15,7 +15,7 @@ use groundnav_car::{
     Actuator, ActuatorError, DriveCommand, Frame, FrameSource, SourceError, StopReason,
 };
 use groundnav_core::camera::{CameraMount, CameraPose, Intrinsics, Pose2};
-use groundnav_protocol::{Command, MapSnapshot, Pose};
+use groundnav_protocol::{Command, MapSnapshot, Pose, Reason};
 use groundnav_sim::RenderOptions;
 use serde::Serialize;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -136,7 +136,7 @@ pub struct ObservedCommand {
     /// Stop?
     pub stop: bool,
     /// The server's reason.
-    pub reason: String,
+    pub reason: Reason,
     /// Regions reached so far, as the server says.
     pub goals_reached: Vec<String>,
     /// The region it heads for.
@@ -252,7 +252,7 @@ impl Actuator for SimActuator {
             seq: Some(command.seq),
             steering_rad: command.steering_rad,
             speed_m_s: command.speed_m_s,
-            reason: command.reason.clone(),
+            reason: command.reason.to_string(),
         });
         drop(r);
         self.shared.progress.commands.fetch_add(1, Ordering::SeqCst);
@@ -290,7 +290,7 @@ impl Actuator for SimActuator {
         let now = self.shared.now_ms();
         let mut r = self.shared.lock();
         let latency_ms = r.handed_out.map(|t| t.elapsed().as_secs_f64() * 1000.0);
-        if c.stop && c.reason == "done" {
+        if c.stop && c.reason == Reason::Done {
             r.done = true;
         }
         if let Some(m) = &c.map {
@@ -302,7 +302,7 @@ impl Actuator for SimActuator {
             frames,
             seq: c.seq,
             stop: c.stop,
-            reason: c.reason.clone(),
+            reason: c.reason,
             goals_reached: c.goals_reached.clone(),
             next_goal: c.next_goal.clone(),
             latency_ms,

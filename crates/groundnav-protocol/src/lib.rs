@@ -142,6 +142,61 @@ pub struct FrameHeader {
     pub captured_ms: Option<u64>,
 }
 
+/// Why the server answered a frame as it did, sent as one snake_case word
+/// (`"tracking"`, `"no_path"`, ...).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Reason {
+    /// Following the current plan.
+    Tracking,
+    /// A new plan was made for this frame (none yet, a goal reached, or the map changed).
+    Replanned,
+    /// Backing off an obstacle that no forward motion clears (negative speed).
+    Reversing,
+    /// Pinned in: the reversing motion that ends farthest from every obstacle.
+    Escaping,
+    /// The mission is accomplished where the car stands: stop.
+    Done,
+    /// No path through the map satisfies the mission: stop.
+    NoPath,
+    /// Pinned in and no motion gets away: stop.
+    Blocked,
+    /// The car is outside the area it maps: stop.
+    OutsideArea,
+    /// The server is shedding load: stop.
+    Overloaded,
+    /// The server failed on this frame: stop.
+    Internal,
+    /// A reason this version does not know (from a newer server): read as a stop reason.
+    #[serde(other)]
+    Unknown,
+}
+
+impl Reason {
+    /// The word sent on the wire.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Reason::Tracking => "tracking",
+            Reason::Replanned => "replanned",
+            Reason::Reversing => "reversing",
+            Reason::Escaping => "escaping",
+            Reason::Done => "done",
+            Reason::NoPath => "no_path",
+            Reason::Blocked => "blocked",
+            Reason::OutsideArea => "outside_area",
+            Reason::Overloaded => "overloaded",
+            Reason::Internal => "internal",
+            Reason::Unknown => "unknown",
+        }
+    }
+}
+
+impl std::fmt::Display for Reason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// What the car should do now.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Command {
@@ -154,9 +209,8 @@ pub struct Command {
     pub speed_m_s: f64,
     /// Stop now (mission done, no path, or an obstacle ahead).
     pub stop: bool,
-    /// Why, in a word: `tracking`, `replanned`, `reversing`, `escaping`, `done`, `no_path`,
-    /// `blocked`, `outside_area`, `overloaded`, `internal`.
-    pub reason: String,
+    /// Why, in a word (see [`Reason`]).
+    pub reason: Reason,
     /// Regions of the mission reached so far, in order.
     pub goals_reached: Vec<String>,
     /// The region the car is heading for.
@@ -356,5 +410,30 @@ mod tests {
             }
             other => panic!("expected hello, got {other:?}"),
         }
+    }
+
+    #[test]
+    fn reasons_are_snake_case_words_and_unknown_ones_still_parse() {
+        let all = [
+            (Reason::Tracking, "tracking"),
+            (Reason::Replanned, "replanned"),
+            (Reason::Reversing, "reversing"),
+            (Reason::Escaping, "escaping"),
+            (Reason::Done, "done"),
+            (Reason::NoPath, "no_path"),
+            (Reason::Blocked, "blocked"),
+            (Reason::OutsideArea, "outside_area"),
+            (Reason::Overloaded, "overloaded"),
+            (Reason::Internal, "internal"),
+        ];
+        for (reason, word) in all {
+            assert_eq!(serde_json::to_value(reason).unwrap(), word);
+            assert_eq!(reason.to_string(), word);
+            let back: Reason = serde_json::from_value(word.into()).unwrap();
+            assert_eq!(back, reason);
+        }
+        // A newer server's reason does not break an older car.
+        let newer: Reason = serde_json::from_str(r#""parking""#).unwrap();
+        assert_eq!(newer, Reason::Unknown);
     }
 }

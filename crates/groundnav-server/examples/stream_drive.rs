@@ -163,7 +163,7 @@ fn main() {
             last_goals = a.goals_reached.clone();
         }
         if a.stop {
-            end = a.reason;
+            end = a.reason.as_str();
             if std::env::var_os("DRIVE_VERBOSE").is_some() {
                 // The session's map around the car (C), north up; T marks true obstacles.
                 let g = session.map_grid();

@@ -64,6 +64,7 @@ impl Actuator for LogActuator {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use groundnav_protocol::Reason;
     use std::sync::{Arc, Mutex};
 
     #[derive(Clone, Default)]
@@ -86,7 +87,7 @@ mod tests {
             seq: 3,
             steering_rad: 0.25,
             speed_m_s: 0.5,
-            reason: "tracking".into(),
+            reason: Reason::Tracking,
         })
         .unwrap();
         tokio::time::advance(std::time::Duration::from_millis(300)).await;
@@ -94,7 +95,7 @@ mod tests {
             .unwrap();
         log.stop(&StopReason::Server {
             seq: 4,
-            why: "done".into(),
+            why: Reason::Done,
         })
         .unwrap();
         let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();

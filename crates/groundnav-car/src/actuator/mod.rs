@@ -9,6 +9,7 @@ pub mod pca9685;
 
 pub use log::LogActuator;
 
+use groundnav_protocol::Reason;
 use serde::Serialize;
 
 /// A command to carry out now.
@@ -21,7 +22,7 @@ pub struct DriveCommand {
     /// Speed, metres per second (negative backs up).
     pub speed_m_s: f64,
     /// The server's reason (`tracking`, `replanned`, ...).
-    pub reason: String,
+    pub reason: Reason,
 }
 
 /// Why the car is being stopped.
@@ -35,7 +36,7 @@ pub enum StopReason {
         /// The frame the server answered.
         seq: u64,
         /// The server's reason.
-        why: String,
+        why: Reason,
     },
     /// No fresh command within the deadline.
     Watchdog {

@@ -51,7 +51,7 @@ use axum::response::Response;
 use groundnav_core::image_io::{DecodeLimits, decode};
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_protocol::{
-    ClientMessage, Command, FrameHeader, PROTOCOL_VERSION, ServerMessage, decode_frame,
+    ClientMessage, Command, FrameHeader, PROTOCOL_VERSION, Reason, ServerMessage, decode_frame,
 };
 use hello::{HelloError, HelloLimits};
 use session::{Answer, Session, SessionConfig};
@@ -480,8 +480,8 @@ async fn process(
             Some(Err(f)) => error(f.code, f.message, Some(seq)),
             None => {
                 let answer = match session.lock() {
-                    Ok(g) => g.stop_answer("overloaded"),
-                    Err(p) => p.into_inner().stop_answer("overloaded"),
+                    Ok(g) => g.stop_answer(Reason::Overloaded),
+                    Err(p) => p.into_inner().stop_answer(Reason::Overloaded),
                 };
                 match to_command(&frame, answer, slot.dropped(), None) {
                     Ok(c) => ServerMessage::Command(c),

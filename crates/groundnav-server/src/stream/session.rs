@@ -61,7 +61,7 @@ use groundnav_plan::mission::Mission;
 use groundnav_plan::run::{MissionRun, RunStep};
 use groundnav_plan::search::Planner;
 use groundnav_plan::world::{Region, RegionShape, World, inflate};
-use groundnav_protocol::{Pose, Rect};
+use groundnav_protocol::{Pose, Reason, Rect};
 use std::collections::BTreeSet;
 use std::time::Instant;
 
@@ -125,8 +125,8 @@ pub struct Answer {
     pub speed_m_s: f64,
     /// Stop now.
     pub stop: bool,
-    /// `tracking`, `replanned`, `done`, `no_path`, `blocked`, `outside_area`, ...
-    pub reason: &'static str,
+    /// Why the answer is what it is.
+    pub reason: Reason,
     /// Regions of the mission reached so far, in order.
     pub goals_reached: Vec<String>,
     /// The region the plan heads for next.
@@ -334,7 +334,7 @@ impl Session {
 
     /// An answer that stops the car without looking at a frame (e.g. when the server is too
     /// busy to process it).
-    pub fn stop_answer(&self, reason: &'static str) -> Answer {
+    pub fn stop_answer(&self, reason: Reason) -> Answer {
         Answer {
             steering_rad: 0.0,
             speed_m_s: 0.0,
@@ -366,12 +366,12 @@ impl Session {
             Err(e) => {
                 // Sizes and names were checked when the session was made.
                 tracing::error!(error = %e, "the planning world could not be built");
-                return self.stop_answer("internal");
+                return self.stop_answer(Reason::Internal);
             }
         };
         let mut map_ms = ms(t);
         let mut answer = self.decide(&world, pose);
-        if answer.reason == "no_path" {
+        if answer.reason == Reason::NoPath {
             // No plan keeps the margin: plan with the car's radius alone (the tracker's
             // collision layer), so that a gap or a goal the margin closes stays reachable.
             // Deciding again does not step the mission run: the car has not moved since.
@@ -546,7 +546,7 @@ impl Session {
         let point = world.from_metres([pose.x_m, pose.y_m]);
         let Some((col, row)) = world.cell_of(point[0], point[1]) else {
             self.last_point = None;
-            return self.stop_answer("outside_area");
+            return self.stop_answer(Reason::OutsideArea);
         };
         let here = world.index(col, row);
         let obs_bit = self.obs_bit();
@@ -555,13 +555,13 @@ impl Session {
         let progressed = self.advance_run(world, point, mask_of);
         self.last_point = Some(point);
         let Some(run) = self.run.as_ref() else {
-            return self.stop_answer("no_path");
+            return self.stop_answer(Reason::NoPath);
         };
         if run.started() && run.can_stay(mask_of(here)) {
             self.active = None;
             return Answer {
                 timings,
-                ..self.stop_answer("done")
+                ..self.stop_answer(Reason::Done)
             };
         }
         let plan_pose = PlanPose {
@@ -592,7 +592,7 @@ impl Session {
                 if !ok {
                     return Answer {
                         timings,
-                        ..self.stop_answer("no_path")
+                        ..self.stop_answer(Reason::NoPath)
                     };
                 }
                 replanned = true;
@@ -616,13 +616,13 @@ impl Session {
         let Some(d) = decision else {
             return Answer {
                 timings,
-                ..self.stop_answer("no_path")
+                ..self.stop_answer(Reason::NoPath)
             };
         };
         if d.completed {
             return Answer {
                 timings,
-                ..self.stop_answer("no_path")
+                ..self.stop_answer(Reason::NoPath)
             };
         }
         let next_goal = self.next_goal(world);
@@ -642,7 +642,7 @@ impl Session {
                     steering_rad: u,
                     speed_m_s: 0.5 * self.speed_m_s,
                     stop: false,
-                    reason: "escaping",
+                    reason: Reason::Escaping,
                     goals_reached: self.goals_reached.clone(),
                     next_goal,
                     plan_version: self.plan_version,
@@ -652,14 +652,18 @@ impl Session {
             return Answer {
                 next_goal,
                 timings,
-                ..self.stop_answer("blocked")
+                ..self.stop_answer(Reason::Blocked)
             };
         }
         Answer {
             steering_rad: d.input_rad.clamp(-self.max_steer_rad, self.max_steer_rad),
             speed_m_s: self.speed_m_s,
             stop: false,
-            reason: if replanned { "replanned" } else { "tracking" },
+            reason: if replanned {
+                Reason::Replanned
+            } else {
+                Reason::Tracking
+            },
             goals_reached: self.goals_reached.clone(),
             next_goal,
             plan_version: self.plan_version,
@@ -711,7 +715,7 @@ impl Session {
             steering_rad: u,
             speed_m_s: -self.speed_m_s,
             stop: false,
-            reason: "reversing",
+            reason: Reason::Reversing,
             goals_reached: self.goals_reached.clone(),
             next_goal: None,
             plan_version: self.plan_version,
@@ -928,7 +932,7 @@ mod tests {
         let open = mask_from_row(&k, 0);
         let a = s.step(&pose(0.4, 0.4, 0.0), &open, &k);
         assert!(!a.stop, "{a:?}");
-        assert_eq!(a.reason, "replanned");
+        assert_eq!(a.reason, Reason::Replanned);
         assert_eq!(a.plan_version, 1);
         assert_eq!(a.goals_reached, vec!["s".to_string()]);
         assert!(a.steering_rad.is_finite() && a.steering_rad.abs() <= 30f64.to_radians() + 1e-9);
@@ -937,11 +941,11 @@ mod tests {
         assert!(["g1", "g2", "g3"].contains(&first.as_str()), "{first}");
         // Same cell again: the plan is kept.
         let b = s.step(&pose(0.41, 0.4, 0.0), &open, &k);
-        assert_eq!((b.reason, b.plan_version), ("tracking", 1));
+        assert_eq!((b.reason, b.plan_version), (Reason::Tracking, 1));
         // The car is now in g1.
         let c = s.step(&pose(3.4, 0.4, 0.0), &open, &k);
         assert_eq!(c.goals_reached, vec!["s".to_string(), "g1".to_string()]);
-        assert_eq!(c.reason, "replanned");
+        assert_eq!(c.reason, Reason::Replanned);
         assert_eq!(c.plan_version, 2);
         let next = c.next_goal.unwrap();
         assert!(["g2", "g3"].contains(&next.as_str()), "{next}");
@@ -958,10 +962,13 @@ mod tests {
         }
         let done = s.step(&pose(0.4, 0.4, 0.0), &open, &k);
         assert!(done.stop && done.speed_m_s == 0.0, "{done:?}");
-        assert_eq!(done.reason, "done");
+        assert_eq!(done.reason, Reason::Done);
         assert_eq!(done.goals_reached, ["s", "g1", "g2", "g3", "s"]);
         // Staying there stays done.
-        assert_eq!(s.step(&pose(0.41, 0.4, 0.0), &open, &k).reason, "done");
+        assert_eq!(
+            s.step(&pose(0.41, 0.4, 0.0), &open, &k).reason,
+            Reason::Done
+        );
     }
 
     #[test]
@@ -973,7 +980,7 @@ mod tests {
         wall_off_g1(&mut s, 0.0..0.0);
         let a = s.step(&pose(0.4, 0.4, 0.0), &mask_from_row(&k, 0), &k);
         assert!(a.stop, "{a:?}");
-        assert_eq!(a.reason, "no_path");
+        assert_eq!(a.reason, Reason::NoPath);
         assert_eq!(a.plan_version, 0);
     }
 
@@ -1006,19 +1013,19 @@ mod tests {
         let a = s.step(&p, &mask_from_row(&k, 0), &k);
         assert!(!a.stop, "{a:?}");
         // g1 is reachable only through the gap, so a plan of the whole mission passes it.
-        assert_eq!(a.reason, "replanned");
+        assert_eq!(a.reason, Reason::Replanned);
         // A gap of 6 cells (0.3 m) is too narrow for the car itself: no path.
         let mut s = session();
         wall_off_g1(&mut s, 0.35..0.65);
         let a = s.step(&p, &mask_from_row(&k, 0), &k);
-        assert_eq!((a.stop, a.reason), (true, "no_path"));
+        assert_eq!((a.stop, a.reason), (true, Reason::NoPath));
     }
 
     /// A wall 0.2 m ahead across the view (about 0.24 m wide) in the first frame, then
     /// frames that see no floor (the map keeps the wall); the car (radius 0.15 m) drives by
     /// the answers for up to 30 frames. The reasons, and the car centre's nearest distance to
     /// the wall's foot, metres.
-    fn drive_at_a_wall(config: SessionConfig) -> (Vec<&'static str>, f64) {
+    fn drive_at_a_wall(config: SessionConfig) -> (Vec<Reason>, f64) {
         let mut s = session_with(config);
         let k = *s.camera();
         let (_, v) = s.mount.floor_to_pixel(&k, 0.2, 0.0).unwrap();
@@ -1058,18 +1065,18 @@ mod tests {
         // periods of the default, plans again and drives on past the wall.
         let (reasons, nearest) = drive_at_a_wall(SessionConfig::default());
         let backing_off = [
-            "reversing",
-            "reversing",
-            "reversing",
-            "reversing",
-            "replanned",
+            Reason::Reversing,
+            Reason::Reversing,
+            Reason::Reversing,
+            Reason::Reversing,
+            Reason::Replanned,
         ];
         assert_eq!(reasons[..5], backing_off, "{reasons:?}");
         assert_eq!(reasons.len(), 30, "it never stops: {reasons:?}");
         assert!(
             reasons[5..]
                 .iter()
-                .all(|r| *r == "tracking" || *r == "replanned"),
+                .all(|r| *r == Reason::Tracking || *r == Reason::Replanned),
             "{reasons:?}"
         );
         assert!(nearest > 0.15, "came within {nearest} m of the wall");
@@ -1081,8 +1088,8 @@ mod tests {
             reverse_periods: 0,
             ..SessionConfig::default()
         });
-        assert_eq!(reasons[0], "escaping", "{reasons:?}");
-        assert_eq!(reasons.last(), Some(&"blocked"), "{reasons:?}");
+        assert_eq!(reasons[0], Reason::Escaping, "{reasons:?}");
+        assert_eq!(reasons.last(), Some(&Reason::Blocked), "{reasons:?}");
         assert!(nearest > 0.05, "came within {nearest} m of the wall");
     }
 
@@ -1114,6 +1121,6 @@ mod tests {
         let mut s = session();
         let k = *s.camera();
         let a = s.step(&pose(-1.0, 1.0, 0.0), &mask_from_row(&k, 0), &k);
-        assert_eq!((a.stop, a.reason), (true, "outside_area"));
+        assert_eq!((a.stop, a.reason), (true, Reason::OutsideArea));
     }
 }

@@ -199,7 +199,7 @@ mod tests {
             seq: 1,
             steering_rad: 0.225, // half of 0.45 left: 1500 + 0.5 * 400 = 1700 µs = 348 counts
             speed_m_s: 0.5,      // half of 1.0 m/s: 1500 + 0.5 * 200 = 1600 µs = 328 counts
-            reason: "tracking".into(),
+            reason: groundnav_protocol::Reason::Tracking,
         })
         .unwrap();
         car.stop(&StopReason::Watchdog { deadline_ms: 300 })
