@@ -21,6 +21,10 @@ pub struct FrameEval {
     pub wc_only: MaskScores,
     /// The generic (fused) mask.
     pub generic: MaskScores,
+    /// The fused-score threshold the generic mask used on this frame (fixed, or per frame
+    /// with `ThresholdRule::Otsu`).
+    #[serde(default)]
+    pub generic_threshold: f32,
     /// After each cut.
     pub cuts: Vec<MaskScores>,
     /// The final mask at the input size.
@@ -69,6 +73,7 @@ pub fn evaluate_frame(
         wb_only: cue(&seg.wb),
         wc_only: cue(&seg.wc),
         generic: score_masks(&seg.generic_mask, &truth_work, w, h, tol),
+        generic_threshold: seg.threshold,
         cuts: seg
             .cut_masks
             .iter()

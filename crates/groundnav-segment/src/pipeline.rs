@@ -977,6 +977,34 @@ mod tests {
             assert_eq!(reused.cut_masks, fresh.cut_masks);
             assert_eq!(reused.rounds, fresh.rounds);
         }
+        // The per-frame threshold: Otsu's split of this frame's fused scores, kept within the
+        // shift of the fusion's threshold, and the generic mask is the fused score above it.
+        let fixed = Segmenter::new(models.clone(), params.clone()).unwrap();
+        let fusion_threshold = fixed.fusion().threshold;
+        let rule = ThresholdRule::Otsu { max_shift: 0.15 };
+        let mut seg = Segmenter::new(
+            models,
+            PipelineParams {
+                threshold_rule: rule,
+                ..params
+            },
+        )
+        .unwrap();
+        let (img, _) = synthetic_frame(7, 200, 150);
+        let out = seg.segment(&img).unwrap();
+        let sizes = out.superpixels.sizes();
+        assert_eq!(
+            out.threshold,
+            rule.threshold(fusion_threshold, &out.fused, &sizes)
+        );
+        assert!((out.threshold - fusion_threshold).abs() <= 0.15 + 1e-6);
+        let expected: Vec<bool> = out
+            .superpixels
+            .labels()
+            .iter()
+            .map(|&l| out.fused[l as usize] > out.threshold)
+            .collect();
+        assert_eq!(out.generic_mask, expected);
     }
 
     #[test]
