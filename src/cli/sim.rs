@@ -7,7 +7,9 @@ use groundnav_core::dataset::write_scene;
 use groundnav_sim::Simulator;
 use groundnav_sim::render::RenderOptions;
 use groundnav_sim::rng::Rng;
-use groundnav_sim::scene::{depth_to_mm, generate_scene, generate_sequence, place_camera};
+use groundnav_sim::scene::{
+    View, depth_to_mm, generate_scene_for, generate_sequence, place_camera,
+};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -29,6 +31,10 @@ pub enum SimCommand {
         /// Index of the first scene (to extend a dataset).
         #[arg(long, default_value_t = 0)]
         first: u64,
+        /// Which views the cameras prefer: `into-room` (at least 1.2 m of free floor ahead)
+        /// or `near-obstacle` (a wall or obstacle 0.25–1.0 m ahead, as a driving car sees).
+        #[arg(long, value_enum, default_value_t = ViewArg::IntoRoom)]
+        view: ViewArg,
     },
     /// Write a drive through one room: N scenes from consecutive poses, in the DATASET.md format
     /// (for `groundnav map`).
@@ -88,6 +94,7 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<ExitCode> {
             count,
             out,
             first,
+            view,
         } => {
             if count == 0 {
                 bail!("--count must be at least 1");
@@ -101,7 +108,7 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<ExitCode> {
                     .expect("valid template"),
             );
             for index in first..first + count {
-                let scene = generate_scene(seed, index, &k);
+                let scene = generate_scene_for(seed, index, &k, view.into());
                 let dir = scenes.join(format!("{index:03}"));
                 write_scene(&dir, &scene.data)
                     .with_context(|| format!("writing scene {}", dir.display()))?;
@@ -201,6 +208,24 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<ExitCode> {
                 out.display()
             );
             Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+/// `--view`: which views a dataset's cameras prefer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ViewArg {
+    /// At least 1.2 m of free floor ahead.
+    IntoRoom,
+    /// A wall or obstacle 0.25–1.0 m ahead.
+    NearObstacle,
+}
+
+impl From<ViewArg> for View {
+    fn from(v: ViewArg) -> Self {
+        match v {
+            ViewArg::IntoRoom => View::IntoRoom,
+            ViewArg::NearObstacle => View::NearObstacle,
         }
     }
 }

@@ -61,10 +61,27 @@ fn free_run(map: &GrayImage, room: &Room, x: f64, y: f64, yaw: f64, max_m: f64) 
     d
 }
 
+/// Which views a dataset's cameras prefer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum View {
+    /// At least 1.2 m of free floor ahead: most views look into the room.
+    #[default]
+    IntoRoom,
+    /// An obstacle or wall 0.25–1.0 m ahead: the views a driving car has when it comes close
+    /// to something (a wall or a piece of furniture filling the lower part of the image).
+    NearObstacle,
+}
+
 /// Draws a camera pose on free floor: height 0.08–0.15 m, pitch 0–20 degrees down, any heading
 /// preferring at least 1.2 m of free floor ahead (so that most views look into the room), both
 /// frames' positions at least 0.15 m from any obstacle.
 pub fn place_camera(rng: &mut Rng, room: &Room, map: &GrayImage) -> CameraPose {
+    place_camera_for(rng, room, map, View::IntoRoom)
+}
+
+/// [`place_camera`] with a choice of views: with [`View::NearObstacle`] the heading must meet
+/// an obstacle 0.25–1.0 m ahead (the same random draws, only the acceptance differs).
+pub fn place_camera_for(rng: &mut Rng, room: &Room, map: &GrayImage, view: View) -> CameraPose {
     let mount = CameraMount {
         height_m: rng.range(0.08, 0.15),
         pitch_rad: rng.range(0.0, 20.0f64.to_radians()),
@@ -86,9 +103,14 @@ pub fn place_camera(rng: &mut Rng, room: &Room, map: &GrayImage) -> CameraPose {
             continue;
         }
         fallback.get_or_insert(cam);
-        if free_run(map, room, x, y, yaw, 1.2) >= 1.2
-            || (attempt > 300 && free_run(map, room, x, y, yaw, 0.5) >= 0.5)
-        {
+        let accept = match view {
+            View::IntoRoom => {
+                free_run(map, room, x, y, yaw, 1.2) >= 1.2
+                    || (attempt > 300 && free_run(map, room, x, y, yaw, 0.5) >= 0.5)
+            }
+            View::NearObstacle => (0.25..1.0).contains(&free_run(map, room, x, y, yaw, 1.0)),
+        };
+        if accept {
             return cam;
         }
     }
@@ -127,11 +149,16 @@ pub struct GeneratedScene {
 
 /// Generates scene `index` of the dataset with seed `seed`.
 pub fn generate_scene(seed: u64, index: u64, k: &Intrinsics) -> GeneratedScene {
+    generate_scene_for(seed, index, k, View::IntoRoom)
+}
+
+/// [`generate_scene`] with the cameras' choice of views.
+pub fn generate_scene_for(seed: u64, index: u64, k: &Intrinsics, view: View) -> GeneratedScene {
     let room_seed = scene_room_seed(seed, index);
     let sim = Simulator::new(room_seed);
     let mut rng = Rng::derive(room_seed, 0xCA3E);
     let map = occupancy_map(&sim.room);
-    let cam = place_camera(&mut rng, &sim.room, &map);
+    let cam = place_camera_for(&mut rng, &sim.room, &map, view);
     let opts = random_camera_options(&mut rng, room_seed);
     scene_at(&sim, &map, seed, index, k, &cam, &opts, None)
 }

@@ -288,3 +288,38 @@ fn a_sequence_drives_through_one_room_on_free_floor() {
     }
     assert!(moved >= 4, "the car moved in only {moved} of 11 steps");
 }
+
+/// Near-obstacle views: straight ahead (the image's centre column), the floor ends 0.25–1.0 m
+/// from the camera, measured on the rendered floor mask and depth, not on the map the
+/// placement used.
+#[test]
+fn near_obstacle_views_meet_an_obstacle_within_a_metre() {
+    use groundnav_sim::scene::{View, place_camera_for};
+    let k = k();
+    let u = k.cx.round() as u32;
+    for seed in 1u64..=6 {
+        let sim = Simulator::new(seed);
+        let map = sim.occupancy_map();
+        let cam = place_camera_for(&mut Rng::new(seed), &sim.room, &map, View::NearObstacle);
+        let f = sim.render(&cam, &k, &clean());
+        // The last floor pixel of the centre column's bottom run.
+        let mut v = k.height - 1;
+        assert_eq!(
+            f.floor.get_pixel(u, v).0[0],
+            255,
+            "seed {seed}: no floor below"
+        );
+        while v > 0 && f.floor.get_pixel(u, v - 1).0[0] == 255 {
+            v -= 1;
+        }
+        assert!(v > 0, "seed {seed}: floor up to the top of the image");
+        let z = f.depth_m[(v * k.width + u) as usize] as f64;
+        let y = (v as f64 - k.cy) / k.fy * z;
+        let p = cam.mount.pitch_rad;
+        let forward = z * p.cos() - y * p.sin();
+        assert!(
+            (0.2..=1.05).contains(&forward),
+            "seed {seed}: the floor ends {forward:.3} m ahead"
+        );
+    }
+}
