@@ -217,3 +217,51 @@ fn a_server_killed_mid_drive_stops_the_car_which_drives_on_when_it_returns() {
     assert!(moved > 0.1, "moved {moved:.3} m after the restart");
     assert!(outcome.summary.stops.get("link_down").copied().unwrap_or(0) >= 1);
 }
+
+/// `models`: the server started in the drive's process uses the given model file. The default
+/// models written to a file drive exactly as the embedded ones; a file that is not a model is an
+/// error naming it; models with a given server are refused.
+#[test]
+fn a_drive_can_use_a_model_file_for_its_own_server() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("models.json");
+    std::fs::write(&file, include_str!("../models/segment-models.json")).unwrap();
+    let poses = |models: Option<std::path::PathBuf>| {
+        let mut cfg = DriveConfig::new(4);
+        cfg.max_frames = 8;
+        cfg.models = models;
+        let outcome = drive::run(&cfg).unwrap();
+        outcome
+            .record
+            .steps
+            .iter()
+            .map(|s| s.truth)
+            .collect::<Vec<_>>()
+    };
+    let embedded = poses(None);
+    assert_eq!(embedded.len(), 8);
+    assert!(
+        embedded[7] != embedded[0],
+        "the car did not move: {embedded:?}"
+    );
+    assert_eq!(poses(Some(file.clone())), embedded);
+
+    let bad = dir.path().join("not-models.json");
+    std::fs::write(&bad, "{\"format_version\": 1}").unwrap();
+    let err = LocalServer::start_with(
+        ([127, 0, 0, 1], 0).into(),
+        groundnav_server::ModelSource::File(bad.clone()),
+    )
+    .err()
+    .expect("not a model file");
+    assert!(err.to_string().contains("local server models"), "{err}");
+
+    let mut cfg = DriveConfig::new(4);
+    cfg.server = Some("ws://127.0.0.1:9/v1/stream".into());
+    cfg.models = Some(file);
+    let err = drive::run(&cfg).err().expect("models with a given server");
+    assert!(
+        err.to_string().contains("models are for the server"),
+        "{err}"
+    );
+}

@@ -19,6 +19,10 @@ pub struct DriveArgs {
     /// Server stream URL (default: a server started in this process on 127.0.0.1:0).
     #[arg(long)]
     pub server: Option<String>,
+    /// Segmentation model file for the server started in this process (default: the models
+    /// embedded in the binary); to compare models on the same drive.
+    #[arg(long, conflicts_with = "server")]
+    pub models: Option<PathBuf>,
     /// Bearer token for --server.
     #[arg(long, env = "GROUNDNAV_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
@@ -65,6 +69,7 @@ pub fn run(args: DriveArgs) -> anyhow::Result<ExitCode> {
     let mut cfg = DriveConfig::new(args.room);
     cfg.formula = args.mission;
     cfg.server = args.server;
+    cfg.models = args.models;
     cfg.token = args.token.filter(|t| !t.is_empty());
     cfg.max_frames = args.max_frames;
     cfg.dt_s = 1.0 / args.fps;

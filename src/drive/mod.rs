@@ -48,6 +48,9 @@ pub struct DriveConfig {
     pub formula: String,
     /// Server stream URL; `None` starts a server in this process on 127.0.0.1:0.
     pub server: Option<String>,
+    /// The segmentation model file of the server started in this process (`None`: the
+    /// embedded default models). Not used with `server`.
+    pub models: Option<std::path::PathBuf>,
     /// Bearer token for the server.
     pub token: Option<String>,
     /// The car.
@@ -82,6 +85,7 @@ impl DriveConfig {
             room,
             formula: mission::REPORT_FORMULA.to_string(),
             server: None,
+            models: None,
             token: None,
             car: CarParams::default(),
             dt_s: 0.25,
@@ -236,9 +240,18 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
         .filter(|(n, _)| goal_names.contains(n))
         .map(|(n, r)| (n.clone(), *r))
         .collect();
-    let local = match &cfg.server {
-        Some(_) => None,
-        None => Some(server::LocalServer::start(([127, 0, 0, 1], 0).into())?),
+    let local = match (&cfg.server, &cfg.models) {
+        (Some(_), Some(_)) => {
+            return Err(DriveError::Config(
+                "models are for the server started in this process, not for a given server".into(),
+            ));
+        }
+        (Some(_), None) => None,
+        (None, None) => Some(server::LocalServer::start(([127, 0, 0, 1], 0).into())?),
+        (None, Some(file)) => Some(server::LocalServer::start_with(
+            ([127, 0, 0, 1], 0).into(),
+            groundnav_server::ModelSource::File(file.clone()),
+        )?),
     };
     let url = match (&cfg.server, &local) {
         (Some(u), _) => u.clone(),

@@ -16,7 +16,7 @@ pub enum ServerError {
         /// The cause.
         source: std::io::Error,
     },
-    /// The embedded models would not load.
+    /// The models would not load.
     #[error("local server models: {0}")]
     Models(String),
 }
@@ -30,6 +30,14 @@ pub struct LocalServer {
 impl LocalServer {
     /// Starts the server with the embedded models on `bind` (port 0: any free port).
     pub fn start(bind: SocketAddr) -> Result<Self, ServerError> {
+        Self::start_with(
+            bind,
+            ModelSource::Embedded(crate::cli::segment::DEFAULT_MODELS_JSON),
+        )
+    }
+
+    /// Starts the server with the segmentation models of `models` on `bind`.
+    pub fn start_with(bind: SocketAddr, models: ModelSource) -> Result<Self, ServerError> {
         let io = |source| ServerError::Io { addr: bind, source };
         let runtime = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(2)
@@ -50,10 +58,7 @@ impl LocalServer {
         });
         let listener = listener.map_err(io)?;
         let addr = listener.local_addr().map_err(io)?;
-        let store = ModelStore::load(ModelSource::Embedded(
-            crate::cli::segment::DEFAULT_MODELS_JSON,
-        ))
-        .map_err(|e| ServerError::Models(e.to_string()))?;
+        let store = ModelStore::load(models).map_err(|e| ServerError::Models(e.to_string()))?;
         let config = ServerConfig {
             bind: addr,
             ..ServerConfig::default()
