@@ -100,6 +100,35 @@ fn a_broken_dataset_fails_the_check_naming_scene_and_file() {
 }
 
 #[test]
+fn a_bad_threshold_shift_is_refused_before_any_work() {
+    let out = groundnav()
+        .args(["eval", "--dataset", "no-such-dir", "--adaptive-threshold"])
+        .args(["--threshold-max-shift", "2"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--threshold-max-shift must be between 0 and 1"),
+        "{err}"
+    );
+    // The shift means nothing without the per-frame threshold.
+    let out = groundnav()
+        .args([
+            "eval",
+            "--dataset",
+            "no-such-dir",
+            "--threshold-max-shift",
+            "0.1",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--adaptive-threshold"), "{err}");
+}
+
+#[test]
 fn not_a_dataset_is_a_clear_error() {
     let tmp = tempfile::tempdir().unwrap();
     let output = groundnav()

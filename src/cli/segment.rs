@@ -56,7 +56,7 @@ pub struct PipelineArgs {
     #[arg(long)]
     pub adaptive_threshold: bool,
     /// With `--adaptive-threshold`: the largest shift from the fusion's threshold (0 to 1).
-    #[arg(long, default_value_t = 0.15)]
+    #[arg(long, default_value_t = 0.15, requires = "adaptive_threshold")]
     pub threshold_max_shift: f32,
 }
 
