@@ -129,6 +129,20 @@ fn a_bad_threshold_shift_is_refused_before_any_work() {
 }
 
 #[test]
+fn eval_depth_models_need_the_segment_prior() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = groundnav()
+        .args(["eval-depth", "--dataset"])
+        .arg(tmp.path())
+        .args(["--prior", "mask", "--models", "models/segment-models.json"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--models is for --prior segment"), "{err}");
+}
+
+#[test]
 fn not_a_dataset_is_a_clear_error() {
     let tmp = tempfile::tempdir().unwrap();
     let output = groundnav()

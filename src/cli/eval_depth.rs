@@ -20,8 +20,8 @@ pub enum PriorArg {
     /// Floor and vertical walls from the scene's floor0.png (the true mask: depth given a
     /// perfect segmentation).
     Mask,
-    /// Floor and vertical walls from the floor segmentation of frame0 (the default models):
-    /// what the running system does.
+    /// Floor and vertical walls from the floor segmentation of frame0 (the default models,
+    /// or `--models`): what the running system does.
     Segment,
 }
 
@@ -38,6 +38,10 @@ pub struct EvalDepthArgs {
     /// levels (off by default: README.md has what it does on each set).
     #[arg(long)]
     pub photometric_check: bool,
+    /// Segmentation model file for `--prior segment` (default: the models embedded in the
+    /// binary).
+    #[arg(long)]
+    pub models: Option<PathBuf>,
     /// Print the metrics as JSON.
     #[arg(long)]
     pub json: bool,
@@ -45,6 +49,9 @@ pub struct EvalDepthArgs {
 
 /// Runs `groundnav eval-depth`.
 pub fn run(args: EvalDepthArgs) -> anyhow::Result<ExitCode> {
+    if args.models.is_some() && !matches!(args.prior, PriorArg::Segment) {
+        anyhow::bail!("--models is for --prior segment");
+    }
     let ds = Dataset::open(&args.dataset)
         .with_context(|| format!("opening dataset {}", args.dataset.display()))?;
     let prior = match args.prior {
@@ -54,7 +61,7 @@ pub fn run(args: EvalDepthArgs) -> anyhow::Result<ExitCode> {
     };
     let mut segmenter = match args.prior {
         PriorArg::Segment => Some(Segmenter::new(
-            super::segment::load_models(None)?,
+            super::segment::load_models(args.models.as_deref())?,
             PipelineParams::default(),
         )?),
         _ => None,
