@@ -29,6 +29,16 @@ fn json_of(args: &[&str], path: &std::path::Path) -> serde_json::Value {
     serde_json::from_slice(&output.stdout).unwrap()
 }
 
+/// Runs `command`, requires it to fail and returns its exit code and standard error.
+fn failure(command: &mut Command) -> (Option<i32>, String) {
+    let output = command.output().unwrap();
+    assert!(!output.status.success(), "succeeded: {command:?}");
+    (
+        output.status.code(),
+        String::from_utf8_lossy(&output.stderr).into_owned(),
+    )
+}
+
 fn blender_dev() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/datasets/blender-dev")
 }
@@ -101,57 +111,42 @@ fn a_broken_dataset_fails_the_check_naming_scene_and_file() {
 
 #[test]
 fn a_bad_threshold_shift_is_refused_before_any_work() {
-    let out = groundnav()
-        .args(["eval", "--dataset", "no-such-dir", "--adaptive-threshold"])
-        .args(["--threshold-max-shift", "2"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let (_, err) = failure(
+        groundnav()
+            .args(["eval", "--dataset", "no-such-dir", "--adaptive-threshold"])
+            .args(["--threshold-max-shift", "2"]),
+    );
     assert!(
         err.contains("--threshold-max-shift must be between 0 and 1"),
         "{err}"
     );
     // The shift means nothing without the per-frame threshold.
-    let out = groundnav()
-        .args([
-            "eval",
-            "--dataset",
-            "no-such-dir",
-            "--threshold-max-shift",
-            "0.1",
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let (code, err) = failure(
+        groundnav()
+            .args(["eval", "--dataset", "no-such-dir"])
+            .args(["--threshold-max-shift", "0.1"]),
+    );
+    assert_eq!(code, Some(2));
     assert!(err.contains("--adaptive-threshold"), "{err}");
 }
 
 #[test]
 fn eval_depth_models_need_the_segment_prior() {
     let tmp = tempfile::tempdir().unwrap();
-    let out = groundnav()
-        .args(["eval-depth", "--dataset"])
-        .arg(tmp.path())
-        .args(["--prior", "mask", "--models", "models/segment-models.json"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let (_, err) = failure(
+        groundnav()
+            .args(["eval-depth", "--dataset"])
+            .arg(tmp.path())
+            .args(["--prior", "mask", "--models", "models/segment-models.json"]),
+    );
     assert!(err.contains("--models is for --prior segment"), "{err}");
 }
 
 #[test]
 fn not_a_dataset_is_a_clear_error() {
     let tmp = tempfile::tempdir().unwrap();
-    let output = groundnav()
-        .args(["dataset", "check"])
-        .arg(tmp.path())
-        .output()
-        .unwrap();
-    assert_eq!(output.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&output.stderr);
+    let (code, err) = failure(groundnav().args(["dataset", "check"]).arg(tmp.path()));
+    assert_eq!(code, Some(2));
     assert!(err.contains("is not a dataset"), "{err}");
 }
 

@@ -10,11 +10,9 @@
 //! photometric check and with it at the default thresholds are always tried.
 
 use groundnav_core::dataset::Dataset;
-use groundnav_depth::eval::{DepthSums, PriorMode, evaluate_scene_with_prior_mask, score_pair};
+use groundnav_depth::eval::{DepthSums, PairScene, PriorMode, evaluate_pair_scene, score_pair};
 use groundnav_depth::floor_geometry::FloorMask;
-use groundnav_depth::motion::CameraMotion;
 use groundnav_depth::pair::PairOptions;
-use groundnav_depth::plane::Plane;
 use groundnav_depth::triangulation::{TriangulationParams, triangulate_checked};
 use std::error::Error;
 use std::path::Path;
@@ -58,19 +56,15 @@ fn main() -> Result<(), Box<dyn Error>> {
             }
             None => None,
         };
-        let (_, mut result, truth) =
-            evaluate_scene_with_prior_mask(scene, &opts, PriorMode::FloorMask, predicted.as_ref())?;
-        let meta = scene.meta()?;
-        let (k, mount) = (meta.intrinsics(), meta.mount());
-        let motion = CameraMotion::translation(meta.translation_m().ok_or("no motion")?);
-        let mask = FloorMask::from_gray(&scene.floor0()?);
-        let f0 = Plane::from_rgb(&scene.frame0()?);
-        let f1 = Plane::from_rgb(&scene.frame1()?);
+        let pair = PairScene::read(scene)?;
+        let (_, mut result) =
+            evaluate_pair_scene(&pair, &opts, PriorMode::FloorMask, predicted.as_ref())?;
+        let (k, mount, motion, mask) = (pair.intrinsics, pair.mount, pair.motion, &pair.floor);
         for (s, total) in settings.iter().zip(&mut totals) {
             result.depth = triangulate_checked(
                 &k,
                 &motion,
-                (&f0, &f1),
+                (&pair.frame0, &pair.frame1),
                 &result.forward,
                 Some(&result.backward),
                 s,
@@ -79,7 +73,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             result.columns = Some(groundnav_depth::floor_geometry::column_distances(
                 &k,
                 &mount,
-                predicted.as_ref().unwrap_or(&mask),
+                predicted.as_ref().unwrap_or(mask),
                 Some(&result.depth),
                 &opts.columns,
             ));
@@ -88,8 +82,8 @@ fn main() -> Result<(), Box<dyn Error>> {
                 Some(&mount),
                 &motion,
                 &result,
-                &truth,
-                Some(&mask),
+                &pair.truth_m,
+                Some(mask),
             ));
         }
     }

@@ -5,11 +5,10 @@
 //! (pairs of `min_texture max_fb_error_px` values to try; the defaults are always tried).
 
 use groundnav_core::dataset::Dataset;
-use groundnav_depth::eval::{DepthSums, MAX_EVAL_DEPTH_M, PriorMode, evaluate_scene, score_pair};
-use groundnav_depth::floor_geometry::FloorMask;
-use groundnav_depth::motion::CameraMotion;
+use groundnav_depth::eval::{
+    DepthSums, MAX_EVAL_DEPTH_M, PairScene, PriorMode, evaluate_pair_scene, score_pair,
+};
 use groundnav_depth::pair::PairOptions;
-use groundnav_depth::plane::Plane;
 use groundnav_depth::triangulation::{TriangulationParams, triangulate};
 use std::collections::BTreeMap;
 use std::error::Error;
@@ -34,12 +33,10 @@ fn main() -> Result<(), Box<dyn Error>> {
     let mut reasons: BTreeMap<String, usize> = BTreeMap::new();
     let mut near = 0usize;
     for scene in ds.scenes() {
-        let (_, mut result, truth) = evaluate_scene(scene, &opts, PriorMode::FloorMask)?;
-        let meta = scene.meta()?;
-        let (k, mount) = (meta.intrinsics(), meta.mount());
-        let motion = CameraMotion::translation(meta.translation_m().ok_or("no motion")?);
-        let mask = FloorMask::from_gray(&scene.floor0()?);
-        let f0 = Plane::from_rgb(&scene.frame0()?);
+        let pair = PairScene::read(scene)?;
+        let (_, mut result) = evaluate_pair_scene(&pair, &opts, PriorMode::FloorMask, None)?;
+        let (k, mount, motion, mask) = (pair.intrinsics, pair.mount, pair.motion, &pair.floor);
+        let truth = &pair.truth_m;
         let w = result.depth.width();
         for (i, &z) in truth.iter().enumerate() {
             if z > 0.0 && (z as f64) <= MAX_EVAL_DEPTH_M {
@@ -49,15 +46,21 @@ fn main() -> Result<(), Box<dyn Error>> {
             }
         }
         for (s, total) in settings.iter().zip(&mut totals) {
-            result.depth =
-                triangulate(&k, &motion, &f0, &result.forward, Some(&result.backward), s)?;
+            result.depth = triangulate(
+                &k,
+                &motion,
+                &pair.frame0,
+                &result.forward,
+                Some(&result.backward),
+                s,
+            )?;
             total.add(&score_pair(
                 &k,
                 Some(&mount),
                 &motion,
                 &result,
-                &truth,
-                Some(&mask),
+                truth,
+                Some(mask),
             ));
         }
     }

@@ -254,33 +254,81 @@ pub fn evaluate_scene_with_prior_mask(
     prior: PriorMode,
     prior_mask: Option<&FloorMask>,
 ) -> Result<(SceneEval, PairResult, Vec<f32>), EvalError> {
+    let pair = PairScene::read(scene)?;
+    let (eval, result) = evaluate_pair_scene(&pair, opts, prior, prior_mask)?;
+    Ok((eval, result, pair.truth_m))
+}
+
+/// A dataset scene as the depth evaluation reads it: camera, move, both frames, the true
+/// floor mask and the true depth.
+#[derive(Debug, Clone)]
+pub struct PairScene {
+    /// Scene name.
+    pub name: String,
+    /// Camera intrinsics, pixels.
+    pub intrinsics: Intrinsics,
+    /// Camera height (metres) and pitch (radians).
+    pub mount: CameraMount,
+    /// The camera's move from frame0 to frame1 (metres).
+    pub motion: CameraMotion,
+    /// `frame0.png` as grey levels.
+    pub frame0: crate::plane::Plane,
+    /// `frame1.png` as grey levels.
+    pub frame1: crate::plane::Plane,
+    /// `floor0.png`.
+    pub floor: FloorMask,
+    /// `depth0.png` in metres, row-major (0 = invalid).
+    pub truth_m: Vec<f32>,
+}
+
+impl PairScene {
+    /// Reads `meta.json`, both frames, `floor0.png` and `depth0.png` of `scene`.
+    pub fn read(scene: &groundnav_core::dataset::Scene) -> Result<Self, EvalError> {
+        use crate::plane::Plane;
+        let meta = scene.meta()?;
+        let t = meta
+            .translation_m()
+            .ok_or_else(|| EvalError::NoMotion(scene.name().to_string()))?;
+        Ok(PairScene {
+            name: scene.name().to_string(),
+            intrinsics: meta.intrinsics(),
+            mount: meta.mount(),
+            motion: CameraMotion::translation(t),
+            frame0: Plane::from_rgb(&scene.frame0()?),
+            frame1: Plane::from_rgb(&scene.frame1()?),
+            floor: FloorMask::from_gray(&scene.floor0()?),
+            truth_m: scene
+                .depth0()?
+                .as_raw()
+                .iter()
+                .map(|&mm| mm as f32 / 1000.0)
+                .collect(),
+        })
+    }
+}
+
+/// Runs the depth pipeline on a scene already read and scores it against its truth; with
+/// [`PriorMode::FloorMask`] the prior comes from `prior_mask` when given, else from the true
+/// floor mask.
+pub fn evaluate_pair_scene(
+    pair: &PairScene,
+    opts: &crate::pair::PairOptions,
+    prior: PriorMode,
+    prior_mask: Option<&FloorMask>,
+) -> Result<(SceneEval, PairResult), EvalError> {
     use crate::pair::{PairInput, depth_from_pair};
-    use crate::plane::Plane;
-    let meta = scene.meta()?;
-    let k = meta.intrinsics();
-    let mount = meta.mount();
-    let t = meta
-        .translation_m()
-        .ok_or_else(|| EvalError::NoMotion(scene.name().to_string()))?;
-    let motion = CameraMotion::translation(t);
-    let f0 = Plane::from_rgb(&scene.frame0()?);
-    let f1 = Plane::from_rgb(&scene.frame1()?);
-    let mask = FloorMask::from_gray(&scene.floor0()?);
-    let depth = scene.depth0()?;
-    let truth: Vec<f32> = depth
-        .as_raw()
-        .iter()
-        .map(|&mm| mm as f32 / 1000.0)
-        .collect();
+    let (k, mount, motion, mask) = (pair.intrinsics, pair.mount, pair.motion, &pair.floor);
+    let truth = &pair.truth_m;
+    let (f0, f1) = (&pair.frame0, &pair.frame1);
     let mut o = *opts;
     o.use_floor_prior = prior != PriorMode::None;
     let input = PairInput {
-        frame0: &f0,
-        frame1: &f1,
+        frame0: f0,
+        frame1: f1,
         intrinsics: k,
         motion,
         mount: Some(mount),
-        floor: Some(prior_mask.unwrap_or(&mask)),
+        floor: Some(prior_mask.unwrap_or(mask)),
     };
     // The mask always gives the floor-boundary columns; the prior uses it only when asked.
     let result = if prior == PriorMode::FlatFloor {
@@ -292,28 +340,28 @@ pub fn evaluate_scene_with_prior_mask(
             &o,
         )
         .map_err(|source| EvalError::Pair {
-            scene: scene.name().to_string(),
+            scene: pair.name.clone(),
             source,
         })?;
         r.columns = Some(crate::floor_geometry::column_distances(
             &k,
             &mount,
-            &mask,
+            mask,
             Some(&r.depth),
             &o.columns,
         ));
         r
     } else {
         depth_from_pair(&input, &o).map_err(|source| EvalError::Pair {
-            scene: scene.name().to_string(),
+            scene: pair.name.clone(),
             source,
         })?
     };
-    let sums = score_pair(&k, Some(&mount), &motion, &result, &truth, Some(&mask));
+    let sums = score_pair(&k, Some(&mount), &motion, &result, truth, Some(mask));
     let eval = SceneEval {
-        scene: scene.name().to_string(),
+        scene: pair.name.clone(),
         metrics: sums.metrics(),
         valid_fraction: result.depth.valid_fraction(),
     };
-    Ok((eval, result, truth))
+    Ok((eval, result))
 }

@@ -154,13 +154,19 @@ mod tests {
         128.0 + 60.0 * (0.7 * x).sin() * (0.45 * y).cos() + 30.0 * (0.23 * x + 0.31 * y).sin()
     }
 
-    #[test]
-    fn the_true_shift_leaves_no_residual_and_a_wrong_one_leaves_the_texture() {
-        // frame1(x) = frame0(x - (3, 1)): every pixel moved by (+3, +1).
+    /// A 64 x 48 textured pair with `frame1(x) = frame0(x - (3, 1))` (every pixel moved by
+    /// (+3, +1)), and that true flow.
+    fn shifted_pair() -> (Plane, Plane, FlowField) {
         let (w, h) = (64, 48);
         let f0 = Plane::from_fn(w, h, |x, y| texture(x as f32, y as f32));
         let f1 = Plane::from_fn(w, h, |x, y| texture(x as f32 - 3.0, y as f32 - 1.0));
-        let right = FlowField::from_fn(w, h, |_, _| [3.0, 1.0]);
+        (f0, f1, FlowField::from_fn(w, h, |_, _| [3.0, 1.0]))
+    }
+
+    #[test]
+    fn the_true_shift_leaves_no_residual_and_a_wrong_one_leaves_the_texture() {
+        let (f0, f1, right) = shifted_pair();
+        let (w, h) = (f0.width(), f0.height());
         let r = warped_residual(&f0, &f1, &right);
         // Inside, the match lands on whole pixels: the residual is exactly 0.
         for y in 0..h - 1 {
@@ -181,10 +187,8 @@ mod tests {
 
     #[test]
     fn a_textured_match_is_distinct_and_a_flat_one_is_not() {
-        let (w, h) = (64, 48);
-        let f0 = Plane::from_fn(w, h, |x, y| texture(x as f32, y as f32));
-        let f1 = Plane::from_fn(w, h, |x, y| texture(x as f32 - 3.0, y as f32 - 1.0));
-        let right = FlowField::from_fn(w, h, |_, _| [3.0, 1.0]);
+        let (f0, f1, right) = shifted_pair();
+        let (w, h) = (f0.width(), f0.height());
         let dirs = vec![[1.0, 0.0]; w * h];
         let d = distinctness(&f0, &f1, &right, &dirs, 2.0, 3);
         assert!(d.residual.at(30, 20) < 1e-3);

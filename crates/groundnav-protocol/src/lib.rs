@@ -167,7 +167,8 @@ pub enum Reason {
     Overloaded,
     /// The server failed on this frame: stop.
     Internal,
-    /// A reason this version does not know (from a newer server): read as a stop reason.
+    /// A reason this version does not know (from a newer server); the command's `stop` still
+    /// says whether to drive.
     #[serde(other)]
     Unknown,
 }

@@ -437,7 +437,7 @@ impl Segmenter {
         let threshold = self
             .params
             .threshold_rule
-            .threshold(f.threshold, &fused, &sp.sizes());
+            .threshold(f.threshold, &fused, || sp.sizes());
         let sp_floor: Vec<bool> = fused.iter().map(|&s| s > threshold).collect();
         let mut generic_mask: Vec<bool> =
             sp.labels().iter().map(|&l| sp_floor[l as usize]).collect();
@@ -992,10 +992,9 @@ mod tests {
         .unwrap();
         let (img, _) = synthetic_frame(7, 200, 150);
         let out = seg.segment(&img).unwrap();
-        let sizes = out.superpixels.sizes();
         assert_eq!(
             out.threshold,
-            rule.threshold(fusion_threshold, &out.fused, &sizes)
+            rule.threshold(fusion_threshold, &out.fused, || out.superpixels.sizes())
         );
         assert!((out.threshold - fusion_threshold).abs() <= 0.15 + 1e-6);
         let expected: Vec<bool> = out

@@ -67,12 +67,13 @@ pub fn otsu_threshold(scores: &[f32], weights: &[u32]) -> Option<f32> {
 }
 
 impl ThresholdRule {
-    /// The threshold of one frame whose superpixels have fused `scores` and sizes `weights`
-    /// (pixels), given the fusion's `fixed` threshold.
-    pub fn threshold(&self, fixed: f32, scores: &[f32], weights: &[u32]) -> f32 {
+    /// The threshold of one frame whose superpixels have fused `scores` and sizes `weights()`
+    /// (pixels; only counted by the rules that need them), given the fusion's `fixed`
+    /// threshold.
+    pub fn threshold(&self, fixed: f32, scores: &[f32], weights: impl FnOnce() -> Vec<u32>) -> f32 {
         match *self {
             ThresholdRule::Fixed => fixed,
-            ThresholdRule::Otsu { max_shift } => otsu_threshold(scores, weights)
+            ThresholdRule::Otsu { max_shift } => otsu_threshold(scores, &weights())
                 .map_or(fixed, |t| t.clamp(fixed - max_shift, fixed + max_shift)),
         }
     }
@@ -149,7 +150,7 @@ mod tests {
         assert_eq!(otsu_threshold(&[], &[]), None);
         assert_eq!(otsu_threshold(&[f32::NAN, 0.5], &[1, 1]), None);
         let rule = ThresholdRule::Otsu { max_shift: 0.1 };
-        assert_eq!(rule.threshold(0.42, &[0.9, 0.905], &[10, 20]), 0.42);
+        assert_eq!(rule.threshold(0.42, &[0.9, 0.905], || vec![10, 20]), 0.42);
     }
 
     #[test]
@@ -160,7 +161,8 @@ mod tests {
         let t = otsu_threshold(&scores, &weights).unwrap();
         assert!(t > 0.85 && t <= 0.95, "{t}");
         let rule = ThresholdRule::Otsu { max_shift: 0.15 };
-        assert_eq!(rule.threshold(0.5, &scores, &weights), 0.65);
-        assert_eq!(ThresholdRule::Fixed.threshold(0.5, &scores, &weights), 0.5);
+        assert_eq!(rule.threshold(0.5, &scores, || weights.to_vec()), 0.65);
+        let unused = || -> Vec<u32> { unreachable!("a fixed threshold counts no pixels") };
+        assert_eq!(ThresholdRule::Fixed.threshold(0.5, &scores, unused), 0.5);
     }
 }
