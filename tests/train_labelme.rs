@@ -115,6 +115,18 @@ fn write_labelme(scenes: &Path, out: &Path) {
     }
 }
 
+/// A temporary folder holding `ds/`, four simulator scenes of seed 5.
+fn four_sim_scenes() -> (tempfile::TempDir, std::path::PathBuf) {
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = tmp.path().join("ds");
+    groundnav()
+        .args(["sim", "dataset", "--seed", "5", "--count", "4", "--out"])
+        .arg(&ds)
+        .assert()
+        .success();
+    (tmp, ds)
+}
+
 fn train(args: &[&std::ffi::OsStr], out: &Path) -> serde_json::Value {
     let output = groundnav()
         .arg("train")
@@ -134,13 +146,7 @@ fn train(args: &[&std::ffi::OsStr], out: &Path) -> serde_json::Value {
 
 #[test]
 fn labelme_polygons_of_the_true_masks_train_the_same_models_as_the_masks() {
-    let tmp = tempfile::tempdir().unwrap();
-    let ds = tmp.path().join("ds");
-    groundnav()
-        .args(["sim", "dataset", "--seed", "5", "--count", "4", "--out"])
-        .arg(&ds)
-        .assert()
-        .success();
+    let (tmp, ds) = four_sim_scenes();
     let lm = tmp.path().join("labelme");
     write_labelme(&ds.join("scenes"), &lm);
 
@@ -201,4 +207,64 @@ fn a_bad_labelme_file_is_an_error_naming_it() {
         err.contains("broken.json") && err.contains("missing.jpg"),
         "{err}"
     );
+}
+
+#[test]
+fn quadratic_svm_features_are_trained_recorded_and_used() {
+    let (tmp, ds) = four_sim_scenes();
+    let out = tmp.path().join("mq");
+    let models = train(
+        &[
+            "--dataset".as_ref(),
+            ds.as_os_str(),
+            "--svm-features".as_ref(),
+            "quadratic".as_ref(),
+            "--svm-c".as_ref(),
+            "0.05".as_ref(),
+        ],
+        &out,
+    );
+    // 41 features standardised, then 41 + 41 * 42 / 2 = 902 for each member's SVM.
+    let svm = &models["svm"];
+    assert_eq!(svm["feature_map"]["kind"], "quadratic");
+    assert_eq!(
+        svm["feature_map"]["standardizer"]["mean"]
+            .as_array()
+            .unwrap()
+            .len(),
+        41
+    );
+    for member in svm["members"].as_array().unwrap() {
+        assert_eq!(member["svm"]["weights"].as_array().unwrap().len(), 902);
+    }
+    let params = &models["metadata"]["svm_params"];
+    assert_eq!(params["feature_map"], "quadratic");
+    assert_eq!(params["svm"]["c"], 0.05);
+    // The file is a working model: it segments its own training scenes well.
+    let eval = groundnav()
+        .args(["eval", "--json", "--dataset"])
+        .arg(&ds)
+        .arg("--models")
+        .arg(out.join("segment-models.json"))
+        .output()
+        .unwrap();
+    assert!(eval.status.success());
+    let summary: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
+    let iou = summary["mean_iou"].as_f64().unwrap();
+    assert!(iou > 0.85, "mean IoU {iou} on the training scenes");
+
+    for bad in ["0", "-1", "nan"] {
+        let output = groundnav()
+            .args(["train", "--dataset"])
+            .arg(&ds)
+            .arg(format!("--svm-c={bad}"))
+            .arg("--out")
+            .arg(tmp.path().join("never"))
+            .output()
+            .unwrap();
+        assert!(!output.status.success(), "--svm-c {bad} accepted");
+        let err = String::from_utf8_lossy(&output.stderr);
+        assert!(err.contains("--svm-c"), "{err}");
+        assert!(!tmp.path().join("never").exists());
+    }
 }

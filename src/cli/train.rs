@@ -1,11 +1,13 @@
-//! `groundnav train [--dataset DIR ...] [--labelme DIR ...] --out DIR [--seed S]`: trains the
+//! `groundnav train [--dataset DIR ...] [--labelme DIR ...] --out DIR [--seed S]
+//! [--svm-features linear|quadratic] [--svm-c C]`: trains the
 //! calibrated SVM and the position KDE from DATASET.md scenes and from folders of LabelMe
 //! JSON polygon annotations (labels "floor" / "ground"), and writes
 //! `DIR/segment-models.json` with its training metadata. A `--dataset` folder without
 //! `scenes/` but with `*.json` files is read as a LabelMe folder.
 
 use anyhow::{Context, bail};
-use clap::Args;
+use clap::{Args, ValueEnum};
+use groundnav_learn::FeatureMapKind;
 use groundnav_segment::labelme;
 use groundnav_segment::pipeline::PipelineParams;
 use groundnav_segment::training::{
@@ -32,10 +34,40 @@ pub struct TrainArgs {
     /// Seed of the SVM's shuffling and the KDE's fold sampling.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Features the SVM is linear in: the 41 superpixel features, or those standardised and
+    /// all their pairwise products (902 features: an SVM with a degree-2 polynomial kernel).
+    #[arg(long, value_enum, default_value_t = SvmFeatures::Linear)]
+    pub svm_features: SvmFeatures,
+    /// Hinge-loss weight C of the SVM (> 0; the default is the SVM's own, 0.1).
+    #[arg(long)]
+    pub svm_c: Option<f64>,
+}
+
+/// The features the SVM is linear in (see `groundnav_learn::feature_map`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SvmFeatures {
+    /// The superpixel features as they are.
+    Linear,
+    /// Standardised features and their pairwise products.
+    Quadratic,
+}
+
+impl From<SvmFeatures> for FeatureMapKind {
+    fn from(f: SvmFeatures) -> Self {
+        match f {
+            SvmFeatures::Linear => Self::Linear,
+            SvmFeatures::Quadratic => Self::Quadratic,
+        }
+    }
 }
 
 /// Runs `groundnav train`.
 pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
+    if let Some(c) = args.svm_c
+        && !(c.is_finite() && c > 0.0)
+    {
+        bail!("--svm-c must be a finite number > 0, got {c}");
+    }
     let params = PipelineParams::default();
     let mut set = TrainingSet::default();
     let mut sources: Vec<(PathBuf, bool)> = Vec::new();
@@ -83,6 +115,10 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
     }
     let mut tp = TrainParams::default();
     tp.svm.svm.seed = args.seed;
+    tp.svm.feature_map = args.svm_features.into();
+    if let Some(c) = args.svm_c {
+        tp.svm.svm.c = c;
+    }
     tp.kde.seed = args.seed;
     println!(
         "training on {} superpixels from {} images",

@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::calibration::{PlattSigmoid, log_loss};
 use crate::error::{LearnError, Result, check_rows};
+use crate::feature_map::{FeatureMap, FeatureMapKind};
 use crate::svm::{LinearSvm, SvmParams};
 
 /// Training parameters of [`CalibratedSvm`].
@@ -26,14 +27,19 @@ pub struct CalibratedSvmParams {
     pub svm: SvmParams,
     /// Number of cross-validation folds (>= 2; scikit-learn's `cv`, default 3).
     pub folds: usize,
+    /// The feature map fitted on the training rows and applied before every member's SVM
+    /// ([`FeatureMapKind::Linear`]: none, a linear SVM on the inputs).
+    #[serde(default)]
+    pub feature_map: FeatureMapKind,
 }
 
 impl Default for CalibratedSvmParams {
-    /// Default SVM parameters and 3 folds.
+    /// Default SVM parameters, 3 folds, no feature map.
     fn default() -> Self {
         Self {
             svm: SvmParams::default(),
             folds: 3,
+            feature_map: FeatureMapKind::Linear,
         }
     }
 }
@@ -65,12 +71,16 @@ pub struct CrossValidation {
     pub fold_log_loss: Vec<f64>,
 }
 
-/// A calibrated linear SVM: `predict_proba(x)` is the mean of the members' calibrated
-/// probabilities that `x` is of the `true` class. Deserialisation checks that there is at
-/// least one member and that all members have the same dimension and finite parameters.
+/// A calibrated SVM: `predict_proba(x)` is the mean of the members' calibrated probabilities
+/// that `phi(x)` is of the `true` class, where `phi` is the optional [`FeatureMap`] (the
+/// identity without one: a linear SVM on the inputs). Deserialisation checks that there is at
+/// least one member, that all members have the same dimension (the map's output dimension
+/// when there is a map) and that every parameter is finite.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "CalibratedSvmFields")]
 pub struct CalibratedSvm {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    feature_map: Option<FeatureMap>,
     members: Vec<CalibratedMember>,
     cross_validation: CrossValidation,
 }
@@ -78,6 +88,8 @@ pub struct CalibratedSvm {
 /// The serialised form of [`CalibratedSvm`], checked before use.
 #[derive(Deserialize)]
 struct CalibratedSvmFields {
+    #[serde(default)]
+    feature_map: Option<FeatureMap>,
     members: Vec<CalibratedMember>,
     cross_validation: CrossValidation,
 }
@@ -100,7 +112,17 @@ impl TryFrom<CalibratedSvmFields> for CalibratedSvm {
                     .into(),
             ));
         }
+        if let Some(map) = &f.feature_map {
+            map.validate()?;
+            if map.output_dim() != dim {
+                return Err(LearnError::InvalidModel(format!(
+                    "the feature map gives {} features but the SVMs take {dim}",
+                    map.output_dim()
+                )));
+            }
+        }
         Ok(Self {
+            feature_map: f.feature_map,
             members: f.members,
             cross_validation: f.cross_validation,
         })
@@ -178,6 +200,15 @@ impl CalibratedSvm {
             });
         }
         let assignment = stratified_folds(labels, params.folds)?;
+        let feature_map = FeatureMap::fit(params.feature_map, rows, dim)?;
+        let mapped;
+        let (rows, dim) = match &feature_map {
+            Some(map) => {
+                mapped = map.map_rows(rows)?;
+                (mapped.as_slice(), map.output_dim())
+            }
+            None => (rows, dim),
+        };
         let outcomes: Vec<(CalibratedMember, Vec<usize>, Vec<f64>)> = (0..params.folds)
             .into_par_iter()
             .map(|fold| -> Result<_> {
@@ -230,6 +261,7 @@ impl CalibratedSvm {
             fold_log_loss,
         };
         Ok(Self {
+            feature_map,
             members,
             cross_validation,
         })
@@ -252,13 +284,32 @@ impl CalibratedSvm {
     pub fn predict_proba_batch(&self, rows: &[f32]) -> Result<Vec<f64>> {
         let dim = self.dim();
         check_rows(rows, dim)?;
+        let mut scratch = Vec::new();
         Ok(rows
             .chunks_exact(dim)
-            .map(|r| self.proba_unchecked(r))
+            .map(|r| self.proba_with(r, &mut scratch))
             .collect())
     }
 
     fn proba_unchecked(&self, row: &[f32]) -> f64 {
+        self.proba_with(row, &mut Vec::new())
+    }
+
+    /// The probability of an input row of the right length; `scratch` holds the mapped row.
+    fn proba_with(&self, row: &[f32], scratch: &mut Vec<f32>) -> f64 {
+        let row = match &self.feature_map {
+            Some(map) => {
+                scratch.resize(map.output_dim(), 0.0);
+                map.map_into(row, scratch);
+                scratch.as_slice()
+            }
+            None => row,
+        };
+        self.members_proba(row)
+    }
+
+    /// The mean calibrated probability of the members on an already mapped row.
+    fn members_proba(&self, row: &[f32]) -> f64 {
         let sum: f64 = self
             .members
             .iter()
@@ -267,9 +318,17 @@ impl CalibratedSvm {
         sum / self.members.len() as f64
     }
 
-    /// Number of input features.
+    /// Number of input features (before the feature map).
     pub fn dim(&self) -> usize {
-        self.members.first().map_or(0, |m| m.svm.dim())
+        match &self.feature_map {
+            Some(map) => map.input_dim(),
+            None => self.members.first().map_or(0, |m| m.svm.dim()),
+        }
+    }
+
+    /// The feature map applied before the members' SVMs (`None`: a linear SVM on the inputs).
+    pub fn feature_map(&self) -> Option<&FeatureMap> {
+        self.feature_map.as_ref()
     }
 
     /// The ensemble members, one per fold.
@@ -442,5 +501,76 @@ mod tests {
         let mut value: serde_json::Value = serde_json::to_value(&a).unwrap();
         value["members"] = serde_json::json!([]);
         assert!(serde_json::from_value::<CalibratedSvm>(value).is_err());
+    }
+
+    /// Points uniform on [-2, 2]^2, `true` inside the disc of radius 1.2 centred at (0.3, -0.2).
+    fn disc_data(n: usize, seed: u64) -> (Vec<f32>, Vec<bool>) {
+        let mut rng = Rng::new(seed);
+        let mut rows = Vec::with_capacity(2 * n);
+        let mut labels = Vec::with_capacity(n);
+        for _ in 0..n {
+            let (x, y) = (4.0 * rng.next_f64() - 2.0, 4.0 * rng.next_f64() - 2.0);
+            rows.extend_from_slice(&[x as f32, y as f32]);
+            labels.push((x - 0.3).powi(2) + (y + 0.2).powi(2) < 1.44);
+        }
+        (rows, labels)
+    }
+
+    #[test]
+    fn quadratic_features_learn_a_disc_that_no_line_separates() {
+        let (rows, labels) = disc_data(6000, 11);
+        let (test_rows, test_labels) = disc_data(4000, 12);
+        let share_inside = test_labels.iter().filter(|&&l| l).count() as f64 / 4000.0;
+        let score = |map: FeatureMapKind| {
+            let params = CalibratedSvmParams {
+                svm: SvmParams {
+                    c: 1.0,
+                    ..SvmParams::default()
+                },
+                feature_map: map,
+                ..CalibratedSvmParams::default()
+            };
+            let model = CalibratedSvm::train(&rows, 2, &labels, &params).unwrap();
+            let probs = model.predict_proba_batch(&test_rows).unwrap();
+            (accuracy(&probs, &test_labels), model)
+        };
+        let (linear, _) = score(FeatureMapKind::Linear);
+        let (quadratic, model) = score(FeatureMapKind::Quadratic);
+        // The disc covers ~28 % of the square: a line can do little better than "outside".
+        assert!(linear < 1.0 - share_inside + 0.03, "linear {linear}");
+        assert!(quadratic > 0.98, "quadratic {quadratic}");
+        assert_eq!(model.dim(), 2);
+        assert_eq!(model.feature_map().map(FeatureMap::output_dim), Some(5));
+        assert!(model.predict_proba(&[0.3, -0.2]).unwrap() > 0.95);
+        assert!(model.predict_proba(&[-1.9, 1.9]).unwrap() < 0.05);
+        assert!(model.predict_proba(&[0.3]).is_err());
+    }
+
+    #[test]
+    fn quadratic_models_round_trip_and_a_mismatched_map_is_refused() {
+        let (rows, labels) = disc_data(1500, 13);
+        let params = CalibratedSvmParams {
+            feature_map: FeatureMapKind::Quadratic,
+            ..CalibratedSvmParams::default()
+        };
+        let model = CalibratedSvm::train(&rows, 2, &labels, &params).unwrap();
+        let text = serde_json::to_string(&model).unwrap();
+        let back: CalibratedSvm = serde_json::from_str(&text).unwrap();
+        assert_eq!(model, back);
+        // A map for three inputs gives 9 features, the members take 5.
+        let mut value: serde_json::Value = serde_json::from_str(&text).unwrap();
+        value["feature_map"]["standardizer"] = serde_json::json!({
+            "mean": [0.0, 0.0, 0.0], "scale": [1.0, 1.0, 1.0]
+        });
+        let err = serde_json::from_value::<CalibratedSvm>(value).unwrap_err();
+        assert!(err.to_string().contains("9 features"), "{err}");
+        // A linear model is written without the field, as files from before the map were.
+        let linear =
+            CalibratedSvm::train(&rows, 2, &labels, &CalibratedSvmParams::default()).unwrap();
+        assert!(
+            !serde_json::to_string(&linear)
+                .unwrap()
+                .contains("feature_map")
+        );
     }
 }

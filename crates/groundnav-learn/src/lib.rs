@@ -3,6 +3,7 @@
 //!
 //! - [`svm`]: linear SVM with hinge loss by dual coordinate descent (LIBLINEAR's solver).
 //! - [`calibration`]: Platt's sigmoid fitted by the Lin–Lin–Weng Newton method.
+//! - [`feature_map`]: explicit feature maps before the SVM (the degree-2 polynomial map).
 //! - [`calibrated`]: a calibrated SVM as scikit-learn's `CalibratedClassifierCV(cv=3,
 //!   method="sigmoid")` builds it, with cross-validated accuracy and log-loss.
 //! - [`kde`]: 2-D Gaussian kernel density over [0, 1]^2 with a cross-validated bandwidth and a
@@ -50,6 +51,7 @@ pub mod calibrated;
 pub mod calibration;
 pub mod error;
 mod fastmath;
+pub mod feature_map;
 pub mod gmm;
 pub mod kde;
 mod lanes;
@@ -61,6 +63,7 @@ pub mod svm;
 pub use calibrated::{CalibratedMember, CalibratedSvm, CalibratedSvmParams, CrossValidation};
 pub use calibration::{PlattFitReport, PlattSigmoid, log_loss};
 pub use error::{LearnError, Result};
+pub use feature_map::{FeatureMap, FeatureMapKind};
 pub use gmm::{Gmm, GmmFit, GmmParams};
 pub use kde::{Bandwidth, BandwidthScore, DensityTable, Kde2d, KdeParams};
 pub use rng::Rng;

@@ -112,6 +112,18 @@ fn geometry_cue_after_canny(bencher: divan::Bencher) {
     });
 }
 
+/// Wa (the calibrated SVM, with its feature map when the models have one) and Wb (the position
+/// tables) of every superpixel of the frame.
+#[divan::bench]
+fn svm_and_position_cues(bencher: divan::Bencher) {
+    let features = compute_features(frame(), superpixels()).expect("features");
+    let seg = Segmenter::new(models().clone(), PipelineParams::default()).expect("segmenter");
+    bencher.bench_local(|| {
+        seg.appearance_cues(divan::black_box(&features))
+            .map(|(wa, wb)| wa.len() + wb.len())
+    });
+}
+
 #[divan::bench(args = ["faithful", "ratio"])]
 fn whole_segmentation(bencher: divan::Bencher, config: &str) {
     let mut params = PipelineParams::default();

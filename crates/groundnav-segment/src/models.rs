@@ -69,6 +69,10 @@ pub struct TrainingMetadata {
     pub kde_selection: Vec<(f64, f64)>,
     /// Free text: program and version that trained the model.
     pub created_by: String,
+    /// The SVM's training parameters (C, epochs, feature map, folds, ...); absent in files
+    /// written before they were recorded, which all used the defaults with the linear map.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub svm_params: Option<groundnav_learn::CalibratedSvmParams>,
 }
 
 /// Everything the pipeline needs from training.

@@ -423,6 +423,7 @@ pub fn train(set: &TrainingSet, params: &TrainParams, datasets: Vec<String>) -> 
                 .map(|b| (b.bandwidth, b.mean_log_likelihood))
                 .collect(),
             created_by: format!("groundnav-segment {}", env!("CARGO_PKG_VERSION")),
+            svm_params: Some(params.svm.clone()),
         },
     })
 }
