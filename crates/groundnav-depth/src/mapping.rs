@@ -19,6 +19,11 @@ pub struct MapOptions {
     pub resolution_m: f64,
     /// Floor farther than this is not mapped, metres.
     pub max_range_m: f64,
+    /// The floor's end is marked occupied only this near, metres; a farther end still ends the
+    /// free run. A boundary row that is off by a few pixels puts the obstacle a few centimetres
+    /// off near the car but tens of centimetres at 2–3 m (the range one image row spans grows
+    /// as range² / (fy · camera height)), so far ends map obstacles that are not there.
+    pub obstacle_range_m: f64,
     /// Log-odds added to a cell each frame that sees it free (negative).
     pub log_odds_free: f32,
     /// Log-odds added to a cell each frame that sees it occupied (positive).
@@ -40,6 +45,7 @@ impl Default for MapOptions {
         Self {
             resolution_m: 0.02,
             max_range_m: 4.0,
+            obstacle_range_m: 4.0,
             log_odds_free: -0.4,
             log_odds_occupied: 0.85,
             log_odds_min: -2.0,
@@ -97,7 +103,7 @@ pub fn observe_frame(
                 };
                 range = flow;
             }
-            if range <= opts.max_range_m {
+            if range <= opts.max_range_m.min(opts.obstacle_range_m) {
                 obs.occupied.push(point);
             }
             limit = limit.min(range);

@@ -136,6 +136,41 @@ fn one_frame_maps_free_floor_up_to_the_boundary_in_the_cars_frame() {
 }
 
 #[test]
+fn a_boundary_beyond_the_obstacle_range_ends_the_free_floor_but_is_not_an_obstacle() {
+    let k = Intrinsics::raspberry_pi_640x480();
+    let mount = CameraMount {
+        height_m: 0.1,
+        pitch_rad: 0.15,
+    };
+    // The floor ends along the image row of a point 2.0 m straight ahead.
+    let (_, v_end) = mount.floor_to_pixel(&k, 2.0, 0.0).unwrap();
+    let mask = FloorMask::from_fn(640, 480, |_, v| (v as f64) > v_end);
+    let cols = column_distances(&k, &mount, &mask, None, &ColumnOptions::default());
+    let observe = |obstacle_range_m: f64| {
+        let opts = MapOptions {
+            obstacle_range_m,
+            ..MapOptions::default()
+        };
+        observe_frame(&k, &mount, &mask, &cols, &opts)
+    };
+    let far = observe(4.0);
+    let near_only = observe(1.5);
+    // Within range: one occupied point per column on the row (2.0 m ahead in the centre, to
+    // the row's half-pixel, which spans ~8 cm there; farther to the sides along the same row).
+    assert_eq!(far.occupied.len(), cols.len());
+    assert!(
+        far.occupied
+            .iter()
+            .all(|p| p.forward_m > 1.9 && p.forward_m < 2.1 && p.range_m() < 2.6)
+    );
+    // Beyond it: no obstacle at all, and the same free floor up to the row.
+    assert!(near_only.occupied.is_empty());
+    assert_eq!(near_only.free, far.free);
+    assert!(near_only.free.iter().any(|p| p.forward_m > 1.9));
+    assert!(near_only.free.iter().all(|p| p.forward_m < 2.1));
+}
+
+#[test]
 fn the_map_of_a_simulator_scene_matches_its_true_map() {
     let k = Intrinsics::raspberry_pi_640x480();
     let mut free_ok = 0usize;

@@ -3,8 +3,9 @@
 //! Per frame ([`Session::step`]):
 //!
 //! 1. **Map.** The floor mask's bottom run in each column is free floor and its top is an
-//!    obstacle's foot (flat-floor inverse perspective, [`observe_frame`], up to
-//!    [`SessionConfig::max_range_m`]). A non-floor pixel ends the run only when most of the
+//!    obstacle's foot (flat-floor inverse perspective, [`observe_frame`]; free floor up to
+//!    [`SessionConfig::max_range_m`], feet only up to [`SessionConfig::obstacle_range_m`],
+//!    because a far boundary's few rows of error are tens of centimetres). A non-floor pixel ends the run only when most of the
 //!    pixels above it are not floor either ([`SessionConfig::solid`]): isolated non-floor
 //!    pixels on the floor are the segmentation's speckle, not an obstacle. The observation is
 //!    fused at the frame's pose into the session's bounded log-odds map ([`LogOddsMap`], one
@@ -78,6 +79,9 @@ pub struct SessionConfig {
     pub lookahead_m: f64,
     /// Floor farther than this from the camera is not mapped, metres.
     pub max_range_m: f64,
+    /// The floor's end (an obstacle's foot) is mapped only this near the camera, metres
+    /// ([`MapOptions::obstacle_range_m`]).
+    pub obstacle_range_m: f64,
     /// Distance from the path beyond which the session replans, metres.
     pub replan_off_path_m: f64,
     /// Which non-floor pixels of a (decimated) mask column end its floor: isolated ones are
@@ -95,6 +99,7 @@ impl Default for SessionConfig {
             period_s: 0.25,
             lookahead_m: 0.3,
             max_range_m: 2.5,
+            obstacle_range_m: 2.0,
             replan_off_path_m: 0.3,
             solid: SolidRule {
                 window_px: 8,
@@ -209,6 +214,7 @@ impl Session {
         let map_opts = MapOptions {
             resolution_m: cell_m,
             max_range_m: config.max_range_m,
+            obstacle_range_m: config.obstacle_range_m,
             // Free samples stay half a cell apart; near the car that is many rows.
             max_row_step_px: 16.0,
             ..MapOptions::default()
