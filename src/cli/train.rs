@@ -63,11 +63,18 @@ impl From<SvmFeatures> for FeatureMapKind {
 
 /// Runs `groundnav train`.
 pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
-    if let Some(c) = args.svm_c
-        && !(c.is_finite() && c > 0.0)
-    {
-        bail!("--svm-c must be a finite number > 0, got {c}");
+    // The SVM's parameters are checked before minutes of feature extraction, by the SVM's own rule.
+    let mut tp = TrainParams::default();
+    tp.svm.svm.seed = args.seed;
+    tp.svm.feature_map = args.svm_features.into();
+    if let Some(c) = args.svm_c {
+        tp.svm.svm.c = c;
     }
+    tp.kde.seed = args.seed;
+    tp.svm
+        .svm
+        .validate()
+        .map_err(|e| anyhow::anyhow!("--svm-c: {e}"))?;
     let params = PipelineParams::default();
     let mut set = TrainingSet::default();
     let mut sources: Vec<(PathBuf, bool)> = Vec::new();
@@ -113,13 +120,6 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
             "no superpixels: the folders have no scenes with frame0.png and floor0.png and no LabelMe files"
         );
     }
-    let mut tp = TrainParams::default();
-    tp.svm.svm.seed = args.seed;
-    tp.svm.feature_map = args.svm_features.into();
-    if let Some(c) = args.svm_c {
-        tp.svm.svm.c = c;
-    }
-    tp.kde.seed = args.seed;
     println!(
         "training on {} superpixels from {} images",
         set.len(),

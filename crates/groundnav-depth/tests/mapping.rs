@@ -99,13 +99,18 @@ fn log_odds_stay_bounded_and_a_moved_obstacle_clears() {
     assert_eq!(frames, 10);
 }
 
-#[test]
-fn one_frame_maps_free_floor_up_to_the_boundary_in_the_cars_frame() {
-    let k = Intrinsics::raspberry_pi_640x480();
+/// The Pi camera at 640x480, 0.1 m above the floor, pitched 0.15 rad down.
+fn low_camera() -> (Intrinsics, CameraMount) {
     let mount = CameraMount {
         height_m: 0.1,
         pitch_rad: 0.15,
     };
+    (Intrinsics::raspberry_pi_640x480(), mount)
+}
+
+#[test]
+fn one_frame_maps_free_floor_up_to_the_boundary_in_the_cars_frame() {
+    let (k, mount) = low_camera();
     // A wall standing 1.2 m ahead across the whole view: the floor ends at its foot.
     let (_, v_wall) = mount.floor_to_pixel(&k, 1.2, 0.0).unwrap();
     let mask = FloorMask::from_fn(640, 480, |u, v| {
@@ -137,11 +142,7 @@ fn one_frame_maps_free_floor_up_to_the_boundary_in_the_cars_frame() {
 
 #[test]
 fn a_boundary_beyond_the_obstacle_range_ends_the_free_floor_but_is_not_an_obstacle() {
-    let k = Intrinsics::raspberry_pi_640x480();
-    let mount = CameraMount {
-        height_m: 0.1,
-        pitch_rad: 0.15,
-    };
+    let (k, mount) = low_camera();
     // The floor ends along the image row of a point 2.0 m straight ahead.
     let (_, v_end) = mount.floor_to_pixel(&k, 2.0, 0.0).unwrap();
     let mask = FloorMask::from_fn(640, 480, |_, v| (v as f64) > v_end);

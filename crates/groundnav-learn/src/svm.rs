@@ -81,7 +81,9 @@ impl Default for SvmParams {
 }
 
 impl SvmParams {
-    fn validate(&self) -> Result<()> {
+    /// Checks the parameters as [`LinearSvm::train`] does before training: `c` and `tolerance`
+    /// finite and > 0, `gap_tolerance` and `bias_feature` finite and >= 0, at least one epoch.
+    pub fn validate(&self) -> Result<()> {
         check_positive("c", self.c)?;
         check_positive("tolerance", self.tolerance)?;
         if !(self.gap_tolerance.is_finite() && self.gap_tolerance >= 0.0) {

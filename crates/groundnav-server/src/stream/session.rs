@@ -5,9 +5,10 @@
 //! 1. **Map.** The floor mask's bottom run in each column is free floor and its top is an
 //!    obstacle's foot (flat-floor inverse perspective, [`observe_frame`]; free floor up to
 //!    [`SessionConfig::max_range_m`], feet only up to [`SessionConfig::obstacle_range_m`],
-//!    because a far boundary's few rows of error are tens of centimetres). A non-floor pixel ends the run only when most of the
-//!    pixels above it are not floor either ([`SessionConfig::solid`]): isolated non-floor
-//!    pixels on the floor are the segmentation's speckle, not an obstacle. The observation is
+//!    because a far boundary's few rows of error are tens of centimetres). A non-floor pixel
+//!    ends the run only when most of the pixels above it are not floor either
+//!    ([`SessionConfig::solid`]): isolated non-floor pixels on the floor are the
+//!    segmentation's speckle, not an obstacle. The observation is
 //!    fused at the frame's pose into the session's bounded log-odds map ([`LogOddsMap`], one
 //!    cell = `mission.cell_m`; one frame's obstacle blocks its cell, later frames that see
 //!    floor there clear it). The car's own cell is fused as free too: where the car stands
