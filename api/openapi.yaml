@@ -50,7 +50,8 @@ paths:
         `groundnav_requests_total{method,route,status}`, `groundnav_request_duration_seconds`
         (histogram per route), `groundnav_stage_duration_seconds` (histogram per pipeline
         stage), `groundnav_requests_in_flight`, `groundnav_requests_shed_total`,
-        `groundnav_stream_frames_dropped_total`, `groundnav_stream_sessions`.
+        `groundnav_stream_frames_dropped_total`, `groundnav_stream_map_clears_total` (times a
+        session forgot its far obstacles to find a plan), `groundnav_stream_sessions`.
       security: [{}]
       responses:
         "200":

@@ -281,3 +281,56 @@ fn the_default_models_reach_the_iou_bar_on_held_out_simulator_scenes() {
         assert!(generic > single, "generic {generic} against {cue} {single}");
     }
 }
+
+/// Valid pixels of a `depth.png` (16-bit millimetres, 0 = invalid).
+fn valid_depth_pixels(dir: &std::path::Path) -> usize {
+    let depth = image::open(dir.join("depth.png")).unwrap().into_luma16();
+    depth.pixels().filter(|p| p.0[0] > 0).count()
+}
+
+#[test]
+fn depth_of_a_validation_pair_with_and_without_the_prior_check() {
+    let scene = blender_dev().join("scenes/000");
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |out: &std::path::Path, check: bool| {
+        let mut c = groundnav();
+        c.arg("depth")
+            .arg(scene.join("frame0.png"))
+            .arg(scene.join("frame1.png"))
+            .args(["--baseline", "0.1", "--direction", "right", "--intrinsics"])
+            .arg(scene.join("meta.json"))
+            .arg("--floor")
+            .arg(scene.join("floor0.png"))
+            .arg("--out")
+            .arg(out);
+        if check {
+            c.arg("--prior-check");
+        }
+        c.assert().success();
+        for f in ["depth.png", "depth_colour.png", "flow.png", "validity.png"] {
+            assert!(out.join(f).is_file(), "{f} missing");
+        }
+        valid_depth_pixels(out)
+    };
+    let plain = run(&tmp.path().join("plain"), false);
+    let checked = run(&tmp.path().join("checked"), true);
+    // The check only removes pixels: those whose flow is the prior's (off-floor pixels).
+    assert!(plain > 640 * 480 / 4, "{plain} valid without the check");
+    assert!(
+        checked < plain && checked > plain / 4,
+        "{checked} valid with the check, {plain} without"
+    );
+}
+
+#[test]
+fn a_bad_map_clearing_distance_is_refused_before_any_work() {
+    for bad in ["-1", "nan", "inf"] {
+        let flag = format!("--map-clear-beyond-m={bad}");
+        let (code, err) = failure(groundnav().args(["sim", "drive", "--room", "1", &flag]));
+        assert_eq!(code, Some(2), "{bad}: {err}");
+        assert!(err.contains("--map-clear-beyond-m must be"), "{bad}: {err}");
+        let (code, err) = failure(groundnav().args(["serve", "--bind", "127.0.0.1:0", &flag]));
+        assert_eq!(code, Some(2), "{bad}: {err}");
+        assert!(err.contains("--map-clear-beyond-m must be"), "{bad}: {err}");
+    }
+}

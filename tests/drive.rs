@@ -251,6 +251,7 @@ fn a_drive_can_use_a_model_file_for_its_own_server() {
     let err = LocalServer::start_with(
         ([127, 0, 0, 1], 0).into(),
         groundnav_server::ModelSource::File(bad.clone()),
+        groundnav_server::ServerConfig::default(),
     )
     .err()
     .expect("not a model file");

@@ -9,7 +9,7 @@ use groundnav_core::image_io::{DecodeLimits, read_file};
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_depth::flow::flow_picture;
 use groundnav_depth::motion::CameraMotion;
-use groundnav_depth::pair::{PairInput, PairOptions, depth_from_pair};
+use groundnav_depth::pair::{PairInput, PairOptions, PriorCheck, depth_from_pair};
 use groundnav_depth::pictures::{depth_picture, validity_picture};
 use groundnav_depth::plane::Plane;
 use std::path::PathBuf;
@@ -43,6 +43,12 @@ pub struct DepthArgs {
     /// levels (off by default).
     #[arg(long)]
     pub photometric_check: bool,
+    /// Also mark pixels invalid whose flow the prior decides rather than the frames: the
+    /// forward flow is found again from a prior with the walls a fifth nearer, and pixels whose
+    /// two flows stay apart (each at its own prior) are invalid (off by default: README.md has
+    /// what it does on each set)
+    #[arg(long)]
+    pub prior_check: bool,
     /// Print the floor-boundary distances per column as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -125,6 +131,7 @@ pub fn run(args: DepthArgs) -> anyhow::Result<ExitCode> {
     let t = std::time::Instant::now();
     let mut opts = PairOptions::default();
     opts.triangulation.photometric_check = args.photometric_check;
+    opts.prior_check = args.prior_check.then(PriorCheck::default);
     let result = depth_from_pair(&input, &opts)?;
     let elapsed = t.elapsed();
     std::fs::create_dir_all(&args.out)

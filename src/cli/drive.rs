@@ -23,6 +23,10 @@ pub struct DriveArgs {
     /// embedded in the binary); to compare models on the same drive.
     #[arg(long, conflicts_with = "server")]
     pub models: Option<PathBuf>,
+    /// The server started in this process forgets the obstacles mapped farther than this from
+    /// the car when it finds no plan, metres (`serve --map-clear-beyond-m`; default: never).
+    #[arg(long, conflicts_with = "server")]
+    pub map_clear_beyond_m: Option<f64>,
     /// Bearer token for --server.
     #[arg(long, env = "GROUNDNAV_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
@@ -70,6 +74,13 @@ pub fn run(args: DriveArgs) -> anyhow::Result<ExitCode> {
     cfg.formula = args.mission;
     cfg.server = args.server;
     cfg.models = args.models;
+    if let Some(m) = args.map_clear_beyond_m {
+        anyhow::ensure!(
+            m.is_finite() && m >= 0.0,
+            "--map-clear-beyond-m must be a distance of 0 metres or more"
+        );
+        cfg.map_clear_beyond_m = Some(m);
+    }
     cfg.token = args.token.filter(|t| !t.is_empty());
     cfg.max_frames = args.max_frames;
     cfg.dt_s = 1.0 / args.fps;

@@ -5,7 +5,7 @@ use clap::{Args, ValueEnum};
 use groundnav_core::dataset::Dataset;
 use groundnav_depth::eval::{DepthSums, PriorMode, evaluate_scene_with_prior_mask};
 use groundnav_depth::floor_geometry::FloorMask;
-use groundnav_depth::pair::PairOptions;
+use groundnav_depth::pair::{PairOptions, PriorCheck};
 use groundnav_segment::pipeline::{PipelineParams, Segmenter};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -38,6 +38,12 @@ pub struct EvalDepthArgs {
     /// levels (off by default: README.md has what it does on each set).
     #[arg(long)]
     pub photometric_check: bool,
+    /// Also mark pixels invalid whose flow the prior decides rather than the frames: the
+    /// forward flow is found again from a prior with the walls a fifth nearer, and pixels whose
+    /// two flows stay apart (each at its own prior) are invalid (off by default: README.md has
+    /// what it does on each set)
+    #[arg(long)]
+    pub prior_check: bool,
     /// Segmentation model file for `--prior segment` (default: the models embedded in the
     /// binary).
     #[arg(long)]
@@ -68,6 +74,7 @@ pub fn run(args: EvalDepthArgs) -> anyhow::Result<ExitCode> {
     };
     let mut opts = PairOptions::default();
     opts.triangulation.photometric_check = args.photometric_check;
+    opts.prior_check = args.prior_check.then(PriorCheck::default);
     let mut total = DepthSums::default();
     let mut scenes = Vec::new();
     for scene in ds.scenes() {

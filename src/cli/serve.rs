@@ -44,6 +44,10 @@ pub struct ServeArgs {
     /// Largest accepted image side, pixels (larger images are refused before decoding).
     #[arg(long, env = "GROUNDNAV_MAX_IMAGE_SIDE", default_value_t = 4096)]
     pub max_image_side: u32,
+    /// Stream sessions that find no plan forget the obstacles mapped farther than this from
+    /// the car, metres, and plan again (off by default: README.md has what it does).
+    #[arg(long, env = "GROUNDNAV_MAP_CLEAR_BEYOND_M")]
+    pub map_clear_beyond_m: Option<f64>,
 }
 
 /// Runs the server until Ctrl-C or SIGTERM, then drains.
@@ -76,6 +80,13 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
         "--timeout-s must be a positive number of seconds"
     );
     config.request_timeout = Duration::from_secs_f64(args.timeout_s);
+    if let Some(m) = args.map_clear_beyond_m {
+        anyhow::ensure!(
+            m.is_finite() && m >= 0.0,
+            "--map-clear-beyond-m must be a distance of 0 metres or more"
+        );
+        config.map_clear_beyond_m = Some(m);
+    }
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

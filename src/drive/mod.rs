@@ -53,6 +53,9 @@ pub struct DriveConfig {
     pub models: Option<std::path::PathBuf>,
     /// Bearer token for the server.
     pub token: Option<String>,
+    /// `ServerConfig::map_clear_beyond_m` of the server started in this process, metres.
+    /// Not used with `server`.
+    pub map_clear_beyond_m: Option<f64>,
     /// The car.
     pub car: CarParams,
     /// Simulated seconds per frame.
@@ -87,6 +90,7 @@ impl DriveConfig {
             server: None,
             models: None,
             token: None,
+            map_clear_beyond_m: None,
             car: CarParams::default(),
             dt_s: 0.25,
             max_frames: 600,
@@ -247,11 +251,22 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
             ));
         }
         (Some(_), None) => None,
-        (None, None) => Some(server::LocalServer::start(([127, 0, 0, 1], 0).into())?),
-        (None, Some(file)) => Some(server::LocalServer::start_with(
-            ([127, 0, 0, 1], 0).into(),
-            groundnav_server::ModelSource::File(file.clone()),
-        )?),
+        (None, models) => {
+            let models = models
+                .as_ref()
+                .map_or_else(server::LocalServer::default_models, |f| {
+                    groundnav_server::ModelSource::File(f.clone())
+                });
+            let config = groundnav_server::ServerConfig {
+                map_clear_beyond_m: cfg.map_clear_beyond_m,
+                ..groundnav_server::ServerConfig::default()
+            };
+            Some(server::LocalServer::start_with(
+                ([127, 0, 0, 1], 0).into(),
+                models,
+                config,
+            )?)
+        }
     };
     let url = match (&cfg.server, &local) {
         (Some(u), _) => u.clone(),

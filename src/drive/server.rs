@@ -30,14 +30,21 @@ pub struct LocalServer {
 impl LocalServer {
     /// Starts the server with the embedded models on `bind` (port 0: any free port).
     pub fn start(bind: SocketAddr) -> Result<Self, ServerError> {
-        Self::start_with(
-            bind,
-            ModelSource::Embedded(crate::cli::segment::DEFAULT_MODELS_JSON),
-        )
+        Self::start_with(bind, Self::default_models(), ServerConfig::default())
     }
 
-    /// Starts the server with the segmentation models of `models` on `bind`.
-    pub fn start_with(bind: SocketAddr, models: ModelSource) -> Result<Self, ServerError> {
+    /// The models embedded in the binary.
+    pub fn default_models() -> ModelSource {
+        ModelSource::Embedded(crate::cli::segment::DEFAULT_MODELS_JSON)
+    }
+
+    /// Starts the server with the segmentation models of `models` on `bind`, configured as
+    /// `config` (its `bind` is replaced by the address bound).
+    pub fn start_with(
+        bind: SocketAddr,
+        models: ModelSource,
+        config: ServerConfig,
+    ) -> Result<Self, ServerError> {
         let io = |source| ServerError::Io { addr: bind, source };
         let runtime = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(2)
@@ -61,7 +68,7 @@ impl LocalServer {
         let store = ModelStore::load(models).map_err(|e| ServerError::Models(e.to_string()))?;
         let config = ServerConfig {
             bind: addr,
-            ..ServerConfig::default()
+            ..config
         };
         let state = AppState::new(config, store);
         runtime.spawn(async move {

@@ -342,6 +342,22 @@ pub fn prior_depth(
     }
 }
 
+/// Whether the prior scene puts pixel `(u, v)` on the floor (nearer than its `far_m`).
+fn prior_on_floor(
+    k: &Intrinsics,
+    mount: &CameraMount,
+    scene: &PriorScene,
+    u: usize,
+    v: usize,
+) -> bool {
+    match *scene {
+        PriorScene::FlatFloor { far_m } => mount
+            .floor_depth(k, u as f64, v as f64)
+            .is_some_and(|z| z < far_m),
+        PriorScene::FloorAndWalls { mask, .. } => mask.is_floor(u, v),
+    }
+}
+
 /// The flow that the prior scene would produce under `motion` (pixels), the initial flow for
 /// Farneback (`OPTFLOW_USE_INITIAL_FLOW`): for a lateral move by `B` it is `f_x B / Z` to the
 /// left on the floor, hundreds of pixels at the bottom of the image for a low camera.
@@ -351,6 +367,19 @@ pub fn prior_flow(
     motion: &CameraMotion,
     scene: &PriorScene,
 ) -> FlowField {
+    prior_flow_scaled(k, mount, motion, scene, 1.0)
+}
+
+/// [`prior_flow`] with every pixel the prior does not put on the floor moved to
+/// `off_floor_scale` times its prior depth (floor pixels keep theirs): a second hypothesis
+/// about the walls, for telling which pixels' flow the frames decide and which the prior does.
+pub fn prior_flow_scaled(
+    k: &Intrinsics,
+    mount: &CameraMount,
+    motion: &CameraMotion,
+    scene: &PriorScene,
+    off_floor_scale: f64,
+) -> FlowField {
     let (w, h) = (k.width as usize, k.height as usize);
     let boundary = match scene {
         PriorScene::FloorAndWalls { mask, .. } => mask.boundaries(),
@@ -359,7 +388,10 @@ pub fn prior_flow(
     let mut data = vec![[0f32; 2]; w * h];
     data.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
         for (u, f) in row.iter_mut().enumerate() {
-            let z = prior_depth(k, mount, scene, &boundary, u, v);
+            let mut z = prior_depth(k, mount, scene, &boundary, u, v);
+            if off_floor_scale != 1.0 && !prior_on_floor(k, mount, scene, u, v) {
+                z *= off_floor_scale;
+            }
             if let Some((u1, v1)) = motion.reproject(k, u as f64, v as f64, z) {
                 *f = [(u1 - u as f64) as f32, (v1 - v as f64) as f32];
             }

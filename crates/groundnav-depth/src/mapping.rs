@@ -216,6 +216,30 @@ impl LogOddsMap {
         }
     }
 
+    /// Forgets the obstacles farther than `radius_m` (metres) from room point `centre_m`:
+    /// every cell there with positive log-odds (occupied, or leaning that way) goes back to
+    /// unknown (0). Free evidence is kept. Returns how many cells were reset.
+    ///
+    /// This is the "clear the costmap" recovery of mobile-robot navigation: obstacles mapped
+    /// from afar (where one image row spans tens of centimetres) may be phantoms that close a
+    /// room off; forgetting them lets the car drive nearer and look again, while everything
+    /// within `radius_m` of it stays.
+    pub fn forget_occupied_beyond(&mut self, centre_m: [f64; 2], radius_m: f64) -> usize {
+        let w = self.shape.width();
+        let mut reset = 0;
+        for (i, l) in self.log_odds.iter_mut().enumerate() {
+            if *l <= 0.0 {
+                continue;
+            }
+            let [x, y] = self.shape.cell_centre(i % w, i / w);
+            if (x - centre_m[0]).hypot(y - centre_m[1]) > radius_m {
+                *l = 0.0;
+                reset += 1;
+            }
+        }
+        reset
+    }
+
     /// The log-odds of cell `(col, row)`, or `None` outside the map.
     pub fn log_odds(&self, col: usize, row: usize) -> Option<f32> {
         (col < self.shape.width() && row < self.shape.height())
@@ -249,6 +273,47 @@ impl LogOddsMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn forgetting_far_obstacles_resets_only_occupied_cells_beyond_the_radius() {
+        let opts = MapOptions {
+            resolution_m: 0.1,
+            ..MapOptions::default()
+        };
+        let mut m = LogOddsMap::covering(0.0, 0.0, 2.0, 2.0, opts).unwrap();
+        let at = |x: f64, y: f64| FloorPoint {
+            forward_m: x,
+            left_m: y,
+        };
+        let seen = FrameObservation {
+            // Free near and far; occupied at 0.3 m, at 1.2 m, and a weak one (log-odds 0.45
+            // after a free frame) at 1.5 m from (0.05, 0.05).
+            free: vec![at(0.55, 0.05), at(1.85, 0.05), at(1.55, 0.05)],
+            occupied: vec![at(0.35, 0.05), at(0.05, 1.25)],
+        };
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        m.integrate(&seen, &pose);
+        m.integrate(
+            &FrameObservation {
+                free: vec![],
+                occupied: vec![at(1.55, 0.05)],
+            },
+            &pose,
+        );
+        let lo = |m: &LogOddsMap, x: f64, y: f64| {
+            let (c, r) = m.cell_at(x, y).unwrap();
+            m.log_odds(c, r).unwrap()
+        };
+        assert!((lo(&m, 1.55, 0.05) - 0.45).abs() < 1e-6);
+        assert_eq!(m.forget_occupied_beyond([0.05, 0.05], 1.0), 2);
+        assert_eq!(lo(&m, 0.35, 0.05), 0.85);
+        assert_eq!(lo(&m, 0.05, 1.25), 0.0);
+        assert_eq!(lo(&m, 1.55, 0.05), 0.0);
+        assert_eq!(lo(&m, 0.55, 0.05), -0.4);
+        assert_eq!(lo(&m, 1.85, 0.05), -0.4);
+        // Nothing is left to forget.
+        assert_eq!(m.forget_occupied_beyond([0.05, 0.05], 1.0), 0);
+    }
 
     /// Capping the row step higher only skips samples near the car, where the floor is
     /// sampled far more densely than half a cell.

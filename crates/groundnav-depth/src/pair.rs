@@ -3,14 +3,16 @@
 
 use crate::floor_geometry::{
     ColumnDistance, ColumnOptions, FloorMask, PriorScene, column_distances, invert_flow,
-    prior_flow, prior_flow_backward,
+    prior_flow, prior_flow_backward, prior_flow_scaled,
 };
 use crate::flow::{
     FARNEBACK_INCREMENTAL, FarnebackParams, FlowError, FlowField, farneback, farneback_from,
 };
 use crate::motion::CameraMotion;
 use crate::plane::Plane;
-use crate::triangulation::{DepthError, DepthMap, TriangulationParams, triangulate_checked};
+use crate::triangulation::{
+    DepthError, DepthMap, TriangulationParams, Validity, triangulate_checked,
+};
 use groundnav_core::camera::{CameraMount, Intrinsics};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -34,6 +36,39 @@ pub struct PairOptions {
     pub prior_use: PriorUse,
     /// Column-distance options.
     pub columns: ColumnOptions,
+    /// Mark invalid the pixels whose flow the prior decides rather than the frames (off when
+    /// `None`; only with a floor prior and [`PriorUse::Warp`]).
+    pub prior_check: Option<PriorCheck>,
+}
+
+/// The prior-dependence test of [`depth_from_pair`]: the forward flow is found a second time
+/// from a prior whose off-floor pixels (walls, obstacles) are at `off_floor_scale` times their
+/// prior depth. Where the frames decide the match, both flows end at it; where they do not (a
+/// wall too plain to match), each stays at its own prior, and the pixel's depth is the prior's
+/// guess, not a measurement: such pixels ([`Validity::PriorDependent`]) are invalid.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PriorCheck {
+    /// Depth factor of the second hypothesis's off-floor pixels (e.g. 0.75: a quarter nearer).
+    pub off_floor_scale: f64,
+    /// A valid pixel's two flows are at most `max_disagreement_px` plus
+    /// `max_disagreement_fraction` times the distance between its two prior flows apart,
+    /// pixels.
+    pub max_disagreement_px: f32,
+    /// See `max_disagreement_px` (the part of the priors' difference the frames may leave).
+    pub max_disagreement_fraction: f32,
+}
+
+impl Default for PriorCheck {
+    /// Walls a fifth nearer; flows within 0.5 px plus half the priors' difference (on
+    /// simulator pairs of seeds 11 and 12 the coverage hardly moves between a fraction of 0.3
+    /// and 0.7, 0.37 to 0.39: most prior-dependent pixels follow their prior exactly).
+    fn default() -> Self {
+        Self {
+            off_floor_scale: 0.8,
+            max_disagreement_px: 0.5,
+            max_disagreement_fraction: 0.5,
+        }
+    }
 }
 
 impl Default for PairOptions {
@@ -46,6 +81,7 @@ impl Default for PairOptions {
             keep_prior_in_weak_texture: true,
             prior_use: PriorUse::Warp,
             columns: ColumnOptions::default(),
+            prior_check: None,
         }
     }
 }
@@ -129,9 +165,10 @@ pub fn depth_from_pair(input: &PairInput, opts: &PairOptions) -> Result<PairResu
         }
         .into());
     }
-    let prior = match (opts.use_floor_prior, input.mount) {
-        (true, Some(mount)) => {
-            let scene = match input.floor {
+    let scene = match (opts.use_floor_prior, input.mount) {
+        (true, Some(mount)) => Some((
+            mount,
+            match input.floor {
                 Some(mask) => PriorScene::FloorAndWalls {
                     mask,
                     far_m: opts.prior_far_m,
@@ -139,18 +176,37 @@ pub fn depth_from_pair(input: &PairInput, opts: &PairOptions) -> Result<PairResu
                 None => PriorScene::FlatFloor {
                     far_m: opts.prior_far_m,
                 },
-            };
-            let f = prior_flow(k, &mount, &input.motion, &scene);
-            let start = prior_flow_backward(k, &mount, &input.motion, opts.prior_far_m);
-            Some((f.clone(), invert_flow(&f, &start, 6)))
-        }
+            },
+        )),
         _ => None,
     };
+    let prior = scene.as_ref().map(|(mount, scene)| {
+        let f = prior_flow(k, mount, &input.motion, scene);
+        let start = prior_flow_backward(k, mount, &input.motion, opts.prior_far_m);
+        (f.clone(), invert_flow(&f, &start, 6))
+    });
+    let mut second = None;
     let (forward, backward) = match &prior {
-        Some((pf, pb)) if opts.prior_use == PriorUse::Warp => rayon::join(
-            || warped_flow(input.frame0, input.frame1, pf, &opts.farneback),
-            || warped_flow(input.frame1, input.frame0, pb, &opts.farneback),
-        ),
+        Some((pf, pb)) if opts.prior_use == PriorUse::Warp => {
+            let ((forward, backward), check) = rayon::join(
+                || {
+                    rayon::join(
+                        || warped_flow(input.frame0, input.frame1, pf, &opts.farneback),
+                        || warped_flow(input.frame1, input.frame0, pb, &opts.farneback),
+                    )
+                },
+                || {
+                    let (mount, scene) = scene.as_ref()?;
+                    let check = opts.prior_check?;
+                    let alt =
+                        prior_flow_scaled(k, mount, &input.motion, scene, check.off_floor_scale);
+                    let flow = warped_flow(input.frame0, input.frame1, &alt, &opts.farneback);
+                    Some((alt, flow))
+                },
+            );
+            second = check;
+            (forward, backward)
+        }
         Some((pf, pb)) => {
             let p = opts
                 .farneback
@@ -166,7 +222,7 @@ pub fn depth_from_pair(input: &PairInput, opts: &PairOptions) -> Result<PairResu
         ),
     };
     let (forward, backward) = (forward?, backward?);
-    let depth = triangulate_checked(
+    let mut depth = triangulate_checked(
         k,
         &input.motion,
         (input.frame0, input.frame1),
@@ -174,6 +230,20 @@ pub fn depth_from_pair(input: &PairInput, opts: &PairOptions) -> Result<PairResu
         Some(&backward),
         &opts.triangulation,
     )?;
+    if let (Some((alt, second)), Some(check), Some((pf, _))) = (second, opts.prior_check, &prior) {
+        let second = second?;
+        let flows = forward.data().iter().zip(second.data());
+        let priors = pf.data().iter().zip(alt.data());
+        for (i, ((a, b), (pa, pb))) in flows.zip(priors).enumerate() {
+            let apart = (a[0] - b[0]).hypot(a[1] - b[1]);
+            let priors_apart = (pa[0] - pb[0]).hypot(pa[1] - pb[1]);
+            let limit = check.max_disagreement_px + check.max_disagreement_fraction * priors_apart;
+            // NaN (a flow that failed) is not within the limit either.
+            if apart.is_nan() || apart > limit {
+                depth.invalidate(i % w, i / w, Validity::PriorDependent);
+            }
+        }
+    }
     let columns = match (input.mount, input.floor) {
         (Some(mount), Some(mask)) => Some(column_distances(
             k,

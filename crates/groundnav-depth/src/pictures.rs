@@ -24,7 +24,7 @@ pub fn depth_picture(depth: &DepthMap, max_m: f32) -> RgbImage {
 /// Why each pixel is invalid: white valid, black out of view, blue low texture, red
 /// forward–backward disagreement, magenta off the epipolar line, green small disparity,
 /// yellow out of range, cyan photometric residual too high, grey match not distinct along the
-/// epipolar line.
+/// epipolar line, slate blue flow decided by the prior rather than the frames.
 pub fn validity_picture(depth: &DepthMap) -> RgbImage {
     RgbImage::from_fn(depth.width() as u32, depth.height() as u32, |x, y| {
         Rgb(match depth.validity(x as usize, y as usize) {
@@ -37,6 +37,7 @@ pub fn validity_picture(depth: &DepthMap) -> RgbImage {
             Validity::OutOfRange => [255, 255, 0],
             Validity::Photometric => [0, 255, 255],
             Validity::Ambiguous => [128, 128, 128],
+            Validity::PriorDependent => [96, 96, 160],
         })
     })
 }

@@ -124,6 +124,9 @@ pub enum Validity {
     /// The frames cannot tell the match from its neighbours along the epipolar line
     /// ([`TriangulationParams::min_photometric_margin`]).
     Ambiguous,
+    /// The flow follows the prior rather than the frames: started from a second hypothesis
+    /// about the walls, it ends elsewhere ([`crate::pair::PriorCheck`]).
+    PriorDependent,
 }
 
 /// Per-pixel depth with its validity and confidence.
@@ -145,6 +148,19 @@ impl DepthMap {
     /// Height in pixels.
     pub fn height(&self) -> usize {
         self.height
+    }
+
+    /// Marks pixel `(x, y)` invalid for `why` (a later test than the triangulation's own);
+    /// an already invalid pixel keeps its first reason. Outside the map nothing changes.
+    pub fn invalidate(&mut self, x: usize, y: usize, why: Validity) {
+        if x >= self.width || y >= self.height {
+            return;
+        }
+        let i = y * self.width + x;
+        if self.validity[i] == Validity::Valid && why != Validity::Valid {
+            self.validity[i] = why;
+            self.confidence[i] = 0.0;
+        }
     }
 
     /// Depth along the optical axis at `(x, y)`, metres, or `None` where invalid.

@@ -1,6 +1,8 @@
 //! A wall band that the floor mask calls floor: the prior puts it on the floor plane, beyond
 //! the wall, and the photometric check of the triangulation (`photometric_check`, off by
-//! default) must not report that depth.
+//! default) must not report that depth. Above such a band, a plain wall's flow is the prior's
+//! (its foot too far away): the prior check (`prior_check`, off by default) must not report
+//! that depth either, while a textured wall keeps its measured depth.
 
 mod common;
 
@@ -8,14 +10,26 @@ use common::texture;
 use groundnav_core::camera::{CameraMount, Intrinsics};
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_depth::motion::CameraMotion;
-use groundnav_depth::pair::{PairInput, PairOptions, depth_from_pair};
+use groundnav_depth::pair::{PairInput, PairOptions, PairResult, PriorCheck, depth_from_pair};
 use groundnav_depth::plane::Plane;
+use groundnav_depth::triangulation::Validity;
 
 /// Camera 10 cm above a textured floor, pitched down 12°, facing a textured wall 0.8 m ahead.
 struct Room {
     k: Intrinsics,
     mount: CameraMount,
     wall_m: f64,
+    /// A wall without texture: only the sensor's noise (+-3 grey levels, new in every frame).
+    plain_wall: bool,
+}
+
+/// Sensor noise of pixel `(u, v)` in frame `frame`, grey levels in [-3, 3].
+fn noise(u: usize, v: usize, frame: u64) -> f64 {
+    let mut x = (u as u64) << 32 ^ (v as u64) << 8 ^ frame ^ 0x9E37_79B9_7F4A_7C15;
+    x ^= x >> 33;
+    x = x.wrapping_mul(0xff51_afd7_ed55_8ccd);
+    x ^= x >> 33;
+    (x % 6001) as f64 / 1000.0 - 3.0
 }
 
 /// What a pixel sees: the floor point (forward, left) or the wall point (left, height), metres,
@@ -26,6 +40,36 @@ enum Hit {
 }
 
 impl Room {
+    /// The camera 10 cm high, pitched down 12°, the wall 0.8 m ahead.
+    fn new(plain_wall: bool) -> Self {
+        Room {
+            k: Intrinsics::raspberry_pi_640x480(),
+            mount: CameraMount {
+                height_m: 0.1,
+                pitch_rad: 12f64.to_radians(),
+            },
+            wall_m: 0.8,
+            plain_wall,
+        }
+    }
+
+    /// Depth of the pair seen before and after a 10 cm move to the right, with the mask that
+    /// calls the lowest `band_m` of the wall floor.
+    fn depth(&self, band_m: f64, opts: &PairOptions) -> PairResult {
+        let b = 0.1;
+        let (f0, f1) = (self.render(0.0), self.render(b));
+        let mask = self.band_mask(band_m);
+        let input = PairInput {
+            frame0: &f0,
+            frame1: &f1,
+            intrinsics: self.k,
+            motion: CameraMotion::translation([b, 0.0, 0.0]),
+            mount: Some(self.mount),
+            floor: Some(&mask),
+        };
+        depth_from_pair(&input, opts).unwrap()
+    }
+
     fn hit(&self, u: f64, v: f64) -> Hit {
         let d = self.mount.camera_to_ground() * self.k.ray(u, v);
         let t_wall = if d.x > 1e-9 {
@@ -49,44 +93,38 @@ impl Room {
     /// The frame seen with the camera moved `right_m` to the right.
     fn render(&self, right_m: f64) -> Plane {
         let (w, h) = (self.k.width as usize, self.k.height as usize);
-        Plane::from_fn(w, h, |u, v| match self.hit(u as f64, v as f64) {
-            Hit::Floor(f, l, _) => texture((l - right_m) * 300.0, f * 300.0) as f32,
-            Hit::Wall(l, z, _) => texture((l - right_m) * 300.0 + 777.0, z * 300.0) as f32,
+        let frame = right_m.to_bits();
+        Plane::from_fn(w, h, |u, v| {
+            let grey = match self.hit(u as f64, v as f64) {
+                Hit::Floor(f, l, _) => texture((l - right_m) * 300.0, f * 300.0),
+                Hit::Wall(..) if self.plain_wall => 128.0,
+                Hit::Wall(l, z, _) => texture((l - right_m) * 300.0 + 777.0, z * 300.0),
+            };
+            (grey + noise(u, v, frame)) as f32
+        })
+    }
+
+    /// The mask that calls the lowest `band_m` of the wall floor (a skirting board taken for
+    /// floor).
+    fn band_mask(&self, band_m: f64) -> FloorMask {
+        FloorMask::from_fn(640, 480, |u, v| match self.hit(u as f64, v as f64) {
+            Hit::Floor(..) => true,
+            Hit::Wall(_, z, _) => z < band_m,
         })
     }
 }
 
 #[test]
 fn a_wall_band_labelled_floor_is_invalid_or_at_the_wall_and_the_floor_keeps_its_depth() {
-    let room = Room {
-        k: Intrinsics::raspberry_pi_640x480(),
-        mount: CameraMount {
-            height_m: 0.1,
-            pitch_rad: 12f64.to_radians(),
-        },
-        wall_m: 0.8,
-    };
+    let room = Room::new(false);
     let b = 0.1;
-    let (f0, f1) = (room.render(0.0), room.render(b));
     // The mask calls the lowest 5 cm of the wall floor (a skirting board taken for floor).
     let band_m = 0.05;
-    let mask = FloorMask::from_fn(640, 480, |u, v| match room.hit(u as f64, v as f64) {
-        Hit::Floor(..) => true,
-        Hit::Wall(_, z, _) => z < band_m,
-    });
-    let input = PairInput {
-        frame0: &f0,
-        frame1: &f1,
-        intrinsics: room.k,
-        motion: CameraMotion::translation([b, 0.0, 0.0]),
-        mount: Some(room.mount),
-        floor: Some(&mask),
-    };
     let unchecked = PairOptions::default();
     let mut checked = unchecked;
     checked.triangulation.photometric_check = true;
-    let checked = depth_from_pair(&input, &checked).unwrap();
-    let unchecked = depth_from_pair(&input, &unchecked).unwrap();
+    let checked = room.depth(band_m, &checked);
+    let unchecked = room.depth(band_m, &unchecked);
     // Band pixels whose match stays well inside the second frame (flow ~ fx b / 0.8 = 67 px).
     let (mut band, mut band_wrong_unchecked, mut band_wrong_checked) = (0, 0, 0);
     let (mut floor, mut floor_valid, mut floor_valid_unchecked, mut floor_worst) = (0, 0, 0, 0f64);
@@ -132,4 +170,83 @@ fn a_wall_band_labelled_floor_is_invalid_or_at_the_wall_and_the_floor_keeps_its_
         "{floor_valid} of {floor} floor pixels valid ({floor_valid_unchecked} unchecked)"
     );
     assert!(floor_worst < 0.03, "worst floor error {floor_worst}");
+}
+
+/// Depth of the wall pixels 8-30 cm above the floor (above the band) whose match stays in view,
+/// for one wall and a mask that calls its lowest `band_m` floor: (wall pixels, valid ones,
+/// valid ones more than 10% off, prior-dependent ones).
+fn wall_above_the_band(
+    plain_wall: bool,
+    band_m: f64,
+    check: Option<PriorCheck>,
+) -> (usize, usize, usize, usize) {
+    let room = Room::new(plain_wall);
+    let opts = PairOptions {
+        prior_check: check,
+        ..PairOptions::default()
+    };
+    let r = room.depth(band_m, &opts);
+    let (mut wall, mut valid, mut wrong, mut prior_dependent) = (0, 0, 0, 0);
+    for v in (0..480).step_by(2) {
+        for u in (100..620).step_by(2) {
+            if let Hit::Wall(_, h, z) = room.hit(u as f64, v as f64)
+                && (0.08..0.3).contains(&h)
+            {
+                wall += 1;
+                if let Some(e) = r.depth.depth(u, v) {
+                    valid += 1;
+                    wrong += usize::from((e as f64 - z).abs() > 0.1 * z);
+                }
+                prior_dependent += usize::from(r.depth.validity(u, v) == Validity::PriorDependent);
+            }
+        }
+    }
+    (wall, valid, wrong, prior_dependent)
+}
+
+#[test]
+fn a_plain_wall_whose_depth_is_the_priors_guess_is_invalid_with_the_prior_check() {
+    let (wall, valid, wrong, _) = wall_above_the_band(true, 0.05, None);
+    assert!(wall > 5000, "{wall} wall pixels");
+    // Unchecked, the noise passes the texture test, the flow stays at the prior, and the
+    // prior stands the wall on the band's top, a floor point beyond the wall: most valid
+    // pixels are more than 10% off (when written: 18200 of 18460 valid, all of them off).
+    assert!(valid * 2 > wall, "unchecked: {valid} of {wall} valid");
+    assert!(
+        wrong * 2 > valid,
+        "unchecked: {wrong} of {valid} valid pixels wrong"
+    );
+    // Checked: no wrong depth is reported but for a handful of pixels (when written: none
+    // valid, 18200 prior-dependent).
+    let (_, valid_c, wrong_c, dependent) =
+        wall_above_the_band(true, 0.05, Some(PriorCheck::default()));
+    assert!(
+        wrong_c * 100 <= wall,
+        "checked: {wrong_c} of {wall} wrong ({valid_c} valid)"
+    );
+    assert!(
+        dependent * 10 > wall * 9,
+        "{dependent} of {wall} prior-dependent"
+    );
+}
+
+#[test]
+fn a_textured_wall_keeps_its_measured_depth_with_the_prior_check() {
+    // The true mask: the prior stands the wall on its foot, the second hypothesis a fifth
+    // nearer (84 px of flow instead of 67), and the texture pulls both to the wall.
+    let (wall, valid, wrong, _) = wall_above_the_band(false, 0.0, None);
+    let (_, valid_c, wrong_c, dependent) =
+        wall_above_the_band(false, 0.0, Some(PriorCheck::default()));
+    assert!(wall > 5000, "{wall} wall pixels");
+    // The frames decide this wall's flow from either prior: the check keeps (nearly) every
+    // valid pixel, and their depth is right (when written: 18209 valid either way, none off).
+    assert!(valid * 10 > wall * 8, "unchecked: {valid} of {wall} valid");
+    assert!(
+        valid_c * 100 >= valid * 99,
+        "checked: {valid_c} valid of {valid} unchecked ({dependent} prior-dependent)"
+    );
+    assert!(
+        wrong_c * 100 <= valid_c && wrong * 100 <= valid,
+        "{wrong_c} / {wrong} wrong"
+    );
 }

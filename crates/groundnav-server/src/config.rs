@@ -24,6 +24,9 @@ pub struct ServerConfig {
     pub cors_origins: Vec<String>,
     /// Largest accepted image, pixels per side, and the decoder's allocation cap.
     pub decode_limits: DecodeLimits,
+    /// Stream sessions with no plan forget the obstacles mapped farther than this from the
+    /// car and plan again, metres (`None`: never; the stream session's `clear_beyond_m`).
+    pub map_clear_beyond_m: Option<f64>,
 }
 
 impl Default for ServerConfig {
@@ -39,6 +42,7 @@ impl Default for ServerConfig {
             token: None,
             cors_origins: Vec::new(),
             decode_limits: DecodeLimits::default(),
+            map_clear_beyond_m: None,
         }
     }
 }

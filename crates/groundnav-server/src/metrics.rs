@@ -54,6 +54,7 @@ pub struct Metrics {
     in_flight: AtomicI64,
     shed: AtomicU64,
     frames_dropped: AtomicU64,
+    map_clears: AtomicU64,
     sessions: AtomicI64,
 }
 
@@ -89,6 +90,11 @@ impl Metrics {
     /// A stream frame was dropped because a newer one arrived first.
     pub fn count_frame_dropped(&self) {
         self.frames_dropped.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// A stream session forgot its far obstacles to find a plan.
+    pub fn count_map_clear(&self) {
+        self.map_clears.fetch_add(1, Ordering::Relaxed);
     }
 
     /// A stream session opened (+1) or closed (-1).
@@ -156,6 +162,12 @@ impl Metrics {
                 "counter",
                 "Stream frames dropped for a newer frame.",
                 self.frames_dropped.load(Ordering::Relaxed) as f64,
+            ),
+            (
+                "groundnav_stream_map_clears_total",
+                "counter",
+                "Times a stream session forgot its far obstacles to find a plan.",
+                self.map_clears.load(Ordering::Relaxed) as f64,
             ),
             (
                 "groundnav_stream_sessions",

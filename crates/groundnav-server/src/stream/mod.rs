@@ -186,7 +186,11 @@ async fn connection(state: AppState, mut socket: WebSocket) {
         }
     };
     let car_id_formula = setup.mission.text.clone();
-    let session = match Session::new(setup, SessionConfig::default()) {
+    let config = SessionConfig {
+        clear_beyond_m: state.config.map_clear_beyond_m,
+        ..SessionConfig::default()
+    };
+    let session = match Session::new(setup, config) {
         Ok(s) => s,
         Err(e) => {
             refuse(&mut socket, e).await;
@@ -417,6 +421,9 @@ async fn process(
                 m.record_stage("stream_decode", times.decode / 1e3);
                 m.record_stage("stream_segment", times.segment / 1e3);
                 m.record_stage("stream_map", answer.timings.map / 1e3);
+                if answer.map_cleared {
+                    m.count_map_clear();
+                }
                 if answer.timings.plan > 0.0 {
                     m.record_stage("stream_plan", answer.timings.plan / 1e3);
                 }

@@ -35,8 +35,12 @@
 //!    when a cell of the rest of the path is now blocked (the map changed along it), when the
 //!    car is farther than [`SessionConfig::replan_off_path_m`] from the path, or when the end of
 //!    the path is reached. When no plan keeps the margin, the plan is made on the collision
-//!    layer alone (a gap or a goal only the margin closes). No plan at all: a stop with reason
-//!    `no_path`.
+//!    layer alone (a gap or a goal only the margin closes). Still none: the obstacles mapped
+//!    farther than [`SessionConfig::clear_beyond_m`] from the car are forgotten (back to
+//!    unknown: the "clear the costmap" recovery of mobile-robot navigation; a boundary seen
+//!    from afar may have mapped phantom walls that close the room off, and the car will look
+//!    at them again from nearer) and the session plans again, margin first; declared
+//!    obstacles stay. No plan at all: a stop with reason `no_path`.
 //! 6. **Control.** The plan tracker's rule for one period of [`SessionConfig::period_s`]
 //!    ([`Stepper`]: pure pursuit over the candidate steering angles of the bicycle model,
 //!    motions into the radius-inflated cells rejected, a way out kept): steering in radians,
@@ -91,6 +95,12 @@ pub struct SessionConfig {
     /// Periods the car backs off for when it is too close to an obstacle to drive on (0:
     /// never reverse; it then creeps away forwards, or stops `blocked`).
     pub reverse_periods: u32,
+    /// When no plan exists even on the collision layer, the obstacles mapped farther than
+    /// this from the car are forgotten and the session plans again, metres (`None`: never;
+    /// [`LogOddsMap::forget_occupied_beyond`]). Off by default: on the tuning rooms 6–25
+    /// (README.md) 0.5 m and 1.0 m finish as many rooms cleanly as never forgetting (10 of
+    /// 20), with two stuck rooms fewer but two collision events more.
+    pub clear_beyond_m: Option<f64>,
 }
 
 impl Default for SessionConfig {
@@ -107,6 +117,7 @@ impl Default for SessionConfig {
                 min_non_floor_px: 6,
             },
             reverse_periods: 4,
+            clear_beyond_m: None,
         }
     }
 }
@@ -141,6 +152,8 @@ pub struct Answer {
     pub plan_version: u64,
     /// Stage times.
     pub timings: StageMs,
+    /// The far obstacles were forgotten to answer this frame ([`SessionConfig::clear_beyond_m`]).
+    pub map_cleared: bool,
 }
 
 struct Active {
@@ -182,6 +195,8 @@ pub struct Session {
     seen: BTreeSet<String>,
     /// Periods of backing off still to drive (see [`SessionConfig::reverse_periods`]).
     reversing_left: u32,
+    /// Times far obstacles were forgotten ([`SessionConfig::clear_beyond_m`]).
+    map_clears: u64,
 }
 
 impl std::fmt::Debug for Session {
@@ -309,6 +324,7 @@ impl Session {
             goals_reached: Vec::new(),
             seen: BTreeSet::new(),
             reversing_left: 0,
+            map_clears: 0,
         })
     }
 
@@ -334,6 +350,12 @@ impl Session {
         self.plan_version
     }
 
+    /// Times the session forgot the obstacles far from the car to find a plan
+    /// ([`SessionConfig::clear_beyond_m`]).
+    pub fn map_clears(&self) -> u64 {
+        self.map_clears
+    }
+
     /// Regions reached so far, in order.
     pub fn goals_reached(&self) -> &[String] {
         &self.goals_reached
@@ -351,6 +373,7 @@ impl Session {
             next_goal: None,
             plan_version: self.plan_version,
             timings: StageMs::default(),
+            map_cleared: false,
         }
     }
 
@@ -382,22 +405,58 @@ impl Session {
             // No plan keeps the margin: plan with the car's radius alone (the tracker's
             // collision layer), so that a gap or a goal the margin closes stays reachable.
             // Deciding again does not step the mission run: the car has not moved since.
-            let t = Instant::now();
-            if let Ok(tight) = self.world(pose, true) {
-                map_ms += ms(t);
-                let retry = self.decide(&tight, pose);
-                answer = Answer {
-                    timings: StageMs {
-                        plan: answer.timings.plan + retry.timings.plan,
-                        control: answer.timings.control + retry.timings.control,
-                        ..retry.timings
-                    },
-                    ..retry
-                };
+            answer = self.decide_again(pose, true, answer, &mut map_ms);
+        }
+        if answer.reason == Reason::NoPath
+            && let Some(radius) = self.config.clear_beyond_m
+        {
+            // Still none: forget the obstacles mapped far from the car (phantoms of a boundary
+            // seen from afar may close the room off) and plan again, margin first.
+            let reset = self
+                .map
+                .forget_occupied_beyond([pose.x_m, pose.y_m], radius);
+            if reset > 0 {
+                tracing::info!(
+                    cells = reset,
+                    radius_m = radius,
+                    "no path: far obstacles forgotten"
+                );
+                self.map_clears += 1;
+                answer = self.decide_again(pose, false, answer, &mut map_ms);
+                if answer.reason == Reason::NoPath {
+                    answer = self.decide_again(pose, true, answer, &mut map_ms);
+                }
+                answer.map_cleared = true;
             }
         }
         answer.timings.map = map_ms;
         answer
+    }
+
+    /// Decides again on the current map (after a `NoPath` answer `first`), `tight` as in
+    /// [`Session::world`]; the world's time is added to `map_ms`, the stage times of both
+    /// decisions are summed. `first` stands when the world cannot be built.
+    fn decide_again(
+        &mut self,
+        pose: &Pose,
+        tight: bool,
+        first: Answer,
+        map_ms: &mut f64,
+    ) -> Answer {
+        let t = Instant::now();
+        let Ok(world) = self.world(pose, tight) else {
+            return first;
+        };
+        *map_ms += ms(t);
+        let retry = self.decide(&world, pose);
+        Answer {
+            timings: StageMs {
+                plan: first.timings.plan + retry.timings.plan,
+                control: first.timings.control + retry.timings.control,
+                ..retry.timings
+            },
+            ..retry
+        }
     }
 
     /// The planning world of the current map, shaped around the car at `pose`; `tight`
@@ -654,6 +713,7 @@ impl Session {
                     next_goal,
                     plan_version: self.plan_version,
                     timings,
+                    map_cleared: false,
                 };
             }
             return Answer {
@@ -675,6 +735,7 @@ impl Session {
             next_goal,
             plan_version: self.plan_version,
             timings,
+            map_cleared: false,
         }
     }
 
@@ -727,6 +788,7 @@ impl Session {
             next_goal: None,
             plan_version: self.plan_version,
             timings,
+            map_cleared: false,
         })
     }
 
@@ -1002,6 +1064,77 @@ mod tests {
             let north = (0.9..=1.0).contains(&y) && x >= 2.8;
             *f = west || north;
         }
+    }
+
+    /// `wall_off_g1`'s walls (no gap) as mapped obstacles instead of declared ones (seen
+    /// occupied in two frames: log-odds 1.7), and one mapped obstacle cell at `near`.
+    fn map_walls_around_g1(s: &mut Session, near: [f64; 2]) {
+        wall_off_g1(s, 0.0..0.0);
+        let grid = s.map.to_grid();
+        let mut seen = FrameObservation::default();
+        for (i, f) in s.fixed.iter_mut().enumerate() {
+            if std::mem::take(f) {
+                let [x, y] = grid.cell_centre(i % grid.width(), i / grid.width());
+                seen.occupied.push(FloorPoint {
+                    forward_m: x,
+                    left_m: y,
+                });
+            }
+        }
+        seen.occupied.push(FloorPoint {
+            forward_m: near[0],
+            left_m: near[1],
+        });
+        for _ in 0..2 {
+            s.map.integrate(&seen, &Pose2::new(0.0, 0.0, 0.0));
+        }
+    }
+
+    #[test]
+    fn mapped_walls_that_close_the_mission_off_are_forgotten_far_from_the_car() {
+        let near = [1.0, 0.9];
+        // Facing west out of the area, seeing no floor: the frames add nothing to the map.
+        let p = pose(0.4, 0.4, std::f64::consts::PI);
+        let lo = |s: &Session, at: [f64; 2]| s.log_odds_at(at[0], at[1]).unwrap();
+        let off = SessionConfig {
+            clear_beyond_m: None,
+            ..SessionConfig::default()
+        };
+        let mut s = session_with(off);
+        let k = *s.camera();
+        let blind = mask_from_row(&k, k.height as usize);
+        map_walls_around_g1(&mut s, near);
+        let a = s.step(&p, &blind, &k);
+        assert_eq!(
+            (a.stop, a.reason, a.map_cleared),
+            (true, Reason::NoPath, false)
+        );
+        assert_eq!(lo(&s, [2.85, 0.5]), 1.7);
+        // With the recovery, the walls (1.5 m and more from the car) are forgotten and the
+        // mission planned; the obstacle 0.78 m away is kept.
+        let on = SessionConfig {
+            clear_beyond_m: Some(1.0),
+            ..SessionConfig::default()
+        };
+        let mut s = session_with(on.clone());
+        map_walls_around_g1(&mut s, near);
+        let a = s.step(&p, &blind, &k);
+        assert!(!a.stop, "{a:?}");
+        assert_eq!(
+            (a.reason, a.map_cleared, s.map_clears()),
+            (Reason::Replanned, true, 1)
+        );
+        assert_eq!(lo(&s, [2.85, 0.5]), 0.0);
+        assert_eq!(lo(&s, [3.5, 0.95]), 0.0);
+        assert_eq!(lo(&s, near), 1.7);
+        // Declared obstacles are not the map's: they are never forgotten.
+        let mut s = session_with(on);
+        wall_off_g1(&mut s, 0.0..0.0);
+        let a = s.step(&p, &blind, &k);
+        assert_eq!(
+            (a.reason, a.map_cleared, s.map_clears()),
+            (Reason::NoPath, false, 0)
+        );
     }
 
     #[test]
