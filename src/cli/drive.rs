@@ -74,13 +74,7 @@ pub fn run(args: DriveArgs) -> anyhow::Result<ExitCode> {
     cfg.formula = args.mission;
     cfg.server = args.server;
     cfg.models = args.models;
-    if let Some(m) = args.map_clear_beyond_m {
-        anyhow::ensure!(
-            m.is_finite() && m >= 0.0,
-            "--map-clear-beyond-m must be a distance of 0 metres or more"
-        );
-        cfg.map_clear_beyond_m = Some(m);
-    }
+    cfg.map_clear_beyond_m = super::map_clear_distance(args.map_clear_beyond_m)?;
     cfg.token = args.token.filter(|t| !t.is_empty());
     cfg.max_frames = args.max_frames;
     cfg.dt_s = 1.0 / args.fps;

@@ -75,3 +75,14 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Loadtest(args) => loadtest::run(args),
     }
 }
+
+/// `--map-clear-beyond-m` (`serve`, `sim drive`) checked: a finite distance of 0 metres or more.
+fn map_clear_distance(m: Option<f64>) -> anyhow::Result<Option<f64>> {
+    if let Some(m) = m {
+        anyhow::ensure!(
+            m.is_finite() && m >= 0.0,
+            "--map-clear-beyond-m must be a distance of 0 metres or more"
+        );
+    }
+    Ok(m)
+}

@@ -80,13 +80,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
         "--timeout-s must be a positive number of seconds"
     );
     config.request_timeout = Duration::from_secs_f64(args.timeout_s);
-    if let Some(m) = args.map_clear_beyond_m {
-        anyhow::ensure!(
-            m.is_finite() && m >= 0.0,
-            "--map-clear-beyond-m must be a distance of 0 metres or more"
-        );
-        config.map_clear_beyond_m = Some(m);
-    }
+    config.map_clear_beyond_m = super::map_clear_distance(args.map_clear_beyond_m)?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

@@ -305,15 +305,29 @@ pub fn prior_depth(
     u: usize,
     v: usize,
 ) -> f64 {
-    match *scene {
-        PriorScene::FlatFloor { far_m } => mount
+    prior_point(k, mount, scene, boundary, u, v).0
+}
+
+/// [`prior_depth`] of pixel `(u, v)`, metres, and whether the prior puts it on the floor
+/// (nearer than `far_m` on the flat floor; where the mask says floor).
+fn prior_point(
+    k: &Intrinsics,
+    mount: &CameraMount,
+    scene: &PriorScene,
+    boundary: &[Boundary],
+    u: usize,
+    v: usize,
+) -> (f64, bool) {
+    let floor = |far_m: f64| {
+        mount
             .floor_depth(k, u as f64, v as f64)
-            .map_or(far_m, |z| z.min(far_m)),
+            .map_or((far_m, false), |z| (z.min(far_m), z < far_m))
+    };
+    match *scene {
+        PriorScene::FlatFloor { far_m } => floor(far_m),
         PriorScene::FloorAndWalls { mask, far_m } => {
             if mask.is_floor(u, v) {
-                return mount
-                    .floor_depth(k, u as f64, v as f64)
-                    .map_or(far_m, |z| z.min(far_m));
+                return (floor(far_m).0, true);
             }
             // The floor point where this column's floor ends below the pixel.
             let foot = match boundary[u] {
@@ -328,33 +342,19 @@ pub fn prior_depth(
                         .and_then(|y| inverse_perspective(k, mount, u as f64, y as f64 - 0.5))
                 }
             };
-            let Some(foot) = foot else { return far_m };
+            let Some(foot) = foot else {
+                return (far_m, false);
+            };
             // Intersect the ray with the vertical plane through the foot point, facing the
             // camera (normal along the horizontal direction to the foot point).
             let range = foot.range_m();
             let d = mount.camera_to_ground() * k.ray(u as f64, v as f64);
             let along = (d.x * foot.forward_m + d.y * foot.left_m) / range.max(1e-9);
             if along <= 1e-9 {
-                return far_m;
+                return (far_m, false);
             }
-            (range / along).min(far_m)
+            ((range / along).min(far_m), false)
         }
-    }
-}
-
-/// Whether the prior scene puts pixel `(u, v)` on the floor (nearer than its `far_m`).
-fn prior_on_floor(
-    k: &Intrinsics,
-    mount: &CameraMount,
-    scene: &PriorScene,
-    u: usize,
-    v: usize,
-) -> bool {
-    match *scene {
-        PriorScene::FlatFloor { far_m } => mount
-            .floor_depth(k, u as f64, v as f64)
-            .is_some_and(|z| z < far_m),
-        PriorScene::FloorAndWalls { mask, .. } => mask.is_floor(u, v),
     }
 }
 
@@ -388,10 +388,8 @@ pub fn prior_flow_scaled(
     let mut data = vec![[0f32; 2]; w * h];
     data.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
         for (u, f) in row.iter_mut().enumerate() {
-            let mut z = prior_depth(k, mount, scene, &boundary, u, v);
-            if off_floor_scale != 1.0 && !prior_on_floor(k, mount, scene, u, v) {
-                z *= off_floor_scale;
-            }
+            let (z, on_floor) = prior_point(k, mount, scene, &boundary, u, v);
+            let z = if on_floor { z } else { z * off_floor_scale };
             if let Some((u1, v1)) = motion.reproject(k, u as f64, v as f64, z) {
                 *f = [(u1 - u as f64) as f32, (v1 - v as f64) as f32];
             }

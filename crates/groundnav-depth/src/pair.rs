@@ -185,41 +185,41 @@ pub fn depth_from_pair(input: &PairInput, opts: &PairOptions) -> Result<PairResu
         let start = prior_flow_backward(k, mount, &input.motion, opts.prior_far_m);
         (f.clone(), invert_flow(&f, &start, 6))
     });
-    let mut second = None;
-    let (forward, backward) = match &prior {
-        Some((pf, pb)) if opts.prior_use == PriorUse::Warp => {
-            let ((forward, backward), check) = rayon::join(
-                || {
-                    rayon::join(
-                        || warped_flow(input.frame0, input.frame1, pf, &opts.farneback),
-                        || warped_flow(input.frame1, input.frame0, pb, &opts.farneback),
-                    )
-                },
-                || {
-                    let (mount, scene) = scene.as_ref()?;
-                    let check = opts.prior_check?;
-                    let alt =
-                        prior_flow_scaled(k, mount, &input.motion, scene, check.off_floor_scale);
-                    let flow = warped_flow(input.frame0, input.frame1, &alt, &opts.farneback);
-                    Some((alt, flow))
-                },
-            );
-            second = check;
-            (forward, backward)
-        }
+    // The forward and backward flows, and with the prior check the second hypothesis's prior
+    // and forward flow.
+    let ((forward, backward), second) = match &prior {
+        Some((pf, pb)) if opts.prior_use == PriorUse::Warp => rayon::join(
+            || {
+                rayon::join(
+                    || warped_flow(input.frame0, input.frame1, pf, &opts.farneback),
+                    || warped_flow(input.frame1, input.frame0, pb, &opts.farneback),
+                )
+            },
+            || {
+                let (mount, scene) = scene.as_ref()?;
+                let check = opts.prior_check?;
+                let alt = prior_flow_scaled(k, mount, &input.motion, scene, check.off_floor_scale);
+                let flow = warped_flow(input.frame0, input.frame1, &alt, &opts.farneback);
+                Some((alt, flow))
+            },
+        ),
         Some((pf, pb)) => {
             let p = opts
                 .farneback
                 .with_flag(FARNEBACK_INCREMENTAL, opts.keep_prior_in_weak_texture);
-            rayon::join(
+            let flows = rayon::join(
                 || farneback_from(input.frame0, input.frame1, pf, &p),
                 || farneback_from(input.frame1, input.frame0, pb, &p),
-            )
+            );
+            (flows, None)
         }
-        None => rayon::join(
-            || farneback(input.frame0, input.frame1, &opts.farneback),
-            || farneback(input.frame1, input.frame0, &opts.farneback),
-        ),
+        None => {
+            let flows = rayon::join(
+                || farneback(input.frame0, input.frame1, &opts.farneback),
+                || farneback(input.frame1, input.frame0, &opts.farneback),
+            );
+            (flows, None)
+        }
     };
     let (forward, backward) = (forward?, backward?);
     let mut depth = triangulate_checked(

@@ -99,7 +99,7 @@ pub struct SessionConfig {
     /// this from the car are forgotten and the session plans again, metres (`None`: never;
     /// [`LogOddsMap::forget_occupied_beyond`]). Off by default: on the tuning rooms 6–25
     /// (README.md) 0.5 m and 1.0 m finish as many rooms cleanly as never forgetting (10 of
-    /// 20), with two stuck rooms fewer but two collision events more.
+    /// 20), with one unfinished room fewer but two collision events more.
     pub clear_beyond_m: Option<f64>,
 }
 
@@ -412,9 +412,11 @@ impl Session {
         {
             // Still none: forget the obstacles mapped far from the car (phantoms of a boundary
             // seen from afar may close the room off) and plan again, margin first.
+            let t = Instant::now();
             let reset = self
                 .map
                 .forget_occupied_beyond([pose.x_m, pose.y_m], radius);
+            map_ms += ms(t);
             if reset > 0 {
                 tracing::info!(
                     cells = reset,
