@@ -293,13 +293,14 @@ components:
         created_by: {type: string}
     StageTimings:
       type: object
-      required: [resize_ms, slic_ms, features_ms, svm_kde_ms, geometry_ms, fusion_ms, gmm_ms, cut_ms, output_ms, total_ms]
+      required: [resize_ms, slic_ms, features_ms, svm_kde_ms, geometry_ms, canny_ms, fusion_ms, gmm_ms, cut_ms, output_ms, total_ms]
       properties:
         resize_ms: {type: number}
         slic_ms: {type: number}
         features_ms: {type: number}
         svm_kde_ms: {type: number}
-        geometry_ms: {type: number}
+        geometry_ms: {type: number, description: The geometry cue, Canny included.}
+        canny_ms: {type: number, description: Canny's share of geometry_ms.}
         fusion_ms: {type: number}
         gmm_ms: {type: array, items: {type: number}, description: Per GMM + cut round.}
         cut_ms: {type: array, items: {type: number}}

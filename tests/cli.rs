@@ -280,6 +280,34 @@ fn the_default_models_reach_the_iou_bar_on_held_out_simulator_scenes() {
         let single = ablation[cue].as_f64().unwrap();
         assert!(generic > single, "generic {generic} against {cue} {single}");
     }
+    // Per-stage medians: each stage is part of every frame's total, so its median is at most
+    // the median total; Canny is part of the geometry cue.
+    let stages = &report["median_stage_ms"];
+    let total = stages["total"].as_f64().unwrap();
+    assert_eq!(total, report["median_total_ms"].as_f64().unwrap());
+    let mut sum = 0.0;
+    for stage in [
+        "resize",
+        "slic",
+        "features",
+        "svm_kde",
+        "geometry",
+        "canny",
+        "geometry_after_canny",
+        "fusion",
+        "gmm",
+        "cut",
+        "output",
+    ] {
+        let ms = stages[stage].as_f64().unwrap();
+        assert!((0.0..=total).contains(&ms), "{stage}: {ms} ms of {total}");
+        sum += ms;
+    }
+    assert!(stages["canny"].as_f64() <= stages["geometry"].as_f64());
+    assert!(
+        stages["slic"].as_f64().unwrap() > 0.0 && sum > 0.5 * total,
+        "{stages}"
+    );
 }
 
 /// Valid pixels of a `depth.png` (16-bit millimetres, 0 = invalid).

@@ -1,13 +1,13 @@
 //! `groundnav eval --dataset DIR [--models FILE] [--json]`: per-scene and mean IoU, precision,
-//! recall, boundary F-score (2 px) and median time, with the ablations (each cue alone, the
-//! generic mask, after each cut).
+//! recall, boundary F-score (2 px) and median time per stage, with the ablations (each cue
+//! alone, the generic mask, after each cut).
 
 use super::segment::PipelineArgs;
 use anyhow::Context;
 use clap::Args;
 use groundnav_core::dataset::Dataset;
 use groundnav_segment::evaluation::{FrameEval, evaluate_frame};
-use groundnav_segment::pipeline::Segmenter;
+use groundnav_segment::pipeline::{Segmenter, StageTimings};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -28,6 +28,48 @@ pub struct EvalArgs {
     pub json: bool,
 }
 
+/// The median of `values` (the upper middle one for an even count; 0 when empty).
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values.get(values.len() / 2).copied().unwrap_or(0.0)
+}
+
+/// The stages of [`stage_medians`] in pipeline order, for the text summary.
+const STAGE_ORDER: [&str; 12] = [
+    "resize",
+    "slic",
+    "features",
+    "svm_kde",
+    "geometry",
+    "canny",
+    "geometry_after_canny",
+    "fusion",
+    "gmm",
+    "cut",
+    "output",
+    "total",
+];
+
+/// The per-stage medians over `timings`, milliseconds: each stage's median on its own (so
+/// they need not add up to the median total). `gmm` and `cut` sum each frame's rounds.
+fn stage_medians(timings: &[StageTimings]) -> serde_json::Value {
+    let stage = |f: &dyn Fn(&StageTimings) -> f64| median(timings.iter().map(f).collect());
+    serde_json::json!({
+        "resize": stage(&|t| t.resize_ms),
+        "slic": stage(&|t| t.slic_ms),
+        "features": stage(&|t| t.features_ms),
+        "svm_kde": stage(&|t| t.svm_kde_ms),
+        "geometry": stage(&|t| t.geometry_ms),
+        "canny": stage(&|t| t.canny_ms),
+        "geometry_after_canny": stage(&|t| t.geometry_ms - t.canny_ms),
+        "fusion": stage(&|t| t.fusion_ms),
+        "gmm": stage(&|t| t.gmm_ms.iter().sum()),
+        "cut": stage(&|t| t.cut_ms.iter().sum()),
+        "output": stage(&|t| t.output_ms),
+        "total": stage(&|t| t.total_ms),
+    })
+}
+
 fn mean(v: impl Iterator<Item = f64>) -> f64 {
     let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
     if n == 0 { 0.0 } else { s / n as f64 }
@@ -41,10 +83,11 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
     let ds = Dataset::open(&args.dataset)
         .with_context(|| format!("opening {}", args.dataset.display()))?;
     let mut rows: Vec<(String, FrameEval)> = Vec::new();
+    let mut timings: Vec<StageTimings> = Vec::new();
     for scene in ds.scenes() {
         let frame = scene.frame0()?;
         let floor = scene.floor0()?;
-        let (e, _) = evaluate_frame(&mut seg, &frame, &floor)
+        let (e, segmentation) = evaluate_frame(&mut seg, &frame, &floor)
             .with_context(|| format!("scene {}", scene.name()))?;
         if !args.json {
             println!(
@@ -66,10 +109,10 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
             );
         }
         rows.push((scene.name().to_string(), e));
+        timings.push(segmentation.timings);
     }
-    let mut times: Vec<f64> = rows.iter().map(|(_, e)| e.total_ms).collect();
-    times.sort_by(f64::total_cmp);
-    let median_ms = times.get(times.len() / 2).copied().unwrap_or(0.0);
+    let median_ms = median(rows.iter().map(|(_, e)| e.total_ms).collect());
+    let stages = stage_medians(&timings);
     let m = |f: &dyn Fn(&FrameEval) -> f64| mean(rows.iter().map(|(_, e)| f(e)));
     let cut = |i: usize| m(&|e: &FrameEval| e.cuts.get(i).map_or(0.0, |c| c.iou));
     let summary = serde_json::json!({
@@ -80,6 +123,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
         "mean_recall": m(&|e| e.final_mask.recall),
         "mean_boundary_f": m(&|e| e.final_mask.boundary_f),
         "median_total_ms": median_ms,
+        "median_stage_ms": stages,
         "fusion": fusion,
         "ablation_mean_iou": {
             "wa_only": m(&|e| e.wa_only.iou),
@@ -103,6 +147,11 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
             rows.len(),
             median_ms
         );
+        let stage_line: Vec<String> = STAGE_ORDER
+            .iter()
+            .map(|k| format!("{k} {:.1}", stages[*k].as_f64().unwrap_or(0.0)))
+            .collect();
+        println!("median per stage (ms): {}", stage_line.join(", "));
         println!("ablations (mean IoU): {}", summary["ablation_mean_iou"]);
         println!(
             "fusion: {:.2} Wa + {:.2} Wb + {:.2} Wc > {:.2}",

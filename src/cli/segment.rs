@@ -168,7 +168,7 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<ExitCode> {
             println!("{line}");
         } else {
             println!(
-                "{}: floor {:.1} %, {:.1} ms (slic {:.1}, features {:.1}, svm+kde {:.1}, geometry {:.1}, gmm {:.1}, cuts {:.1})",
+                "{}: floor {:.1} %, {:.1} ms (slic {:.1}, features {:.1}, svm+kde {:.1}, geometry {:.1} of which canny {:.1}, gmm {:.1}, cuts {:.1})",
                 path.display(),
                 100.0 * seg.ground_fraction,
                 t.total_ms,
@@ -176,6 +176,7 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<ExitCode> {
                 t.features_ms,
                 t.svm_kde_ms,
                 t.geometry_ms,
+                t.canny_ms,
                 t.gmm_ms.iter().sum::<f64>(),
                 t.cut_ms.iter().sum::<f64>()
             );

@@ -6,9 +6,13 @@
 //! fixed-point `tan(22.5)` test and its asymmetric comparisons (`>` against one neighbour,
 //! `>=` against the other on the horizontal and vertical directions); a pixel is a
 //! candidate when its magnitude is above `low`, strong when above `high`; hysteresis keeps
-//! candidates 8-connected to a strong pixel. Measured against imageproc's `canny`
-//! (19.5 ms in CRATES.md, with a fixed sigma-1.4 blur this version does not do): see the
-//! crate benchmarks.
+//! candidates 8-connected to a strong pixel.
+//!
+//! Sobel and the suppression run in parallel over bands of 16 rows, each with buffers of its
+//! own (small, so no page faults); hysteresis grows from the strong pixels the bands
+//! collected. The result is that of the pixel-by-pixel definition (tested against it).
+//! Measured against imageproc's `canny` (19.5 ms in CRATES.md, with a fixed sigma-1.4 blur
+//! this version does not do): see the crate benchmarks.
 
 use crate::error::{Result, invalid};
 use crate::simd::dispatch_avx2;
@@ -80,37 +84,110 @@ pub fn canny(grey: &GrayImage, params: CannyParams) -> Result<EdgeMap> {
     let low_i = low.floor() as i32; // m > low  <=>  m > floor(low) for integer m
     let high_i = high.floor() as i32;
 
-    // Sobel with replicated border; magnitudes padded by one zero row/column on each side.
-    let pw = w + 2;
-    let mut dx = vec![0i16; w * h];
-    let mut dy = vec![0i16; w * h];
-    let mut mag = vec![0i32; pw * (h + 2)];
-    dx.par_chunks_mut(w)
-        .zip(dy.par_chunks_mut(w))
-        .zip(mag[pw..pw * (h + 1)].par_chunks_mut(pw))
-        .enumerate()
-        .for_each(|(y, ((dxr, dyr), mr))| {
-            let rows = SobelRows {
-                up: &src[y.saturating_sub(1) * w..][..w],
-                mid: &src[y * w..][..w],
-                dn: &src[(y + 1).min(h - 1) * w..][..w],
-            };
-            sobel_row(&rows, dxr, dyr, &mut mr[1..=w]);
-        });
-
-    // Non-maximum suppression: 0 = none, 1 = weak candidate, 2 = strong.
+    // Sobel and non-maximum suppression by bands of rows, in parallel: each band computes
+    // the derivatives of its rows and the magnitudes of one more row on each side into
+    // buffers of its own (small, so no page faults), then classifies its pixels.
+    // Classes: 0 = none, 1 = weak candidate, 2 = strong.
     let mut class = vec![0u8; w * h];
-    class.par_chunks_mut(w).enumerate().for_each(|(y, cr)| {
-        let prev = &mag[y * pw..][..pw];
-        let cur = &mag[(y + 1) * pw..][..pw];
-        let next = &mag[(y + 2) * pw..][..pw];
+    let strong: Vec<Vec<usize>> = class
+        .par_chunks_mut(w * BAND_ROWS)
+        .enumerate()
+        .map(|(band, cls)| {
+            let y0 = band * BAND_ROWS;
+            let rows = cls.len() / w;
+            let mut strong = Vec::new();
+            nms_band(src, w, h, y0, rows, low_i, high_i, cls, &mut strong);
+            strong
+        })
+        .collect();
+
+    // Hysteresis: grow from strong pixels through 8-connected candidates.
+    let mut edges = vec![false; w * h];
+    let mut stack: Vec<usize> = Vec::new();
+    for &i in strong.iter().flatten() {
+        if edges[i] {
+            continue;
+        }
+        edges[i] = true;
+        stack.push(i);
+        while let Some(p) = stack.pop() {
+            let (x, y) = ((p % w) as isize, (p / w) as isize);
+            for dyy in -1..=1isize {
+                for dxx in -1..=1isize {
+                    let (nx, ny) = (x + dxx, y + dyy);
+                    if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
+                        continue;
+                    }
+                    let q = ny as usize * w + nx as usize;
+                    if class[q] != 0 && !edges[q] {
+                        edges[q] = true;
+                        stack.push(q);
+                    }
+                }
+            }
+        }
+    }
+    Ok(EdgeMap {
+        width: w,
+        height: h,
+        edges,
+    })
+}
+
+/// Rows per band of the parallel Sobel and non-maximum suppression.
+const BAND_ROWS: usize = 16;
+
+/// Sobel derivatives and non-maximum suppression of the `rows` rows from `y0` of a `w x h`
+/// grey image `src`: their classes into `class` (`rows * w`), the image indices of their
+/// strong pixels into `strong`, in row-major order.
+#[allow(clippy::too_many_arguments)]
+fn nms_band(
+    src: &[u8],
+    w: usize,
+    h: usize,
+    y0: usize,
+    rows: usize,
+    low: i32,
+    high: i32,
+    class: &mut [u8],
+    strong: &mut Vec<usize>,
+) {
+    // Magnitudes of rows y0-1 ..= y0+rows, padded by one zero column on each side; rows
+    // outside the image stay zero (OpenCV's border for the suppression).
+    let pw = w + 2;
+    let mut mag = vec![0i32; pw * (rows + 2)];
+    let mut dx = vec![0i16; w * rows];
+    let mut dy = vec![0i16; w * rows];
+    let (mut scratch_x, mut scratch_y) = (vec![0i16; w], vec![0i16; w]);
+    for k in 0..rows + 2 {
+        let Some(y) = (y0 + k).checked_sub(1).filter(|&y| y < h) else {
+            continue;
+        };
+        let sobel_rows = SobelRows {
+            up: &src[y.saturating_sub(1) * w..][..w],
+            mid: &src[y * w..][..w],
+            dn: &src[(y + 1).min(h - 1) * w..][..w],
+        };
+        let m = &mut mag[k * pw..][..pw][1..=w];
+        if (1..=rows).contains(&k) {
+            let (dxr, dyr) = (&mut dx[(k - 1) * w..][..w], &mut dy[(k - 1) * w..][..w]);
+            sobel_row(&sobel_rows, dxr, dyr, m);
+        } else {
+            sobel_row(&sobel_rows, &mut scratch_x, &mut scratch_y, m);
+        }
+    }
+    for r in 0..rows {
+        let prev = &mag[r * pw..][..pw];
+        let cur = &mag[(r + 1) * pw..][..pw];
+        let next = &mag[(r + 2) * pw..][..pw];
+        let cr = &mut class[r * w..][..w];
         for x in 0..w {
             let m = cur[x + 1];
-            if m <= low_i {
+            if m <= low {
                 continue;
             }
-            let xs = dx[y * w + x] as i64;
-            let ys = dy[y * w + x] as i64;
+            let xs = dx[r * w + x] as i64;
+            let ys = dy[r * w + x] as i64;
             let ax = xs.abs();
             let ay = ys.abs() << SHIFT;
             let tg22x = ax * TG22;
@@ -127,41 +204,15 @@ pub fn canny(grey: &GrayImage, params: CannyParams) -> Result<EdgeMap> {
                 }
             };
             if keep {
-                cr[x] = if m > high_i { 2 } else { 1 };
-            }
-        }
-    });
-
-    // Hysteresis: grow from strong pixels through 8-connected candidates.
-    let mut edges = vec![false; w * h];
-    let mut stack: Vec<usize> = Vec::new();
-    for (i, &c) in class.iter().enumerate() {
-        if c == 2 && !edges[i] {
-            edges[i] = true;
-            stack.push(i);
-            while let Some(p) = stack.pop() {
-                let (x, y) = ((p % w) as isize, (p / w) as isize);
-                for dyy in -1..=1isize {
-                    for dxx in -1..=1isize {
-                        let (nx, ny) = (x + dxx, y + dyy);
-                        if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
-                            continue;
-                        }
-                        let q = ny as usize * w + nx as usize;
-                        if class[q] != 0 && !edges[q] {
-                            edges[q] = true;
-                            stack.push(q);
-                        }
-                    }
+                if m > high {
+                    cr[x] = 2;
+                    strong.push((y0 + r) * w + x);
+                } else {
+                    cr[x] = 1;
                 }
             }
         }
     }
-    Ok(EdgeMap {
-        width: w,
-        height: h,
-        edges,
-    })
 }
 
 /// The source rows above, at and below the row being differentiated (replicated at the
@@ -261,6 +312,118 @@ mod tests {
                     (gx as i16, gy as i16, gx.abs() + gy.abs())
                 );
             }
+        }
+    }
+
+    /// Canny transcribed pixel by pixel from OpenCV's definition (replicated border for
+    /// Sobel, zero magnitudes outside the image for the suppression, hysteresis by flood
+    /// fill): the reference for the banded, parallel [`canny`].
+    fn reference_canny(img: &GrayImage, low: i32, high: i32) -> Vec<bool> {
+        let (w, h) = (img.width() as i64, img.height() as i64);
+        let px = |x: i64, y: i64| {
+            img.get_pixel(x.clamp(0, w - 1) as u32, y.clamp(0, h - 1) as u32)
+                .0[0] as i64
+        };
+        let grad = |x: i64, y: i64| {
+            let gx = px(x + 1, y - 1) + 2 * px(x + 1, y) + px(x + 1, y + 1)
+                - px(x - 1, y - 1)
+                - 2 * px(x - 1, y)
+                - px(x - 1, y + 1);
+            let gy = px(x - 1, y + 1) + 2 * px(x, y + 1) + px(x + 1, y + 1)
+                - px(x - 1, y - 1)
+                - 2 * px(x, y - 1)
+                - px(x + 1, y - 1);
+            (gx, gy)
+        };
+        let mag = |x: i64, y: i64| {
+            if x < 0 || y < 0 || x >= w || y >= h {
+                return 0;
+            }
+            let (gx, gy) = grad(x, y);
+            gx.abs() + gy.abs()
+        };
+        let mut class = vec![0u8; (w * h) as usize];
+        for y in 0..h {
+            for x in 0..w {
+                let m = mag(x, y);
+                if m <= low as i64 {
+                    continue;
+                }
+                let (gx, gy) = grad(x, y);
+                let (ax, ay) = (gx.abs(), gy.abs() << SHIFT);
+                let tg22x = ax * TG22;
+                let keep = if ay < tg22x {
+                    m > mag(x - 1, y) && m >= mag(x + 1, y)
+                } else if ay > tg22x + ((ax + ax) << SHIFT) {
+                    m > mag(x, y - 1) && m >= mag(x, y + 1)
+                } else {
+                    let s = if (gx ^ gy) < 0 { -1 } else { 1 };
+                    m > mag(x - s, y - 1) && m > mag(x + s, y + 1)
+                };
+                if keep {
+                    class[(y * w + x) as usize] = if m > high as i64 { 2 } else { 1 };
+                }
+            }
+        }
+        let mut edges = vec![false; class.len()];
+        let mut todo: Vec<(i64, i64)> = (0..w * h)
+            .filter(|&i| class[i as usize] == 2)
+            .map(|i| (i % w, i / w))
+            .collect();
+        while let Some((x, y)) = todo.pop() {
+            let i = (y * w + x) as usize;
+            if edges[i] {
+                continue;
+            }
+            edges[i] = true;
+            for (nx, ny) in (-1..=1).flat_map(|dy| (-1..=1).map(move |dx| (x + dx, y + dy))) {
+                if (0..w).contains(&nx)
+                    && (0..h).contains(&ny)
+                    && class[(ny * w + nx) as usize] != 0
+                {
+                    todo.push((nx, ny));
+                }
+            }
+        }
+        edges
+    }
+
+    #[test]
+    fn banded_canny_equals_the_pixel_by_pixel_reference() {
+        // Sizes around the band height (16 rows), one-row and one-column images, and a
+        // 640x480 frame; smooth blobs plus noise so there are strong, weak and lone edges.
+        let mut seed = 0x9e37_79b9u32;
+        for (w, h) in [
+            (1, 1),
+            (1, 20),
+            (20, 1),
+            (7, 15),
+            (33, 16),
+            (40, 17),
+            (64, 50),
+            (640, 480),
+        ] {
+            let noise: Vec<u8> = (0..w * h)
+                .map(|_| {
+                    seed ^= seed << 13;
+                    seed ^= seed >> 17;
+                    seed ^= seed << 5;
+                    (seed % 40) as u8
+                })
+                .collect();
+            let img = GrayImage::from_fn(w, h, |x, y| {
+                let (fx, fy) = (x as f32 / 9.0, y as f32 / 7.0);
+                let blob =
+                    100.0 + 80.0 * (fx.sin() * fy.cos()) + if x > w / 2 { 40.0 } else { 0.0 };
+                Luma([(blob as u8).saturating_add(noise[(y * w + x) as usize])])
+            });
+            let e = canny(&img, CannyParams::default()).unwrap();
+            assert_eq!(e.edges, reference_canny(&img, 50, 150), "{w}x{h}");
+            assert!(
+                w * h < 1000 || e.count() > 100,
+                "{w}x{h}: {} edges",
+                e.count()
+            );
         }
     }
 

@@ -42,6 +42,7 @@ use crate::hough::{AdaptiveHoughParams, HoughWorkspace, Segment, adaptive_hough}
 use crate::polygon::fill_polygon;
 use crate::superpixels::Superpixels;
 use image::{GrayImage, RgbImage};
+use rayon::prelude::*;
 
 /// Parameters of the geometry cue.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -222,11 +223,18 @@ pub fn share_inside(superpixels: &Superpixels, inside: &[bool]) -> Vec<f32> {
 /// Grey image (BT.601 weights, rounded) of an sRGB frame.
 pub fn to_grey(image: &RgbImage) -> GrayImage {
     let (w, h) = image.dimensions();
-    let raw = image.as_raw();
-    let data = raw
-        .chunks_exact(3)
-        .map(|p| ((299 * p[0] as u32 + 587 * p[1] as u32 + 114 * p[2] as u32 + 500) / 1000) as u8)
-        .collect();
+    let mut data = vec![0u8; w as usize * h as usize];
+    if w > 0 {
+        // By rows, in parallel: a frame's conversion is as long as its Canny otherwise.
+        data.par_chunks_mut(w as usize)
+            .zip(image.as_raw().par_chunks(3 * w as usize))
+            .for_each(|(out, row)| {
+                for (o, p) in out.iter_mut().zip(row.chunks_exact(3)) {
+                    let sum = 299 * p[0] as u32 + 587 * p[1] as u32 + 114 * p[2] as u32 + 500;
+                    *o = (sum / 1000) as u8;
+                }
+            });
+    }
     GrayImage::from_raw(w, h, data).unwrap_or_else(|| GrayImage::new(w, h))
 }
 

@@ -17,6 +17,14 @@
 //! there), otherwise it bisects on integers between the known too-low and too-high
 //! thresholds; a run that exceeds `max_segments` stops early, since its threshold is known
 //! to be too low.
+//!
+//! Speed, with the same segments as the plain transcription (tested against it): the votes
+//! are 16-bit and only the rho bins a pixel of the image can reach are allocated (467 KB at
+//! 640x480 instead of OpenCV's 1.6 MB of 32-bit bins, so the accumulator stays in the L2
+//! cache); the best bin of a point is found in a pass after its votes, not while casting
+//! them; and when rayon has a second thread, the search's first run and the run it makes
+//! next when the first gives too few segments (at the lowest threshold: the common case)
+//! run side by side.
 
 use crate::edges::EdgeMap;
 use crate::error::{Result, invalid};
@@ -93,6 +101,13 @@ impl SplitMix {
 }
 
 const NUM_ANGLES: usize = 180;
+
+/// Largest width or height of an edge map, pixels. The points voting in one `(angle, rho)`
+/// bin lie within half a pixel of one line, at most two per row or per column, so a bin's
+/// count (which withdrawals can take below zero, as in OpenCV) stays within
+/// `2 max(width, height)`, inside the 16-bit accumulator's range. [`adaptive_hough`] refuses
+/// larger maps; [`hough_segments`] on one gives unspecified segments (never a panic).
+pub const MAX_SIDE: usize = 16383;
 const SHIFT: i32 = 16;
 
 /// The `(cos, sin)` table of the 180 one-degree bins.
@@ -144,6 +159,27 @@ fn vote_cells_body(x: i32, y: i32, table: &VoteTable, out: &mut [u32; NUM_ANGLES
     }
 }
 
+/// The rho bins an image of `width x height` pixels can vote in, `(lowest, count)`: the
+/// vote of a point is a rounded linear function of its coordinates, so over the image it is
+/// smallest and largest at a corner, and the four corners under every angle bound it
+/// exactly. (OpenCV allocates `2 (w + h) + 1` bins; only these can receive a vote, and the
+/// narrower accumulator fits in the L2 cache at 640x480.)
+fn rho_range(width: usize, height: usize, table: &VoteTable) -> (i32, usize) {
+    let (xm, ym) = (
+        width.saturating_sub(1) as i32,
+        height.saturating_sub(1) as i32,
+    );
+    let (mut lo, mut hi) = (0i32, 0i32);
+    for (&c, &s) in table.cos.iter().zip(&table.sin) {
+        for (x, y) in [(0, 0), (xm, 0), (0, ym), (xm, ym)] {
+            let r = ((x as i64 * c as i64 + y as i64 * s as i64 + (1 << 15)) >> 16) as i32;
+            lo = lo.min(r);
+            hi = hi.max(r);
+        }
+    }
+    (lo, (hi - lo + 1) as usize)
+}
+
 /// `n * num_rho + rho_offset` for every angle bin `n`.
 fn cell_bases(num_rho: usize, rho_offset: i32, out: &mut [u32; NUM_ANGLES]) {
     for (n, b) in out.iter_mut().enumerate() {
@@ -155,9 +191,13 @@ fn cell_bases(num_rho: usize, rho_offset: i32, out: &mut [u32; NUM_ANGLES]) {
 pub struct HoughWorkspace {
     trig: Vec<[f32; 2]>,
     table: VoteTable,
-    accum: Vec<i32>,
+    /// Votes per `(angle, rho)` bin, 16-bit (see [`MAX_SIDE`]): half the bytes of 32-bit
+    /// counts, so that the accumulator of a 640x480 image (467 KB) stays in the L2 cache.
+    accum: Vec<i16>,
     mask: Vec<bool>,
     points: Vec<[i32; 2]>,
+    /// Buffers of a second run, for [`adaptive_hough`]'s speculative run (made on first use).
+    second: Option<Box<HoughWorkspace>>,
 }
 
 impl Default for HoughWorkspace {
@@ -174,6 +214,7 @@ impl Default for HoughWorkspace {
             accum: Vec::new(),
             mask: Vec::new(),
             points: Vec::new(),
+            second: None,
         }
     }
 }
@@ -186,8 +227,8 @@ pub fn hough_segments(
     ws: &mut HoughWorkspace,
 ) -> (Vec<Segment>, bool) {
     let (w, h) = (edges.width, edges.height);
-    let num_rho = (w + h) * 2 + 1;
-    let rho_offset = ((num_rho - 1) / 2) as i32;
+    let (rho_lowest, num_rho) = rho_range(w, h, &ws.table);
+    let rho_offset = -rho_lowest;
     ws.accum.clear();
     ws.accum.resize(NUM_ANGLES * num_rho, 0);
     ws.mask.clear();
@@ -205,12 +246,13 @@ pub fn hough_segments(
     let accum = &mut ws.accum[..];
     let mask = &mut ws.mask;
     let points = &mut ws.points;
-    let threshold = params.threshold.max(1) as i32;
+    let threshold = params.threshold.clamp(1, i16::MAX as u32) as i32;
     let gap_max = params.max_gap as i32;
     let min_len = params.min_length as i32;
     let mut rng = SplitMix(params.seed);
     let mut lines = Vec::new();
     let mut cells = [0u32; NUM_ANGLES];
+    let mut votes = [0i16; NUM_ANGLES];
 
     let mut count = points.len();
     while count > 0 {
@@ -221,22 +263,19 @@ pub fn hough_segments(
         if !mask[i as usize * w + j as usize] {
             continue;
         }
-        let mut max_val = threshold - 1;
-        let mut max_n = 0usize;
-        // Vote in all bins (cell indices computed first, vectorised), keeping the first bin
-        // of the highest count.
+        // Vote in all bins (cell indices computed first, vectorised), then take the first
+        // bin of the highest count (a separate pass, so the voting loop has no branch).
         vote_cells(j, i, table, &mut cells);
-        for (n, &c) in cells.iter().enumerate() {
+        for (v, &c) in votes.iter_mut().zip(&cells) {
             let cell = &mut accum[c as usize];
-            *cell += 1;
-            if max_val < *cell {
-                max_val = *cell;
-                max_n = n;
-            }
+            *cell = cell.wrapping_add(1);
+            *v = *cell;
         }
-        if max_val < threshold {
+        let max_val = votes.iter().copied().max().unwrap_or(0);
+        if i32::from(max_val) < threshold {
             continue;
         }
+        let max_n = votes.iter().position(|&v| v == max_val).unwrap_or(0);
         // Direction of the line of bin max_n: (a, b) = (-sin, cos).
         let a = -trig[max_n][1];
         let b = trig[max_n][0];
@@ -295,7 +334,7 @@ pub fn hough_segments(
                     if good {
                         vote_cells(j1, i1, table, &mut cells);
                         for &c in &cells {
-                            accum[c as usize] -= 1;
+                            accum[c as usize] = accum[c as usize].wrapping_sub(1);
                         }
                     }
                     mask[p] = false;
@@ -387,6 +426,12 @@ pub fn adaptive_hough(
     if params.min_threshold == 0 || params.min_threshold > params.max_threshold {
         return Err(invalid("min_threshold", "must be in 1..=max_threshold"));
     }
+    if edges.width.max(edges.height) > MAX_SIDE {
+        return Err(invalid(
+            "edges",
+            "the edge map must be at most 16383 pixels wide and high",
+        ));
+    }
     // Invariants: thresholds <= lo give too many segments, >= hi too few.
     let mut lo = params.min_threshold - 1;
     let mut hi = params.max_threshold + 1;
@@ -394,17 +439,39 @@ pub fn adaptive_hough(
         .start_threshold
         .clamp(params.min_threshold, params.max_threshold);
     let mut best: Option<(Vec<Segment>, u32)> = None;
+    let run_params = |threshold| HoughParams {
+        threshold,
+        min_length: params.min_length,
+        max_gap: params.max_gap,
+        max_segments: params.max_segments + 1,
+        seed: params.seed,
+    };
+    // The run the search would make second when the first gives too few segments (the
+    // common case), made beside the first when rayon has a second thread: the search and
+    // its result are the same, and the two runs take the time of one.
+    let mut speculative: Option<(u32, (Vec<Segment>, bool))> = None;
     let mut runs = 0;
     while runs < params.max_runs.max(1) {
         runs += 1;
-        let hp = HoughParams {
-            threshold: t,
-            min_length: params.min_length,
-            max_gap: params.max_gap,
-            max_segments: params.max_segments + 1,
-            seed: params.seed,
+        let (segs, overflow) = match speculative.take() {
+            Some((threshold, result)) if threshold == t => result,
+            _ if runs == 1
+                && t > params.min_threshold
+                && params.max_runs > 1
+                && rayon::current_num_threads() > 1 =>
+            {
+                let mut second = ws.second.take().unwrap_or_default();
+                let low = params.min_threshold;
+                let (first, other) = rayon::join(
+                    || hough_segments(edges, &run_params(t), ws),
+                    || hough_segments(edges, &run_params(low), &mut second),
+                );
+                ws.second = Some(second);
+                speculative = Some((low, other));
+                first
+            }
+            _ => hough_segments(edges, &run_params(t), ws),
         };
-        let (segs, overflow) = hough_segments(edges, &hp, ws);
         if overflow {
             lo = t;
         } else if segs.len() < params.min_segments {
@@ -626,6 +693,255 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// OpenCV's `HoughLinesP` transcribed plainly: 32-bit votes in OpenCV's `2 (w + h) + 1`
+    /// rho bins, the best bin found while voting. The reference for the narrow 16-bit
+    /// accumulator and the separate maximum pass of [`hough_segments`].
+    fn reference_hough(edges: &EdgeMap, p: &HoughParams) -> Vec<Segment> {
+        let (w, h) = (edges.width, edges.height);
+        let num_rho = (w + h) * 2 + 1;
+        let offset = ((num_rho - 1) / 2) as i64;
+        let ws = HoughWorkspace::default();
+        let (cos, sin) = (&ws.table.cos, &ws.table.sin);
+        let rho = |x: i32, y: i32, n: usize| {
+            ((x as i64 * cos[n] as i64 + y as i64 * sin[n] as i64 + (1 << 15)) >> 16) + offset
+        };
+        let mut accum = vec![0i32; NUM_ANGLES * num_rho];
+        let mut mask = edges.edges.clone();
+        let mut points: Vec<[i32; 2]> = (0..w * h)
+            .filter(|&i| edges.edges[i])
+            .map(|i| [(i % w) as i32, (i / w) as i32])
+            .collect();
+        let mut rng = SplitMix(p.seed);
+        let mut lines = Vec::new();
+        let mut count = points.len();
+        while count > 0 {
+            let idx = rng.below(count);
+            let [j, i] = points[idx];
+            points[idx] = points[count - 1];
+            count -= 1;
+            if !mask[i as usize * w + j as usize] {
+                continue;
+            }
+            let (mut max_val, mut max_n) = (p.threshold as i32 - 1, 0);
+            for n in 0..NUM_ANGLES {
+                let c = &mut accum[n * num_rho + rho(j, i, n) as usize];
+                *c += 1;
+                if max_val < *c {
+                    max_val = *c;
+                    max_n = n;
+                }
+            }
+            if max_val < p.threshold as i32 {
+                continue;
+            }
+            let (a, b) = (-ws.trig[max_n][1], ws.trig[max_n][0]);
+            let xflag = a.abs() > b.abs();
+            let (x0, y0, dx0, dy0) = if xflag {
+                let dy = (b * (1 << SHIFT) as f32 / a.abs()).round() as i32;
+                (
+                    j,
+                    (i << SHIFT) + (1 << (SHIFT - 1)),
+                    if a > 0.0 { 1 } else { -1 },
+                    dy,
+                )
+            } else {
+                let dx = (a * (1 << SHIFT) as f32 / b.abs()).round() as i32;
+                (
+                    (j << SHIFT) + (1 << (SHIFT - 1)),
+                    i,
+                    dx,
+                    if b > 0.0 { 1 } else { -1 },
+                )
+            };
+            let pixel = |x: i32, y: i32| {
+                if xflag {
+                    (x, y >> SHIFT)
+                } else {
+                    (x >> SHIFT, y)
+                }
+            };
+            let mut ends = [[j, i]; 2];
+            for (k, end) in ends.iter_mut().enumerate() {
+                let s = if k == 0 { 1 } else { -1 };
+                let (mut x, mut y, mut gap) = (x0, y0, 0);
+                loop {
+                    let (j1, i1) = pixel(x, y);
+                    if j1 < 0 || j1 >= w as i32 || i1 < 0 || i1 >= h as i32 {
+                        break;
+                    }
+                    if mask[i1 as usize * w + j1 as usize] {
+                        gap = 0;
+                        *end = [j1, i1];
+                    } else {
+                        gap += 1;
+                        if gap > p.max_gap as i32 {
+                            break;
+                        }
+                    }
+                    x += s * dx0;
+                    y += s * dy0;
+                }
+            }
+            let good = (ends[1][0] - ends[0][0]).abs() >= p.min_length as i32
+                || (ends[1][1] - ends[0][1]).abs() >= p.min_length as i32;
+            for (k, end) in ends.iter().enumerate() {
+                let s = if k == 0 { 1 } else { -1 };
+                let (mut x, mut y) = (x0, y0);
+                loop {
+                    let (j1, i1) = pixel(x, y);
+                    let q = i1 as usize * w + j1 as usize;
+                    if mask[q] {
+                        if good {
+                            for n in 0..NUM_ANGLES {
+                                accum[n * num_rho + rho(j1, i1, n) as usize] -= 1;
+                            }
+                        }
+                        mask[q] = false;
+                    }
+                    if [j1, i1] == *end {
+                        break;
+                    }
+                    x += s * dx0;
+                    y += s * dy0;
+                }
+            }
+            if good {
+                lines.push(Segment {
+                    a: ends[0],
+                    b: ends[1],
+                });
+                if lines.len() >= p.max_segments {
+                    break;
+                }
+            }
+        }
+        lines
+    }
+
+    /// A random edge map: `lines` random digital lines plus `noise` random pixels.
+    fn random_edges(w: usize, h: usize, lines: usize, noise: usize, seed: u64) -> EdgeMap {
+        let mut rng = SplitMix(seed);
+        let mut e = blank(w, h);
+        let point = |rng: &mut SplitMix| [rng.below(w) as i32, rng.below(h) as i32];
+        for _ in 0..lines {
+            let (a, b) = (point(&mut rng), point(&mut rng));
+            draw_line(&mut e, a, b);
+        }
+        for _ in 0..noise {
+            let [x, y] = point(&mut rng);
+            e.edges[y as usize * w + x as usize] = true;
+        }
+        e
+    }
+
+    #[test]
+    fn narrow_accumulator_equals_opencv_layout_reference() {
+        let mut ws = HoughWorkspace::default();
+        for (k, &(w, h)) in [(64, 48), (200, 150), (97, 211), (320, 240)]
+            .iter()
+            .enumerate()
+        {
+            for threshold in [5, 10, 30, 60] {
+                let e = random_edges(w, h, 6 + 3 * k, w * h / 40, 17 * k as u64 + 1);
+                let p = HoughParams {
+                    threshold,
+                    min_length: (w.min(h) / 4) as u32,
+                    max_gap: 6,
+                    max_segments: 60,
+                    seed: threshold as u64,
+                };
+                let (segs, _) = hough_segments(&e, &p, &mut ws);
+                assert_eq!(
+                    segs,
+                    reference_hough(&e, &p),
+                    "{w}x{h} threshold {threshold}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn rho_range_covers_exactly_the_votes_of_every_pixel() {
+        let ws = HoughWorkspace::default();
+        for (w, h) in [(1, 1), (1, 9), (7, 3), (40, 25), (33, 64)] {
+            let (lo, n) = rho_range(w, h, &ws.table);
+            let (mut seen_lo, mut seen_hi) = (i64::MAX, i64::MIN);
+            for y in 0..h as i64 {
+                for x in 0..w as i64 {
+                    for (&c, &s) in ws.table.cos.iter().zip(&ws.table.sin) {
+                        let r = (x * c as i64 + y * s as i64 + (1 << 15)) >> 16;
+                        seen_lo = seen_lo.min(r);
+                        seen_hi = seen_hi.max(r);
+                    }
+                }
+            }
+            assert_eq!(
+                (lo as i64, n as i64),
+                (seen_lo, seen_hi - seen_lo + 1),
+                "{w}x{h}"
+            );
+        }
+    }
+
+    #[test]
+    fn speculative_second_run_changes_nothing() {
+        // Frames whose first run gives too few segments (the speculative run is used), too
+        // many (it is not) and enough (it is not): the same result on two threads as on one.
+        let rows = |every: usize, noise_seed: u64| {
+            let mut e = random_edges(640, 480, 0, 3000, noise_seed);
+            for y in (0..480).step_by(every) {
+                draw_line(&mut e, [10, y], [629, y]);
+            }
+            e
+        };
+        let cases = [random_edges(320, 240, 12, 300, 5), rows(1, 6), rows(3, 7)];
+        let two = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let p = AdaptiveHoughParams::default();
+        let mut firsts = Vec::new();
+        for e in &cases {
+            let run = |pool: &rayon::ThreadPool| {
+                pool.install(|| adaptive_hough(e, &p, &mut HoughWorkspace::default()).unwrap())
+            };
+            let (a, b) = (run(&two), run(&one));
+            assert_eq!(a, b);
+            // The first run's outcome at the start threshold.
+            let hp = HoughParams {
+                threshold: p.start_threshold,
+                min_length: p.min_length,
+                max_gap: p.max_gap,
+                max_segments: p.max_segments + 1,
+                seed: p.seed,
+            };
+            let (segs, overflow) = hough_segments(e, &hp, &mut HoughWorkspace::default());
+            firsts.push(if overflow {
+                "many"
+            } else if segs.len() < p.min_segments {
+                "few"
+            } else {
+                "enough"
+            });
+        }
+        assert_eq!(firsts, ["few", "many", "enough"]);
+    }
+
+    #[test]
+    fn edge_maps_wider_than_the_accumulator_allows_are_refused() {
+        let e = EdgeMap {
+            width: MAX_SIDE + 1,
+            height: 1,
+            edges: vec![false; MAX_SIDE + 1],
+        };
+        let p = AdaptiveHoughParams::default();
+        assert!(adaptive_hough(&e, &p, &mut HoughWorkspace::default()).is_err());
     }
 
     #[test]

@@ -69,9 +69,10 @@
 //! original's fallback applies: the next round is seeded from the pixels in the top decile of
 //! the unary scores (and the result of an empty last cut is that seed).
 
+use crate::edges::canny;
 use crate::error::{Result, SegmentError, invalid};
 use crate::features::{FEATURE_COUNT, compute_features};
-use crate::geometry::{GeometryCue, GeometryParams, geometry_cue};
+use crate::geometry::{GeometryCue, GeometryParams, cue_from_edges, to_grey};
 use crate::hough::HoughWorkspace;
 use crate::models::{Models, position_cue};
 use crate::simd::dispatch_avx2;
@@ -223,8 +224,11 @@ pub struct StageTimings {
     pub features_ms: f64,
     /// SVM and KDE evaluation (Wa, Wb).
     pub svm_kde_ms: f64,
-    /// Geometry cue (Canny, Hough, polygon, Wc).
+    /// Geometry cue (Canny, Hough, polygon, Wc), Canny included.
     pub geometry_ms: f64,
+    /// Canny's share of `geometry_ms` (grey conversion and edges).
+    #[serde(default)]
+    pub canny_ms: f64,
     /// Fusion into the generic mask.
     pub fusion_ms: f64,
     /// GMM fit and scoring, per round.
@@ -426,7 +430,9 @@ impl Segmenter {
         timings.svm_kde_ms = ms(t);
 
         let t = Instant::now();
-        let geometry = geometry_cue(img, &sp, &self.params.geometry, &mut self.hough)?;
+        let edges = canny(&to_grey(img), self.params.geometry.canny)?;
+        timings.canny_ms = ms(t);
+        let geometry = cue_from_edges(edges, &sp, &self.params.geometry, &mut self.hough)?;
         timings.geometry_ms = ms(t);
 
         let t = Instant::now();
