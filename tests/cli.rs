@@ -351,6 +351,25 @@ fn depth_of_a_validation_pair_with_and_without_the_prior_check() {
 }
 
 #[test]
+fn a_bad_overhang_factor_is_refused_before_any_work() {
+    for bad in ["1", "0.5", "-2", "nan", "inf"] {
+        let flag = format!("--overhang-min-factor={bad}");
+        let (code, err) = failure(groundnav().args(["sim", "drive", "--room", "1", &flag]));
+        assert_eq!(code, Some(2), "{bad}: {err}");
+        assert!(
+            err.contains("--overhang-min-factor must be"),
+            "{bad}: {err}"
+        );
+        let (code, err) = failure(groundnav().args(["serve", "--bind", "127.0.0.1:0", &flag]));
+        assert_eq!(code, Some(2), "{bad}: {err}");
+        assert!(
+            err.contains("--overhang-min-factor must be"),
+            "{bad}: {err}"
+        );
+    }
+}
+
+#[test]
 fn a_bad_map_clearing_distance_is_refused_before_any_work() {
     for bad in ["-1", "nan", "inf"] {
         let flag = format!("--map-clear-beyond-m={bad}");

@@ -27,6 +27,10 @@ pub struct DriveArgs {
     /// the car when it finds no plan, metres (`serve --map-clear-beyond-m`; default: never).
     #[arg(long, conflicts_with = "server")]
     pub map_clear_beyond_m: Option<f64>,
+    /// The server started in this process maps overhangs seen by motion parallax at their
+    /// true distance (`serve --overhang-min-factor`; default: never).
+    #[arg(long, conflicts_with = "server")]
+    pub overhang_min_factor: Option<f64>,
     /// Bearer token for --server.
     #[arg(long, env = "GROUNDNAV_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
@@ -75,6 +79,7 @@ pub fn run(args: DriveArgs) -> anyhow::Result<ExitCode> {
     cfg.server = args.server;
     cfg.models = args.models;
     cfg.map_clear_beyond_m = super::map_clear_distance(args.map_clear_beyond_m)?;
+    cfg.overhang_min_factor = super::overhang_factor(args.overhang_min_factor)?;
     cfg.token = args.token.filter(|t| !t.is_empty());
     cfg.max_frames = args.max_frames;
     cfg.dt_s = 1.0 / args.fps;

@@ -86,3 +86,15 @@ fn map_clear_distance(m: Option<f64>) -> anyhow::Result<Option<f64>> {
     }
     Ok(m)
 }
+
+/// `--overhang-min-factor` (`serve`, `sim drive`) checked: a finite factor above 1 (a point
+/// above the floor; 1 is the floor itself).
+fn overhang_factor(k: Option<f64>) -> anyhow::Result<Option<f64>> {
+    if let Some(k) = k {
+        anyhow::ensure!(
+            k.is_finite() && k > 1.0,
+            "--overhang-min-factor must be a factor above 1"
+        );
+    }
+    Ok(k)
+}

@@ -48,6 +48,11 @@ pub struct ServeArgs {
     /// the car, metres, and plan again (off by default: README.md has what it does).
     #[arg(long, env = "GROUNDNAV_MAP_CLEAR_BEYOND_M")]
     pub map_clear_beyond_m: Option<f64>,
+    /// Stream sessions map a floor boundary at its true distance when its motion parallax
+    /// between frames says it is above the floor by a height factor of at least this (an
+    /// overhang; off by default: README.md has what it does).
+    #[arg(long, env = "GROUNDNAV_OVERHANG_MIN_FACTOR")]
+    pub overhang_min_factor: Option<f64>,
 }
 
 /// Runs the server until Ctrl-C or SIGTERM, then drains.
@@ -81,6 +86,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
     );
     config.request_timeout = Duration::from_secs_f64(args.timeout_s);
     config.map_clear_beyond_m = super::map_clear_distance(args.map_clear_beyond_m)?;
+    config.overhang_min_factor = super::overhang_factor(args.overhang_min_factor)?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

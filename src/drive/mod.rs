@@ -56,6 +56,8 @@ pub struct DriveConfig {
     /// `ServerConfig::map_clear_beyond_m` of the server started in this process, metres.
     /// Not used with `server`.
     pub map_clear_beyond_m: Option<f64>,
+    /// `ServerConfig::overhang_min_factor` of the server started in this process.
+    pub overhang_min_factor: Option<f64>,
     /// The car.
     pub car: CarParams,
     /// Simulated seconds per frame.
@@ -91,6 +93,7 @@ impl DriveConfig {
             models: None,
             token: None,
             map_clear_beyond_m: None,
+            overhang_min_factor: None,
             car: CarParams::default(),
             dt_s: 0.25,
             max_frames: 600,
@@ -259,6 +262,7 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
                 });
             let config = groundnav_server::ServerConfig {
                 map_clear_beyond_m: cfg.map_clear_beyond_m,
+                overhang_min_factor: cfg.overhang_min_factor,
                 ..groundnav_server::ServerConfig::default()
             };
             Some(server::LocalServer::start_with(

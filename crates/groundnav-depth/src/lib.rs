@@ -10,6 +10,7 @@
 //! - [`pair`]: the whole depth computation for one frame pair.
 //! - [`eval`]: depth metrics against ground truth.
 //! - [`mapping`]: occupancy grids from frames, fused over poses with bounded log-odds.
+//! - [`parallax`]: how high a floor-boundary point is, from its estimates in two frames.
 //! - [`pictures`]: coloured depth and validity pictures.
 #![warn(missing_docs)]
 
@@ -19,6 +20,7 @@ pub mod flow;
 pub mod mapping;
 pub mod motion;
 pub mod pair;
+pub mod parallax;
 pub mod photometric;
 pub mod pictures;
 pub mod plane;

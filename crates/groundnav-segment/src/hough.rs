@@ -19,7 +19,7 @@
 //! to be too low.
 //!
 //! Speed, with the same segments as the plain transcription (tested against it): the votes
-//! are 16-bit and only the rho bins a pixel of the image can reach are allocated (467 KB at
+//! are 16-bit and only the rho bins a pixel of the image can reach are allocated (518 KB at
 //! 640x480 instead of OpenCV's 1.6 MB of 32-bit bins, so the accumulator stays in the L2
 //! cache); the best bin of a point is found in a pass after its votes, not while casting
 //! them; and when rayon has a second thread, the search's first run and the run it makes
@@ -192,7 +192,7 @@ pub struct HoughWorkspace {
     trig: Vec<[f32; 2]>,
     table: VoteTable,
     /// Votes per `(angle, rho)` bin, 16-bit (see [`MAX_SIDE`]): half the bytes of 32-bit
-    /// counts, so that the accumulator of a 640x480 image (467 KB) stays in the L2 cache.
+    /// counts, so that the accumulator of a 640x480 image (518 KB) stays in the L2 cache.
     accum: Vec<i16>,
     mask: Vec<bool>,
     points: Vec<[i32; 2]>,

@@ -188,6 +188,7 @@ async fn connection(state: AppState, mut socket: WebSocket) {
     let car_id_formula = setup.mission.text.clone();
     let config = SessionConfig {
         clear_beyond_m: state.config.map_clear_beyond_m,
+        overhang_min_factor: state.config.overhang_min_factor,
         ..SessionConfig::default()
     };
     let session = match Session::new(setup, config) {

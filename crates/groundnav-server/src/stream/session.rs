@@ -57,9 +57,10 @@ use super::hello::{OBS, Setup};
 use groundnav_core::camera::{CameraMount, Intrinsics, Pose2};
 use groundnav_core::grid::Cell;
 use groundnav_depth::floor_geometry::{
-    ColumnOptions, FloorMask, FloorPoint, SolidRule, column_distances,
+    Boundary, ColumnDistance, ColumnOptions, FloorMask, FloorPoint, SolidRule, column_distances,
 };
 use groundnav_depth::mapping::{FrameObservation, LogOddsMap, MapOptions, observe_frame};
+use groundnav_depth::parallax::{BoundaryTrace, ParallaxOptions, height_factors};
 use groundnav_plan::control::{
     Kinematics, Pose as PlanPose, Stepper, TrackPlan, TrackProgress, TrackerConfig, Vehicle,
 };
@@ -68,7 +69,7 @@ use groundnav_plan::run::{MissionRun, RunStep};
 use groundnav_plan::search::Planner;
 use groundnav_plan::world::{Region, RegionShape, World, inflate};
 use groundnav_protocol::{Pose, Reason, Rect};
-use std::collections::BTreeSet;
+use std::collections::{BTreeSet, VecDeque};
 use std::time::Instant;
 
 use super::hello::HelloError;
@@ -101,7 +102,20 @@ pub struct SessionConfig {
     /// (README.md) 0.5 m and 1.0 m finish as many rooms cleanly as never forgetting (10 of
     /// 20), with one unfinished room fewer but two collision events more.
     pub clear_beyond_m: Option<f64>,
+    /// Overhangs seen by motion parallax ([`groundnav_depth::parallax`]): where a column's
+    /// floor boundary, compared with an earlier frame's at least [`PARALLAX_BASELINE_M`]
+    /// away, has a height factor `k = h / (h − g)` of at least this (a point `g` above the
+    /// floor seen from a camera `h` above it), it is mapped at `1 / k` of its flat-floor
+    /// range (`None`: never).
+    pub overhang_min_factor: Option<f64>,
 }
+
+/// How far the camera must have moved since the frame a boundary is compared with for
+/// [`SessionConfig::overhang_min_factor`], metres.
+pub const PARALLAX_BASELINE_M: f64 = 0.12;
+
+/// Earlier frames' boundaries kept for [`SessionConfig::overhang_min_factor`].
+const PARALLAX_HISTORY: usize = 8;
 
 impl Default for SessionConfig {
     fn default() -> Self {
@@ -118,6 +132,7 @@ impl Default for SessionConfig {
             },
             reverse_periods: 4,
             clear_beyond_m: None,
+            overhang_min_factor: None,
         }
     }
 }
@@ -197,6 +212,10 @@ pub struct Session {
     reversing_left: u32,
     /// Times far obstacles were forgotten ([`SessionConfig::clear_beyond_m`]).
     map_clears: u64,
+    /// The last frames' floor boundaries ([`SessionConfig::overhang_min_factor`]).
+    traces: VecDeque<BoundaryTrace>,
+    /// Boundary columns mapped nearer as overhangs.
+    overhang_columns: u64,
 }
 
 impl std::fmt::Debug for Session {
@@ -325,6 +344,8 @@ impl Session {
             seen: BTreeSet::new(),
             reversing_left: 0,
             map_clears: 0,
+            traces: VecDeque::new(),
+            overhang_columns: 0,
         })
     }
 
@@ -354,6 +375,12 @@ impl Session {
     /// ([`SessionConfig::clear_beyond_m`]).
     pub fn map_clears(&self) -> u64 {
         self.map_clears
+    }
+
+    /// Boundary columns mapped nearer as overhangs so far
+    /// ([`SessionConfig::overhang_min_factor`]).
+    pub fn overhang_columns(&self) -> u64 {
+        self.overhang_columns
     }
 
     /// Regions reached so far, in order.
@@ -387,7 +414,10 @@ impl Session {
             solid: self.config.solid,
             ..ColumnOptions::default()
         };
-        let columns = column_distances(&camera, &self.mount, &mask, None, &column_opts);
+        let mut columns = column_distances(&camera, &self.mount, &mask, None, &column_opts);
+        if let Some(min_factor) = self.config.overhang_min_factor {
+            self.correct_overhangs(&mut columns, &pose2, &camera, min_factor);
+        }
         let obs = observe_frame(&camera, &self.mount, &mask, &columns, &self.map_opts);
         self.map.integrate(&obs, &pose2);
         self.map.integrate(&self.footprint, &pose2);
@@ -458,6 +488,72 @@ impl Session {
                 ..retry.timings
             },
             ..retry
+        }
+    }
+
+    /// Maps the overhangs among this frame's boundary `columns` (seen from `pose` through
+    /// `camera`) nearer ([`SessionConfig::overhang_min_factor`]), and keeps the frame's
+    /// boundary for the next frames. A column counts when the median factor of it and its
+    /// two neighbours on each side (at least three found) is at least `min_factor`, and the
+    /// estimate moved more than twice what one image row of error would give at its range
+    /// (`range^2 / (h fy)`) plus a centimetre.
+    fn correct_overhangs(
+        &mut self,
+        columns: &mut [ColumnDistance],
+        pose: &Pose2,
+        camera: &Intrinsics,
+        min_factor: f64,
+    ) {
+        let trace = BoundaryTrace {
+            camera_m: [pose.x, pose.y],
+            points_m: columns
+                .iter()
+                .map(|c| match c.boundary {
+                    Boundary::Row(_) => c
+                        .flat_floor_point
+                        .map(|p| pose.to_world(p.forward_m, p.left_m)),
+                    _ => None,
+                })
+                .collect(),
+        };
+        let moved = |t: &BoundaryTrace| (t.camera_m[0] - pose.x).hypot(t.camera_m[1] - pose.y);
+        if let Some(previous) = self
+            .traces
+            .iter()
+            .rev()
+            .find(|t| moved(t) >= PARALLAX_BASELINE_M)
+        {
+            let baseline = moved(previous);
+            let factors = height_factors(&trace, previous, &ParallaxOptions::default());
+            let n = columns.len();
+            for (i, column) in columns.iter_mut().enumerate() {
+                let mut window: Vec<f64> = factors[i.saturating_sub(2)..(i + 3).min(n)]
+                    .iter()
+                    .flatten()
+                    .copied()
+                    .collect();
+                let Some(range) = column.flat_floor_m else {
+                    continue;
+                };
+                if window.len() < 3 {
+                    continue;
+                }
+                window.sort_by(f64::total_cmp);
+                let k = window[window.len() / 2];
+                let row_error_m = range * range / (self.mount.height_m * camera.fy.max(1.0));
+                if k >= min_factor && (k - 1.0) * baseline >= 2.0 * row_error_m + 0.01 {
+                    let corrected = range / k;
+                    if column.flow_m.is_none_or(|f| f > corrected) {
+                        column.flow_m = Some(corrected);
+                        column.agree = false;
+                        self.overhang_columns += 1;
+                    }
+                }
+            }
+        }
+        self.traces.push_back(trace);
+        if self.traces.len() > PARALLAX_HISTORY {
+            self.traces.pop_front();
         }
     }
 
@@ -968,6 +1064,69 @@ mod tests {
         // Facing +y instead, the same mask maps to the north.
         s.step(&pose(1.0, 1.5, std::f64::consts::FRAC_PI_2), &mask, &k);
         assert_eq!(s.log_odds_at(1.0, 1.5 + edge).unwrap(), 0.85);
+    }
+
+    /// Drives straight along +x from (1.0, 1.5) in three frames 7.5 cm apart towards an edge
+    /// `height_m` above the floor whose face is 0.60 m ahead of the first frame's camera, the
+    /// floor seen up to the edge (a cabinet on legs when the height is above 0), and returns
+    /// the map's occupied cells straight ahead after the last frame (metres ahead of it).
+    fn drive_at_an_edge(config: SessionConfig, height_m: f64) -> (Vec<f64>, u64) {
+        let mut s = session_with(config);
+        let k = *s.camera();
+        let mount = s.mount;
+        let factor = mount.height_m / (mount.height_m - height_m);
+        let mut last_x = 0.0;
+        for i in 0..3 {
+            let x = 1.0 + 0.075 * i as f64;
+            // The edge appears where the floor point `factor` times as far does.
+            let ahead = 0.60 - 0.075 * i as f64;
+            let (_, v) = mount.floor_to_pixel(&k, factor * ahead, 0.0).unwrap();
+            s.step(
+                &pose(x, 1.5, 0.0),
+                &mask_from_row(&k, v.ceil() as usize),
+                &k,
+            );
+            last_x = x;
+        }
+        let occupied = (0..150)
+            .map(|j| 0.01 * j as f64)
+            .filter(|&f| s.log_odds_at(last_x + f, 1.5).is_some_and(|l| l > 0.0))
+            .collect();
+        (occupied, s.overhang_columns())
+    }
+
+    #[test]
+    fn an_overhang_is_mapped_where_it_is_once_the_car_has_moved() {
+        let on = SessionConfig {
+            overhang_min_factor: Some(1.25),
+            ..SessionConfig::default()
+        };
+        // A wall standing on the floor, its face 0.45 m ahead of the last frame: the map marks
+        // the cells a few centimetres either side of it, with or without the parallax.
+        let (wall, _) = drive_at_an_edge(SessionConfig::default(), 0.0);
+        assert!(
+            !wall.is_empty() && wall.iter().all(|&f| (f - 0.45).abs() <= 0.045),
+            "{wall:?}"
+        );
+        assert_eq!(drive_at_an_edge(on.clone(), 0.0), (wall, 0));
+        // An edge 4.5 cm up (factor 1.8) is mapped at 0.81 m and beyond by flat-floor
+        // geometry alone, and at the face by its parallax once the car has moved 15 cm (the
+        // cells beyond it, marked from the first two frames, lie under the cabinet).
+        let (plain, _) = drive_at_an_edge(SessionConfig::default(), 0.045);
+        assert!(plain.iter().all(|&f| f > 0.75), "{plain:?}");
+        let (seen, columns) = drive_at_an_edge(on, 0.045);
+        // Every column of the last frame but the two at each end (their window is short).
+        // Every column of the last frame (the first two had moved less than the baseline).
+        let s = session();
+        let k = *s.camera();
+        let (narrow, _) =
+            decimate_columns(&mask_from_row(&k, 300), &k, s.cell_m, s.config.max_range_m);
+        assert_eq!(columns, narrow.width() as u64);
+        let near: Vec<f64> = seen.iter().copied().filter(|&f| f < 0.75).collect();
+        assert!(
+            !near.is_empty() && near.iter().all(|&f| (f - 0.45).abs() <= 0.045),
+            "{seen:?}"
+        );
     }
 
     #[test]
