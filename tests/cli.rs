@@ -310,6 +310,25 @@ fn the_default_models_reach_the_iou_bar_on_held_out_simulator_scenes() {
     );
 }
 
+/// Issue #4's depth bar, end to end: flow seeded by the default models' own masks on the 20
+/// simulator pairs of seed 2 (held out), with the prior check (the default): AbsRel at most
+/// 0.10 on valid pixels within 4 m, at least half of them valid and at least half of the
+/// floor-boundary columns valid; without the check this set's AbsRel is 0.113.
+#[test]
+fn depth_with_the_segmentation_prior_reaches_the_bar_on_held_out_simulator_pairs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("held-out");
+    sim_dataset(2, 20, &out);
+    let args = ["eval-depth", "--prior", "segment", "--json", "--dataset"];
+    let all = &json_of(&args, &out)["all"];
+    let abs_rel = all["abs_rel"].as_f64().unwrap();
+    let coverage = all["coverage"].as_f64().unwrap();
+    let boundary = all["boundary_valid_fraction"].as_f64().unwrap();
+    assert!(abs_rel <= 0.10, "AbsRel {abs_rel}");
+    assert!(coverage >= 0.5, "coverage {coverage}");
+    assert!(boundary >= 0.5, "boundary columns valid {boundary}");
+}
+
 /// Valid pixels of a `depth.png` (16-bit millimetres, 0 = invalid).
 fn valid_depth_pixels(dir: &std::path::Path) -> usize {
     let depth = image::open(dir.join("depth.png")).unwrap().into_luma16();
@@ -331,8 +350,8 @@ fn depth_of_a_validation_pair_with_and_without_the_prior_check() {
             .arg(scene.join("floor0.png"))
             .arg("--out")
             .arg(out);
-        if check {
-            c.arg("--prior-check");
+        if !check {
+            c.arg("--no-prior-check");
         }
         c.assert().success();
         for f in ["depth.png", "depth_colour.png", "flow.png", "validity.png"] {
@@ -342,12 +361,10 @@ fn depth_of_a_validation_pair_with_and_without_the_prior_check() {
     };
     let plain = run(&tmp.path().join("plain"), false);
     let checked = run(&tmp.path().join("checked"), true);
-    // The check only removes pixels: those whose flow is the prior's (off-floor pixels).
+    // With the true floor mask every wall column of this scene stands within reach of a
+    // column whose boundary the frames confirm: the check (the default) keeps every pixel.
     assert!(plain > 640 * 480 / 4, "{plain} valid without the check");
-    assert!(
-        checked < plain && checked > plain / 4,
-        "{checked} valid with the check, {plain} without"
-    );
+    assert_eq!(checked, plain);
 }
 
 #[test]

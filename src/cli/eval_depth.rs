@@ -38,12 +38,13 @@ pub struct EvalDepthArgs {
     /// levels (off by default: README.md has what it does on each set).
     #[arg(long)]
     pub photometric_check: bool,
-    /// Also mark pixels invalid whose flow the prior decides rather than the frames: the
-    /// forward flow is found again from a prior with the walls a fifth nearer, and pixels whose
-    /// two flows stay apart (each at its own prior) are invalid (off by default: README.md has
-    /// what it does on each set)
+    /// Keep the pixels whose flow the prior decides rather than the frames. By default the
+    /// forward flow is found again from a prior with the walls a fifth nearer; pixels whose two
+    /// flows stay apart (each at its own prior) are invalid unless they stand within 0.175 of
+    /// the image width of a column whose floor boundary the measured pixels confirm (README.md
+    /// has what it does on each set).
     #[arg(long)]
-    pub prior_check: bool,
+    pub no_prior_check: bool,
     /// Segmentation model file for `--prior segment` (default: the models embedded in the
     /// binary).
     #[arg(long)]
@@ -74,7 +75,7 @@ pub fn run(args: EvalDepthArgs) -> anyhow::Result<ExitCode> {
     };
     let mut opts = PairOptions::default();
     opts.triangulation.photometric_check = args.photometric_check;
-    opts.prior_check = args.prior_check.then(PriorCheck::default);
+    opts.prior_check = (!args.no_prior_check).then(PriorCheck::default);
     let mut total = DepthSums::default();
     let mut scenes = Vec::new();
     for scene in ds.scenes() {

@@ -37,7 +37,8 @@ pub struct PairOptions {
     /// Column-distance options.
     pub columns: ColumnOptions,
     /// Mark invalid the pixels whose flow the prior decides rather than the frames (off when
-    /// `None`; only with a floor prior and [`PriorUse::Warp`]).
+    /// `None`, as here by default, which `/v1/depth` uses; `groundnav depth` and `eval-depth`
+    /// turn it on; only with a floor prior and [`PriorUse::Warp`]).
     pub prior_check: Option<PriorCheck>,
 }
 
@@ -45,7 +46,9 @@ pub struct PairOptions {
 /// from a prior whose off-floor pixels (walls, obstacles) are at `off_floor_scale` times their
 /// prior depth. Where the frames decide the match, both flows end at it; where they do not (a
 /// wall too plain to match), each stays at its own prior, and the pixel's depth is the prior's
-/// guess, not a measurement: such pixels ([`Validity::PriorDependent`]) are invalid.
+/// guess, not a measurement: such pixels ([`Validity::PriorDependent`]) are invalid, unless
+/// they stand near a column whose floor boundary the measured pixels confirm
+/// (`confirmed_reach`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PriorCheck {
     /// Depth factor of the second hypothesis's off-floor pixels (e.g. 0.75: a quarter nearer).
@@ -56,17 +59,25 @@ pub struct PriorCheck {
     pub max_disagreement_px: f32,
     /// See `max_disagreement_px` (the part of the priors' difference the frames may leave).
     pub max_disagreement_fraction: f32,
+    /// Prior-dependent pixels stay valid in the columns within this fraction of the image
+    /// width of a column whose floor boundary the measured pixels confirm (their depth just
+    /// above the boundary agrees with its flat-floor distance): there the prior's wall stands
+    /// where the frames put it (`None`: every prior-dependent pixel is invalid).
+    pub confirmed_reach: Option<f64>,
 }
 
 impl Default for PriorCheck {
     /// Walls a fifth nearer; flows within 0.5 px plus half the priors' difference (on
     /// simulator pairs of seeds 11 and 12 the coverage hardly moves between a fraction of 0.3
-    /// and 0.7, 0.37 to 0.39: most prior-dependent pixels follow their prior exactly).
+    /// and 0.7, 0.37 to 0.39: most prior-dependent pixels follow their prior exactly); kept
+    /// within 0.175 of the width (112 px at 640) of a confirmed column, the reach that leaves
+    /// the most room under every bar of issue #4 on seeds 11 and 12 (README.md).
     fn default() -> Self {
         Self {
             off_floor_scale: 0.8,
             max_disagreement_px: 0.5,
             max_disagreement_fraction: 0.5,
+            confirmed_reach: Some(0.175),
         }
     }
 }
@@ -232,6 +243,7 @@ pub fn depth_from_pair(input: &PairInput, opts: &PairOptions) -> Result<PairResu
     )?;
     if let (Some((alt, second)), Some(check), Some((pf, _))) = (second, opts.prior_check, &prior) {
         let second = second?;
+        let unchecked = depth.clone();
         let flows = forward.data().iter().zip(second.data());
         let priors = pf.data().iter().zip(alt.data());
         for (i, ((a, b), (pa, pb))) in flows.zip(priors).enumerate() {
@@ -242,6 +254,11 @@ pub fn depth_from_pair(input: &PairInput, opts: &PairOptions) -> Result<PairResu
             if apart.is_nan() || apart > limit {
                 depth.invalidate(i % w, i / w, Validity::PriorDependent);
             }
+        }
+        if let (Some(reach), Some(mount), Some(mask)) =
+            (check.confirmed_reach, input.mount, input.floor)
+        {
+            keep_confirmed_columns(k, &mount, mask, &unchecked, &mut depth, reach, opts);
         }
     }
     let columns = match (input.mount, input.floor) {
@@ -262,6 +279,45 @@ pub fn depth_from_pair(input: &PairInput, opts: &PairOptions) -> Result<PairResu
         depth,
         columns,
     })
+}
+
+/// Gives the prior-dependent pixels of `depth` back their validity in `unchecked` (the map
+/// before the prior check) in every column within `reach` (a fraction of the image width) of
+/// a column whose floor boundary the measured pixels confirm: the median measured depth just
+/// above the boundary agrees with the boundary's flat-floor distance
+/// ([`column_distances`]'s `agree`, from the checked depth). There the prior's wall stands on
+/// the foot the frames measure, so its guess for the untextured pixels beside the measured
+/// ones is the wall the frames see.
+fn keep_confirmed_columns(
+    k: &Intrinsics,
+    mount: &CameraMount,
+    mask: &FloorMask,
+    unchecked: &DepthMap,
+    depth: &mut DepthMap,
+    reach: f64,
+    opts: &PairOptions,
+) {
+    let w = mask.width();
+    let reach_px = (reach.max(0.0) * w as f64).round() as usize;
+    let columns = column_distances(k, mount, mask, Some(depth), &opts.columns);
+    // Distance (columns) from each column to the nearest confirmed one, by two sweeps.
+    let mut nearest = vec![usize::MAX; w];
+    for c in columns.iter().filter(|c| c.agree && c.column < w) {
+        nearest[c.column] = 0;
+    }
+    for x in 1..w {
+        nearest[x] = nearest[x].min(nearest[x - 1].saturating_add(1));
+    }
+    for x in (0..w.saturating_sub(1)).rev() {
+        nearest[x] = nearest[x].min(nearest[x + 1].saturating_add(1));
+    }
+    for (x, &d) in nearest.iter().enumerate() {
+        if d <= reach_px {
+            for y in 0..mask.height() {
+                depth.restore(unchecked, x, y, Validity::PriorDependent);
+            }
+        }
+    }
 }
 
 /// `image` resampled at `x + flow(x)` (bilinear, border clamped).

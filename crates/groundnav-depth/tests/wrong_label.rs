@@ -1,8 +1,10 @@
 //! A wall band that the floor mask calls floor: the prior puts it on the floor plane, beyond
 //! the wall, and the photometric check of the triangulation (`photometric_check`, off by
 //! default) must not report that depth. Above such a band, a plain wall's flow is the prior's
-//! (its foot too far away): the prior check (`prior_check`, off by default) must not report
-//! that depth either, while a textured wall keeps its measured depth.
+//! (its foot too far away): the prior check (`prior_check`, off in `PairOptions::default()`,
+//! on in the CLI) must not report that depth either, while a textured wall keeps its measured
+//! depth, and a plain wall beside a textured one whose foot the frames confirm keeps the
+//! prior's (right) depth within the confirmed columns' reach.
 
 mod common;
 
@@ -21,6 +23,8 @@ struct Room {
     wall_m: f64,
     /// A wall without texture: only the sensor's noise (+-3 grey levels, new in every frame).
     plain_wall: bool,
+    /// Also plain: the wall to the right of this lateral position (metres, + = left).
+    plain_right_of_m: Option<f64>,
 }
 
 /// Sensor noise of pixel `(u, v)` in frame `frame`, grey levels in [-3, 3].
@@ -50,6 +54,7 @@ impl Room {
             },
             wall_m: 0.8,
             plain_wall,
+            plain_right_of_m: None,
         }
     }
 
@@ -98,6 +103,7 @@ impl Room {
             let grey = match self.hit(u as f64, v as f64) {
                 Hit::Floor(f, l, _) => texture((l - right_m) * 300.0, f * 300.0),
                 Hit::Wall(..) if self.plain_wall => 128.0,
+                Hit::Wall(l, ..) if self.plain_right_of_m.is_some_and(|m| l < m) => 128.0,
                 Hit::Wall(l, z, _) => texture((l - right_m) * 300.0 + 777.0, z * 300.0),
             };
             (grey + noise(u, v, frame)) as f32
@@ -249,4 +255,82 @@ fn a_textured_wall_keeps_its_measured_depth_with_the_prior_check() {
         wrong_c * 100 <= valid_c && wrong * 100 <= valid,
         "{wrong_c} / {wrong} wrong"
     );
+}
+
+#[test]
+fn prior_dependent_pixels_beside_a_confirmed_wall_are_kept() {
+    // The true mask; the wall textured on the left and plain right of 10 cm left of the
+    // optical axis. Plain columns' flow is the prior's (a wall on its true foot, so right);
+    // the textured columns confirm their boundary, and the check keeps the plain columns
+    // within reach of them and drops the others.
+    let mut room = Room::new(false);
+    room.plain_right_of_m = Some(0.1);
+    let reach = 0.1;
+    let depth = |check: Option<PriorCheck>| {
+        room.depth(
+            0.0,
+            &PairOptions {
+                prior_check: check,
+                ..PairOptions::default()
+            },
+        )
+    };
+    let with_reach = |confirmed_reach| {
+        Some(PriorCheck {
+            confirmed_reach,
+            ..PriorCheck::default()
+        })
+    };
+    let unchecked = depth(None);
+    let (strict, kept) = (depth(with_reach(None)), depth(with_reach(Some(reach))));
+    // The confirmed columns end a little right of where the plain wall begins (the texture's
+    // flow reaches a few pixels into it).
+    let confirmed = |r: &PairResult| {
+        r.columns.as_ref().map_or(0, |c| {
+            c.iter()
+                .filter(|c| c.agree)
+                .map(|c| c.column)
+                .max()
+                .unwrap_or(0)
+        })
+    };
+    let last_confirmed = confirmed(&strict);
+    let reach_px = (reach * 640.0) as usize;
+    let (mut near, mut near_strict, mut near_kept, mut far, mut far_kept) = (0, 0, 0, 0, 0);
+    for v in (0..480).step_by(2) {
+        for u in (100..620).step_by(2) {
+            let Hit::Wall(l, z, d) = room.hit(u as f64, v as f64) else {
+                continue;
+            };
+            // Plain wall pixels 5-30 cm up that are valid without the check.
+            if l >= 0.1 || !(0.05..0.3).contains(&z) || unchecked.depth.depth(u, v).is_none() {
+                continue;
+            }
+            let right = |e: Option<f32>| e.is_some_and(|e| (e as f64 - d).abs() <= 0.1 * d);
+            if u > last_confirmed + 4 && u + 4 < last_confirmed + reach_px {
+                near += 1;
+                near_strict += usize::from(strict.depth.depth(u, v).is_some());
+                near_kept += usize::from(right(kept.depth.depth(u, v)));
+            } else if u > last_confirmed + reach_px + 24 {
+                far += 1;
+                far_kept += usize::from(kept.depth.depth(u, v).is_some());
+            }
+        }
+    }
+    assert!(
+        near > 300 && far > 300,
+        "{near} near, {far} far plain wall pixels"
+    );
+    // Of the plain wall's pixels valid without the check: strictly checked, most near the
+    // texture are dropped; with the reach they are kept, within 10% of the wall's depth; the far ones
+    // are dropped either way.
+    assert!(
+        near_strict * 2 < near,
+        "strict: {near_strict} of {near} valid"
+    );
+    assert!(
+        near_kept * 10 > near * 9,
+        "kept: {near_kept} of {near} right"
+    );
+    assert!(far_kept * 10 < far, "far: {far_kept} of {far} valid");
 }
