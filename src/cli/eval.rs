@@ -34,40 +34,31 @@ fn median(mut values: Vec<f64>) -> f64 {
     values.get(values.len() / 2).copied().unwrap_or(0.0)
 }
 
-/// The stages of [`stage_medians`] in pipeline order, for the text summary.
-const STAGE_ORDER: [&str; 12] = [
-    "resize",
-    "slic",
-    "features",
-    "svm_kde",
-    "geometry",
-    "canny",
-    "geometry_after_canny",
-    "fusion",
-    "gmm",
-    "cut",
-    "output",
-    "total",
-];
+/// One stage's time in a frame's timings, milliseconds.
+type StageTime = fn(&StageTimings) -> f64;
 
-/// The per-stage medians over `timings`, milliseconds: each stage's median on its own (so
-/// they need not add up to the median total). `gmm` and `cut` sum each frame's rounds.
-fn stage_medians(timings: &[StageTimings]) -> serde_json::Value {
-    let stage = |f: &dyn Fn(&StageTimings) -> f64| median(timings.iter().map(f).collect());
-    serde_json::json!({
-        "resize": stage(&|t| t.resize_ms),
-        "slic": stage(&|t| t.slic_ms),
-        "features": stage(&|t| t.features_ms),
-        "svm_kde": stage(&|t| t.svm_kde_ms),
-        "geometry": stage(&|t| t.geometry_ms),
-        "canny": stage(&|t| t.canny_ms),
-        "geometry_after_canny": stage(&|t| t.geometry_ms - t.canny_ms),
-        "fusion": stage(&|t| t.fusion_ms),
-        "gmm": stage(&|t| t.gmm_ms.iter().sum()),
-        "cut": stage(&|t| t.cut_ms.iter().sum()),
-        "output": stage(&|t| t.output_ms),
-        "total": stage(&|t| t.total_ms),
-    })
+/// The per-stage medians over `timings`, milliseconds, in pipeline order: each stage's median
+/// on its own (so they need not add up to the median total). `gmm` and `cut` sum each frame's
+/// rounds.
+fn stage_medians(timings: &[StageTimings]) -> Vec<(&'static str, f64)> {
+    let stages: [(&str, StageTime); 12] = [
+        ("resize", |t| t.resize_ms),
+        ("slic", |t| t.slic_ms),
+        ("features", |t| t.features_ms),
+        ("svm_kde", |t| t.svm_kde_ms),
+        ("geometry", |t| t.geometry_ms),
+        ("canny", |t| t.canny_ms),
+        ("geometry_after_canny", |t| t.geometry_ms - t.canny_ms),
+        ("fusion", |t| t.fusion_ms),
+        ("gmm", |t| t.gmm_ms.iter().sum()),
+        ("cut", |t| t.cut_ms.iter().sum()),
+        ("output", |t| t.output_ms),
+        ("total", |t| t.total_ms),
+    ];
+    stages
+        .iter()
+        .map(|&(name, f)| (name, median(timings.iter().map(f).collect())))
+        .collect()
 }
 
 fn mean(v: impl Iterator<Item = f64>) -> f64 {
@@ -113,6 +104,10 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
     }
     let median_ms = median(rows.iter().map(|(_, e)| e.total_ms).collect());
     let stages = stage_medians(&timings);
+    let stage_map: serde_json::Map<String, serde_json::Value> = stages
+        .iter()
+        .map(|&(k, v)| (k.to_string(), v.into()))
+        .collect();
     let m = |f: &dyn Fn(&FrameEval) -> f64| mean(rows.iter().map(|(_, e)| f(e)));
     let cut = |i: usize| m(&|e: &FrameEval| e.cuts.get(i).map_or(0.0, |c| c.iou));
     let summary = serde_json::json!({
@@ -123,7 +118,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
         "mean_recall": m(&|e| e.final_mask.recall),
         "mean_boundary_f": m(&|e| e.final_mask.boundary_f),
         "median_total_ms": median_ms,
-        "median_stage_ms": stages,
+        "median_stage_ms": stage_map,
         "fusion": fusion,
         "ablation_mean_iou": {
             "wa_only": m(&|e| e.wa_only.iou),
@@ -147,10 +142,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
             rows.len(),
             median_ms
         );
-        let stage_line: Vec<String> = STAGE_ORDER
-            .iter()
-            .map(|k| format!("{k} {:.1}", stages[*k].as_f64().unwrap_or(0.0)))
-            .collect();
+        let stage_line: Vec<String> = stages.iter().map(|(k, v)| format!("{k} {v:.1}")).collect();
         println!("median per stage (ms): {}", stage_line.join(", "));
         println!("ablations (mean IoU): {}", summary["ablation_mean_iou"]);
         println!(

@@ -243,22 +243,29 @@ pub fn depth_from_pair(input: &PairInput, opts: &PairOptions) -> Result<PairResu
     )?;
     if let (Some((alt, second)), Some(check), Some((pf, _))) = (second, opts.prior_check, &prior) {
         let second = second?;
-        let unchecked = depth.clone();
         let flows = forward.data().iter().zip(second.data());
         let priors = pf.data().iter().zip(alt.data());
-        for (i, ((a, b), (pa, pb))) in flows.zip(priors).enumerate() {
-            let apart = (a[0] - b[0]).hypot(a[1] - b[1]);
-            let priors_apart = (pa[0] - pb[0]).hypot(pa[1] - pb[1]);
-            let limit = check.max_disagreement_px + check.max_disagreement_fraction * priors_apart;
-            // NaN (a flow that failed) is not within the limit either.
-            if apart.is_nan() || apart > limit {
-                depth.invalidate(i % w, i / w, Validity::PriorDependent);
+        let dependent: Vec<usize> = flows
+            .zip(priors)
+            .enumerate()
+            .filter(|(_, ((a, b), (pa, pb)))| {
+                let apart = (a[0] - b[0]).hypot(a[1] - b[1]);
+                let priors_apart = (pa[0] - pb[0]).hypot(pa[1] - pb[1]);
+                let limit =
+                    check.max_disagreement_px + check.max_disagreement_fraction * priors_apart;
+                // NaN (a flow that failed) is not within the limit either.
+                apart.is_nan() || apart > limit
+            })
+            .map(|(i, _)| i)
+            .collect();
+        let kept = match (check.confirmed_reach, input.mount, input.floor) {
+            (Some(reach), Some(mount), Some(mask)) => {
+                confirmed_columns(k, &mount, mask, &depth, &dependent, reach, opts)
             }
-        }
-        if let (Some(reach), Some(mount), Some(mask)) =
-            (check.confirmed_reach, input.mount, input.floor)
-        {
-            keep_confirmed_columns(k, &mount, mask, &unchecked, &mut depth, reach, opts);
+            _ => vec![false; w],
+        };
+        for &i in dependent.iter().filter(|&&i| !kept[i % w]) {
+            depth.invalidate(i % w, i / w, Validity::PriorDependent);
         }
     }
     let columns = match (input.mount, input.floor) {
@@ -281,25 +288,28 @@ pub fn depth_from_pair(input: &PairInput, opts: &PairOptions) -> Result<PairResu
     })
 }
 
-/// Gives the prior-dependent pixels of `depth` back their validity in `unchecked` (the map
-/// before the prior check) in every column within `reach` (a fraction of the image width) of
-/// a column whose floor boundary the measured pixels confirm: the median measured depth just
-/// above the boundary agrees with the boundary's flat-floor distance
-/// ([`column_distances`]'s `agree`, from the checked depth). There the prior's wall stands on
-/// the foot the frames measure, so its guess for the untextured pixels beside the measured
-/// ones is the wall the frames see.
-fn keep_confirmed_columns(
+/// The columns whose prior-dependent pixels stay valid: those within `reach` (a fraction of
+/// the image width) of a column whose floor boundary the measured pixels confirm, i.e. whose
+/// median measured depth just above the boundary agrees with the boundary's flat-floor
+/// distance ([`column_distances`]'s `agree`, on `depth` with the `dependent` pixels
+/// invalid). There the prior's wall stands on the foot the frames measure, so its guess for
+/// the untextured pixels beside the measured ones is the wall the frames see.
+fn confirmed_columns(
     k: &Intrinsics,
     mount: &CameraMount,
     mask: &FloorMask,
-    unchecked: &DepthMap,
-    depth: &mut DepthMap,
+    depth: &DepthMap,
+    dependent: &[usize],
     reach: f64,
     opts: &PairOptions,
-) {
+) -> Vec<bool> {
     let w = mask.width();
+    let mut measured = depth.clone();
+    for &i in dependent {
+        measured.invalidate(i % w, i / w, Validity::PriorDependent);
+    }
     let reach_px = (reach.max(0.0) * w as f64).round() as usize;
-    let columns = column_distances(k, mount, mask, Some(depth), &opts.columns);
+    let columns = column_distances(k, mount, mask, Some(&measured), &opts.columns);
     // Distance (columns) from each column to the nearest confirmed one, by two sweeps.
     let mut nearest = vec![usize::MAX; w];
     for c in columns.iter().filter(|c| c.agree && c.column < w) {
@@ -311,13 +321,7 @@ fn keep_confirmed_columns(
     for x in (0..w.saturating_sub(1)).rev() {
         nearest[x] = nearest[x].min(nearest[x + 1].saturating_add(1));
     }
-    for (x, &d) in nearest.iter().enumerate() {
-        if d <= reach_px {
-            for y in 0..mask.height() {
-                depth.restore(unchecked, x, y, Validity::PriorDependent);
-            }
-        }
-    }
+    nearest.iter().map(|&d| d <= reach_px).collect()
 }
 
 /// `image` resampled at `x + flow(x)` (bilinear, border clamped).

@@ -163,19 +163,6 @@ impl DepthMap {
         }
     }
 
-    /// Gives pixel `(x, y)` back the validity and confidence it has in `earlier` (the same
-    /// map before later tests) when it is now invalid for `why`; otherwise nothing changes.
-    pub fn restore(&mut self, earlier: &DepthMap, x: usize, y: usize, why: Validity) {
-        if x >= self.width || y >= self.height || earlier.width != self.width {
-            return;
-        }
-        let i = y * self.width + x;
-        if self.validity[i] == why && i < earlier.validity.len() {
-            self.validity[i] = earlier.validity[i];
-            self.confidence[i] = earlier.confidence[i];
-        }
-    }
-
     /// Depth along the optical axis at `(x, y)`, metres, or `None` where invalid.
     pub fn depth(&self, x: usize, y: usize) -> Option<f32> {
         let i = y * self.width + x;

@@ -80,7 +80,6 @@ pub fn canny(grey: &GrayImage, params: CannyParams) -> Result<EdgeMap> {
             edges: vec![],
         });
     }
-    let src = grey.as_raw();
     let low_i = low.floor() as i32; // m > low  <=>  m > floor(low) for integer m
     let high_i = high.floor() as i32;
 
@@ -92,13 +91,7 @@ pub fn canny(grey: &GrayImage, params: CannyParams) -> Result<EdgeMap> {
     let strong: Vec<Vec<usize>> = class
         .par_chunks_mut(w * BAND_ROWS)
         .enumerate()
-        .map(|(band, cls)| {
-            let y0 = band * BAND_ROWS;
-            let rows = cls.len() / w;
-            let mut strong = Vec::new();
-            nms_band(src, w, h, y0, rows, low_i, high_i, cls, &mut strong);
-            strong
-        })
+        .map(|(band, cls)| nms_band(grey, band * BAND_ROWS, (low_i, high_i), cls))
         .collect();
 
     // Hysteresis: grow from strong pixels through 8-connected candidates.
@@ -137,21 +130,14 @@ pub fn canny(grey: &GrayImage, params: CannyParams) -> Result<EdgeMap> {
 /// Rows per band of the parallel Sobel and non-maximum suppression.
 const BAND_ROWS: usize = 16;
 
-/// Sobel derivatives and non-maximum suppression of the `rows` rows from `y0` of a `w x h`
-/// grey image `src`: their classes into `class` (`rows * w`), the image indices of their
-/// strong pixels into `strong`, in row-major order.
-#[allow(clippy::too_many_arguments)]
-fn nms_band(
-    src: &[u8],
-    w: usize,
-    h: usize,
-    y0: usize,
-    rows: usize,
-    low: i32,
-    high: i32,
-    class: &mut [u8],
-    strong: &mut Vec<usize>,
-) {
+/// Sobel derivatives and non-maximum suppression of the rows from `y0` of `grey` that
+/// `class` holds (whole rows): their classes into `class` under the integer `(low, high)`
+/// thresholds; returns the image indices of their strong pixels, in row-major order.
+fn nms_band(grey: &GrayImage, y0: usize, (low, high): (i32, i32), class: &mut [u8]) -> Vec<usize> {
+    let (w, h) = (grey.width() as usize, grey.height() as usize);
+    let src = grey.as_raw();
+    let rows = class.len() / w;
+    let mut strong = Vec::new();
     // Magnitudes of rows y0-1 ..= y0+rows, padded by one zero column on each side; rows
     // outside the image stay zero (OpenCV's border for the suppression).
     let pw = w + 2;
@@ -213,6 +199,7 @@ fn nms_band(
             }
         }
     }
+    strong
 }
 
 /// The source rows above, at and below the row being differentiated (replicated at the

@@ -254,9 +254,12 @@ pub fn geometry_cue(
             want_height: image.height(),
         });
     }
-    let grey = to_grey(image);
-    let edges = canny(&grey, params.canny)?;
-    cue_from_edges(edges, superpixels, params, ws)
+    cue_from_edges(frame_edges(image, params)?, superpixels, params, ws)
+}
+
+/// Step 1 of the module doc: the Canny edges of a frame's grey image.
+pub fn frame_edges(image: &RgbImage, params: &GeometryParams) -> Result<EdgeMap> {
+    canny(&to_grey(image), params.canny)
 }
 
 /// The median of `values` (the mean of the middle two for an even count); `None` when empty.

@@ -69,10 +69,9 @@
 //! original's fallback applies: the next round is seeded from the pixels in the top decile of
 //! the unary scores (and the result of an empty last cut is that seed).
 
-use crate::edges::canny;
 use crate::error::{Result, SegmentError, invalid};
 use crate::features::{FEATURE_COUNT, compute_features};
-use crate::geometry::{GeometryCue, GeometryParams, cue_from_edges, to_grey};
+use crate::geometry::{GeometryCue, GeometryParams, cue_from_edges, frame_edges};
 use crate::hough::HoughWorkspace;
 use crate::models::{Models, position_cue};
 use crate::simd::dispatch_avx2;
@@ -430,7 +429,7 @@ impl Segmenter {
         timings.svm_kde_ms = ms(t);
 
         let t = Instant::now();
-        let edges = canny(&to_grey(img), self.params.geometry.canny)?;
+        let edges = frame_edges(img, &self.params.geometry)?;
         timings.canny_ms = ms(t);
         let geometry = cue_from_edges(edges, &sp, &self.params.geometry, &mut self.hough)?;
         timings.geometry_ms = ms(t);

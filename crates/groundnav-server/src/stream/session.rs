@@ -1115,7 +1115,6 @@ mod tests {
         let (plain, _) = drive_at_an_edge(SessionConfig::default(), 0.045);
         assert!(plain.iter().all(|&f| f > 0.75), "{plain:?}");
         let (seen, columns) = drive_at_an_edge(on, 0.045);
-        // Every column of the last frame but the two at each end (their window is short).
         // Every column of the last frame (the first two had moved less than the baseline).
         let s = session();
         let k = *s.camera();
