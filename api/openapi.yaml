@@ -51,7 +51,9 @@ paths:
         (histogram per route), `groundnav_stage_duration_seconds` (histogram per pipeline
         stage), `groundnav_requests_in_flight`, `groundnav_requests_shed_total`,
         `groundnav_stream_frames_dropped_total`, `groundnav_stream_map_clears_total` (times a
-        session forgot its far obstacles to find a plan), `groundnav_stream_sessions`.
+        session forgot its far obstacles to find a plan), `groundnav_stream_contact_cells_total`
+        (map cells sessions keep occupied because their car came too close),
+        `groundnav_stream_sessions`.
       security: [{}]
       responses:
         "200":

@@ -31,6 +31,10 @@ pub struct DriveArgs {
     /// true distance (`serve --overhang-min-factor`; default: never).
     #[arg(long, conflicts_with = "server")]
     pub overhang_min_factor: Option<f64>,
+    /// The server started in this process forgets, as later frames see them, the obstacles
+    /// the car came too close to (`serve --no-contact-memory`; default: they are kept).
+    #[arg(long, conflicts_with = "server")]
+    pub no_contact_memory: bool,
     /// Bearer token for --server.
     #[arg(long, env = "GROUNDNAV_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
@@ -80,6 +84,7 @@ pub fn run(args: DriveArgs) -> anyhow::Result<ExitCode> {
     cfg.models = args.models;
     cfg.map_clear_beyond_m = super::map_clear_distance(args.map_clear_beyond_m)?;
     cfg.overhang_min_factor = super::overhang_factor(args.overhang_min_factor)?;
+    cfg.remember_contacts = !args.no_contact_memory;
     cfg.token = args.token.filter(|t| !t.is_empty());
     cfg.max_frames = args.max_frames;
     cfg.dt_s = 1.0 / args.fps;

@@ -53,6 +53,11 @@ pub struct ServeArgs {
     /// overhang; off by default: README.md has what it does).
     #[arg(long, env = "GROUNDNAV_OVERHANG_MIN_FACTOR")]
     pub overhang_min_factor: Option<f64>,
+    /// Stream sessions forget, as later frames see them, the obstacles a car came too close
+    /// to (every motion within its radius, so it backed off); by default those are kept
+    /// occupied for good (README.md has why).
+    #[arg(long, env = "GROUNDNAV_NO_CONTACT_MEMORY")]
+    pub no_contact_memory: bool,
 }
 
 /// Runs the server until Ctrl-C or SIGTERM, then drains.
@@ -87,6 +92,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
     config.request_timeout = Duration::from_secs_f64(args.timeout_s);
     config.map_clear_beyond_m = super::map_clear_distance(args.map_clear_beyond_m)?;
     config.overhang_min_factor = super::overhang_factor(args.overhang_min_factor)?;
+    config.remember_contacts = !args.no_contact_memory;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

@@ -58,6 +58,8 @@ pub struct DriveConfig {
     pub map_clear_beyond_m: Option<f64>,
     /// `ServerConfig::overhang_min_factor` of the server started in this process.
     pub overhang_min_factor: Option<f64>,
+    /// `ServerConfig::remember_contacts` of the server started in this process.
+    pub remember_contacts: bool,
     /// The car.
     pub car: CarParams,
     /// Simulated seconds per frame.
@@ -94,6 +96,7 @@ impl DriveConfig {
             token: None,
             map_clear_beyond_m: None,
             overhang_min_factor: None,
+            remember_contacts: true,
             car: CarParams::default(),
             dt_s: 0.25,
             max_frames: 600,
@@ -263,6 +266,7 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
             let config = groundnav_server::ServerConfig {
                 map_clear_beyond_m: cfg.map_clear_beyond_m,
                 overhang_min_factor: cfg.overhang_min_factor,
+                remember_contacts: cfg.remember_contacts,
                 ..groundnav_server::ServerConfig::default()
             };
             Some(server::LocalServer::start_with(

@@ -31,6 +31,9 @@ pub struct ServerConfig {
     /// at least this at its true distance (`None`: never; the stream session's
     /// `overhang_min_factor`).
     pub overhang_min_factor: Option<f64>,
+    /// Stream sessions keep the obstacles a car came too close to occupied for good (the
+    /// stream session's `remember_contacts`; on by default).
+    pub remember_contacts: bool,
 }
 
 impl Default for ServerConfig {
@@ -48,6 +51,7 @@ impl Default for ServerConfig {
             decode_limits: DecodeLimits::default(),
             map_clear_beyond_m: None,
             overhang_min_factor: None,
+            remember_contacts: true,
         }
     }
 }

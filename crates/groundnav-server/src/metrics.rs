@@ -55,6 +55,7 @@ pub struct Metrics {
     shed: AtomicU64,
     frames_dropped: AtomicU64,
     map_clears: AtomicU64,
+    contact_cells: AtomicU64,
     sessions: AtomicI64,
 }
 
@@ -95,6 +96,11 @@ impl Metrics {
     /// A stream session forgot its far obstacles to find a plan.
     pub fn count_map_clear(&self) {
         self.map_clears.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// A stream session remembered `cells` map cells as obstacles its car came too close to.
+    pub fn count_contact_cells(&self, cells: u64) {
+        self.contact_cells.fetch_add(cells, Ordering::Relaxed);
     }
 
     /// A stream session opened (+1) or closed (-1).
@@ -168,6 +174,12 @@ impl Metrics {
                 "counter",
                 "Times a stream session forgot its far obstacles to find a plan.",
                 self.map_clears.load(Ordering::Relaxed) as f64,
+            ),
+            (
+                "groundnav_stream_contact_cells_total",
+                "counter",
+                "Map cells stream sessions keep occupied because their car came too close.",
+                self.contact_cells.load(Ordering::Relaxed) as f64,
             ),
             (
                 "groundnav_stream_sessions",

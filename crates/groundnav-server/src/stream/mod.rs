@@ -189,6 +189,7 @@ async fn connection(state: AppState, mut socket: WebSocket) {
     let config = SessionConfig {
         clear_beyond_m: state.config.map_clear_beyond_m,
         overhang_min_factor: state.config.overhang_min_factor,
+        remember_contacts: state.config.remember_contacts,
         ..SessionConfig::default()
     };
     let session = match Session::new(setup, config) {
@@ -425,6 +426,7 @@ async fn process(
                 if answer.map_cleared {
                     m.count_map_clear();
                 }
+                m.count_contact_cells(answer.contact_cells_added);
                 if answer.timings.plan > 0.0 {
                     m.record_stage("stream_plan", answer.timings.plan / 1e3);
                 }

@@ -14,8 +14,9 @@
 //!    floor there clear it). The car's own cell is fused as free too: where the car stands
 //!    there is no obstacle (only that cell: a disc of the car's radius would erode an
 //!    obstacle the car grazes).
-//! 2. **World.** Occupied cells (the map's, plus a hello region named `obs`) are inflated by the
-//!    car's radius plus half a cell (an obstacle may reach its cell's edge; cells the car's
+//! 2. **World.** Occupied cells (the map's, the remembered contacts, and a hello region named
+//!    `obs`) are inflated by the car's radius plus half a cell (an obstacle may reach its
+//!    cell's edge; cells the car's
 //!    centre may never enter: the tracker's collision layer) and by that plus
 //!    [`SessionConfig::margin_m`] (cells the planner avoids). Unknown cells are free: the car
 //!    explores optimistically and replans when it sees more. When the car is already within
@@ -48,7 +49,9 @@
 //!    motion comes within the car's radius of a mapped obstacle (one seen late, beside the
 //!    car), the car backs off at the cruise speed for [`SessionConfig::reverse_periods`]
 //!    periods (reason `reversing`: negative speed), along the reversing motion that ends
-//!    farthest from every occupied cell without coming closer to one, then plans again. When
+//!    farthest from every occupied cell without coming closer to one, then plans again; the
+//!    occupied cells it was too close to stay occupied for the rest of the session
+//!    ([`SessionConfig::remember_contacts`]), whatever later frames see there. When
 //!    it cannot reverse, it drives off forwards at half speed along the motion that ends
 //!    farthest from every occupied cell (reason `escaping`), among those that stay 1.5 cells
 //!    from all of them; when there is none the answer is a stop with reason `blocked`.
@@ -108,6 +111,14 @@ pub struct SessionConfig {
     /// floor seen from a camera `h` above it), it is mapped at `1 / k` of its flat-floor
     /// range (`None`: never).
     pub overhang_min_factor: Option<f64>,
+    /// Obstacles the car came too close to are remembered: when every motion comes within the
+    /// car's radius of a mapped obstacle (the car backs off, below), the occupied cells within
+    /// the car's radius plus one period's travel plus a cell are kept occupied for the rest
+    /// of the session, whatever later frames see there (a wall whose foot the segmentation
+    /// takes for floor when the car is close would otherwise be cleared and driven into again).
+    /// On by default: on the tuning rooms 6–25 (README.md) 13 of 20 finish cleanly with it
+    /// against 10 without, with 10 collision events against 11, and one more room unfinished.
+    pub remember_contacts: bool,
 }
 
 /// How far the camera must have moved since the frame a boundary is compared with for
@@ -133,6 +144,7 @@ impl Default for SessionConfig {
             reverse_periods: 4,
             clear_beyond_m: None,
             overhang_min_factor: None,
+            remember_contacts: true,
         }
     }
 }
@@ -169,6 +181,9 @@ pub struct Answer {
     pub timings: StageMs,
     /// The far obstacles were forgotten to answer this frame ([`SessionConfig::clear_beyond_m`]).
     pub map_cleared: bool,
+    /// Map cells remembered as contacts while answering this frame
+    /// ([`SessionConfig::remember_contacts`]).
+    pub contact_cells_added: u64,
 }
 
 struct Active {
@@ -216,6 +231,11 @@ pub struct Session {
     traces: VecDeque<BoundaryTrace>,
     /// Boundary columns mapped nearer as overhangs.
     overhang_columns: u64,
+    /// Map cells kept occupied because the car came too close to them, row-major
+    /// ([`SessionConfig::remember_contacts`]).
+    contacts: Vec<bool>,
+    /// Cells remembered so far ([`SessionConfig::remember_contacts`]).
+    contact_cells: u64,
 }
 
 impl std::fmt::Debug for Session {
@@ -346,6 +366,8 @@ impl Session {
             map_clears: 0,
             traces: VecDeque::new(),
             overhang_columns: 0,
+            contacts: vec![false; width * height],
+            contact_cells: 0,
         })
     }
 
@@ -356,7 +378,11 @@ impl Session {
 
     /// The session's map as an occupancy grid (row 0 north, cells of `mission.cell_m`).
     pub fn map_grid(&self) -> groundnav_core::grid::OccupancyGrid {
-        self.map.to_grid()
+        let mut grid = self.map.to_grid();
+        for (i, _) in self.contacts.iter().enumerate().filter(|(_, t)| **t) {
+            grid.set(i % self.width, i / self.width, Cell::Occupied);
+        }
+        grid
     }
 
     /// The map's log-odds at room point `(x, y)` (metres), `None` outside the area.
@@ -383,6 +409,12 @@ impl Session {
         self.overhang_columns
     }
 
+    /// Map cells kept occupied because the car came too close to them
+    /// ([`SessionConfig::remember_contacts`]).
+    pub fn contact_cells(&self) -> u64 {
+        self.contact_cells
+    }
+
     /// Regions reached so far, in order.
     pub fn goals_reached(&self) -> &[String] {
         &self.goals_reached
@@ -401,6 +433,7 @@ impl Session {
             plan_version: self.plan_version,
             timings: StageMs::default(),
             map_cleared: false,
+            contact_cells_added: 0,
         }
     }
 
@@ -408,6 +441,7 @@ impl Session {
     /// size) seen from `pose` (room metres, radians).
     pub fn step(&mut self, pose: &Pose, mask: &FloorMask, camera: &Intrinsics) -> Answer {
         let t = Instant::now();
+        let contacts_before = self.contact_cells;
         let pose2 = Pose2::new(pose.x_m, pose.y_m, pose.yaw_rad);
         let (mask, camera) = decimate_columns(mask, camera, self.cell_m, self.config.max_range_m);
         let column_opts = ColumnOptions {
@@ -462,6 +496,7 @@ impl Session {
             }
         }
         answer.timings.map = map_ms;
+        answer.contact_cells_added = self.contact_cells - contacts_before;
         answer
     }
 
@@ -566,7 +601,8 @@ impl Session {
             .cells()
             .iter()
             .zip(&self.fixed)
-            .map(|(&c, &f)| c == Cell::Occupied || f)
+            .zip(&self.contacts)
+            .map(|((&c, &f), &t)| c == Cell::Occupied || f || t)
             .collect();
         // The car's footprint is free (map cells only; a declared obstacle stays).
         let car = grid.cell_at(pose.x_m, pose.y_m);
@@ -795,6 +831,9 @@ impl Session {
             // stays too close. Back off first (the car has a reversible motor, and behind it
             // lies the floor it came over), for several periods, then plan again from there;
             // else creep off forwards along a motion that touches nothing; else stop.
+            if self.config.remember_contacts {
+                self.remember_contacts(pose);
+            }
             if self.config.reverse_periods > 0
                 && let Some(answer) = self.back_off(world, plan_pose, timings)
             {
@@ -812,6 +851,7 @@ impl Session {
                     plan_version: self.plan_version,
                     timings,
                     map_cleared: false,
+                    contact_cells_added: 0,
                 };
             }
             return Answer {
@@ -834,7 +874,38 @@ impl Session {
             plan_version: self.plan_version,
             timings,
             map_cleared: false,
+            contact_cells_added: 0,
         }
+    }
+
+    /// Keeps the mapped obstacles the car is too close to occupied for good
+    /// ([`SessionConfig::remember_contacts`]): the occupied cells within the car's radius,
+    /// one period's travel and a cell of its position. Returns how many cells were added.
+    fn remember_contacts(&mut self, pose: &Pose) -> usize {
+        let grid = self.map.to_grid();
+        let Some((col, row)) = grid.cell_at(pose.x_m, pose.y_m) else {
+            return 0;
+        };
+        // The cells whose inflation can reach one period's motion: the radius and half a
+        // cell (the tracker's layer), the travel, and half a cell for the grid's rounding.
+        let reach_m = self.radius_m + self.speed_m_s * self.config.period_s + self.cell_m;
+        let cells = grid.cells();
+        let mut added = 0;
+        for_disc(
+            col,
+            row,
+            reach_m / self.cell_m,
+            self.width,
+            self.height,
+            |i| {
+                if cells[i] == Cell::Occupied && !self.contacts[i] {
+                    self.contacts[i] = true;
+                    added += 1;
+                }
+            },
+        );
+        self.contact_cells += added as u64;
+        added
     }
 
     fn replan(&mut self, world: &World, start: (usize, usize)) -> bool {
@@ -887,6 +958,7 @@ impl Session {
             plan_version: self.plan_version,
             timings,
             map_cleared: false,
+            contact_cells_added: 0,
         })
     }
 
@@ -1380,6 +1452,61 @@ mod tests {
             "{reasons:?}"
         );
         assert!(nearest > 0.15, "came within {nearest} m of the wall");
+    }
+
+    /// A wall's foot seen 0.2 m ahead once (the car backs off from it), then four frames
+    /// of floor all the way up from the same pose (a wall whose foot the segmentation takes
+    /// for floor): the first answer; for each cell the first frame mapped occupied, what it
+    /// is after the floor frames and whether it was remembered; how many cells were.
+    fn wall_then_floor(config: SessionConfig) -> (Reason, Vec<(Cell, bool)>, u64) {
+        let mut s = session_with(config);
+        let k = *s.camera();
+        let (_, v) = s.mount.floor_to_pixel(&k, 0.2, 0.0).unwrap();
+        let wall = mask_from_row(&k, v.ceil() as usize);
+        let floor = mask_from_row(&k, 0);
+        let at = pose(2.0, 1.5, 0.0);
+        let first = s.step(&at, &wall, &k);
+        // Every remembered cell was added while answering the first frame.
+        assert_eq!(first.contact_cells_added, s.contact_cells());
+        let first = first.reason;
+        let walled: Vec<usize> = (s.map_grid().cells().iter().enumerate())
+            .filter(|(_, c)| **c == Cell::Occupied)
+            .map(|(i, _)| i)
+            .collect();
+        for _ in 0..4 {
+            s.step(&at, &floor, &k);
+        }
+        let after = s.map_grid();
+        let cells = walled
+            .iter()
+            .map(|&i| (after.cells()[i], s.contacts[i]))
+            .collect();
+        (first, cells, s.contact_cells())
+    }
+
+    #[test]
+    fn a_wall_the_car_backed_off_from_stays_mapped_when_later_frames_see_floor_there() {
+        // The default remembers contacts.
+        let remembered = SessionConfig::default();
+        assert!(remembered.remember_contacts);
+        // The wall's foot: one column of six cells at x 2.15..2.2 m, 0.15 m either side, all
+        // within 4.25 cells (radius 0.1 m + one period 0.0625 m + a cell) of the car's cell.
+        let (first, cells, contacts) = wall_then_floor(remembered);
+        assert_eq!(first, Reason::Reversing);
+        assert_eq!(cells.len(), 6, "{cells:?}");
+        assert_eq!(contacts, 6);
+        assert!(
+            cells.iter().all(|c| *c == (Cell::Occupied, true)),
+            "{cells:?}"
+        );
+        // Without the memory, four frames of floor clear every one of them.
+        let (first, cells, contacts) = wall_then_floor(SessionConfig {
+            remember_contacts: false,
+            ..SessionConfig::default()
+        });
+        assert_eq!(first, Reason::Reversing);
+        assert_eq!(contacts, 0);
+        assert!(cells.iter().all(|c| *c == (Cell::Free, false)), "{cells:?}");
     }
 
     #[test]
