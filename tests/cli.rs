@@ -398,3 +398,104 @@ fn a_bad_map_clearing_distance_is_refused_before_any_work() {
         assert!(err.contains("--map-clear-beyond-m must be"), "{bad}: {err}");
     }
 }
+
+/// `eval-drive` runs each room as `sim drive` would (the same seeded drive: the same frames,
+/// poses, collisions and map), keeps the order given, and tallies them.
+#[test]
+fn eval_drive_drives_each_room_as_sim_drive_does_and_tallies_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("eval");
+    let report = json_of(
+        &[
+            "eval-drive",
+            "--rooms",
+            "5,4",
+            "--max-frames",
+            "6",
+            "--jobs",
+            "2",
+            "--json",
+            "--out",
+        ],
+        &out,
+    );
+    let written: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("eval-drive.json")).unwrap()).unwrap();
+    assert_eq!(written, report);
+    let rooms = report["rooms"].as_array().unwrap();
+    assert_eq!(
+        rooms.iter().map(|r| r["room"].as_u64()).collect::<Vec<_>>(),
+        [Some(5), Some(4)]
+    );
+    for r in rooms {
+        let room = r["room"].as_u64().unwrap();
+        let alone = json_of(
+            &[
+                "sim",
+                "drive",
+                "--room",
+                &room.to_string(),
+                "--max-frames",
+                "6",
+                "--json",
+                "--out",
+            ],
+            &dir.path().join(format!("alone-{room}")),
+        );
+        let s = &r["summary"];
+        for field in [
+            "frames",
+            "collisions",
+            "goals_reached",
+            "mission_done",
+            "distance_m",
+            "odometry_error_m",
+            "map_iou_free",
+            "map_cells_compared",
+            "ended_by",
+        ] {
+            assert_eq!(s[field], alone[field], "room {room}, {field}");
+        }
+        assert_eq!(s["frames"], 6, "room {room}");
+        // Six frames are not a mission: not clean, not done.
+        assert_eq!(r["clean"], false);
+        assert!(r["error"].is_null(), "{r}");
+        for file in [
+            "summary.json",
+            "trajectory.json",
+            "drive.png",
+            "map_true.png",
+        ] {
+            assert!(
+                out.join(format!("room-{room}")).join(file).is_file(),
+                "room {room}: {file}"
+            );
+        }
+    }
+    let t = &report["tally"];
+    assert_eq!(t["rooms"], 2);
+    assert_eq!(t["clean"], 0);
+    assert_eq!(t["not_done"], 2);
+    assert_eq!(t["failed"], 0);
+}
+
+#[test]
+fn a_bad_room_list_is_refused_before_any_drive() {
+    let dir = tempfile::tempdir().unwrap();
+    for (rooms, expected) in [
+        ("5-1", "runs backwards"),
+        ("1,x", "`x` is not a room seed"),
+        ("", "empty"),
+        ("2,2", "named twice"),
+    ] {
+        let out = dir.path().join("never");
+        let (code, err) = failure(
+            groundnav()
+                .args(["eval-drive", "--rooms", rooms, "--out"])
+                .arg(&out),
+        );
+        assert_eq!(code, Some(2), "{rooms}: {err}");
+        assert!(err.contains(expected), "{rooms}: {err}");
+        assert!(!out.exists(), "{rooms}: the output folder was made");
+    }
+}

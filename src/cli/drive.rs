@@ -13,6 +13,24 @@ pub struct DriveArgs {
     /// Seed of the room.
     #[arg(long)]
     pub room: u64,
+    /// How the drive runs (shared with `groundnav eval-drive`).
+    #[command(flatten)]
+    pub settings: DriveSettings,
+    /// Output folder (default out/drive-<room>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print summary.json on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Also keep every frame sent and its true floor mask in <out>/frames
+    /// (`frame-NNNN.jpg`, `floor-NNNN.png`), to look at what the server saw.
+    #[arg(long)]
+    pub keep_frames: bool,
+}
+
+/// The flags of a drive other than its room and outputs (`sim drive`, `eval-drive`).
+#[derive(Debug, Clone, Args)]
+pub struct DriveSettings {
     /// Mission formula over s, g1, g2, g3 and obs.
     #[arg(long, default_value = drive::mission::REPORT_FORMULA)]
     pub mission: String,
@@ -38,9 +56,6 @@ pub struct DriveArgs {
     /// Bearer token for --server.
     #[arg(long, env = "GROUNDNAV_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
-    /// Output folder (default out/drive-<room>).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
     /// Most frames of the drive.
     #[arg(long, default_value_t = 600)]
     pub max_frames: u64,
@@ -53,43 +68,49 @@ pub struct DriveArgs {
     /// The client's command watchdog, milliseconds.
     #[arg(long, default_value_t = 300)]
     pub deadline_ms: u64,
-    /// Print summary.json on stdout.
-    #[arg(long)]
-    pub json: bool,
-    /// Also keep every frame sent and its true floor mask in <out>/frames
-    /// (`frame-NNNN.jpg`, `floor-NNNN.png`), to look at what the server saw.
-    #[arg(long)]
-    pub keep_frames: bool,
 }
 
-/// Runs a drive and writes its outputs.
-pub fn run(args: DriveArgs) -> anyhow::Result<ExitCode> {
+impl DriveSettings {
+    /// The configuration of a drive in `room` with these flags, checked.
+    pub fn config(&self, room: u64) -> anyhow::Result<DriveConfig> {
+        anyhow::ensure!(
+            self.fps.is_finite() && (1.0..=50.0).contains(&self.fps),
+            "--fps must be in 1..=50"
+        );
+        anyhow::ensure!(
+            self.speed.is_finite() && self.speed > 0.0 && self.speed <= 0.4,
+            "--speed must be in (0, 0.4] m/s"
+        );
+        anyhow::ensure!(self.deadline_ms >= 1, "--deadline-ms must be at least 1");
+        let mut cfg = DriveConfig::new(room);
+        cfg.formula = self.mission.clone();
+        cfg.server = self.server.clone();
+        cfg.models = self.models.clone();
+        cfg.map_clear_beyond_m = super::map_clear_distance(self.map_clear_beyond_m)?;
+        cfg.overhang_min_factor = super::overhang_factor(self.overhang_min_factor)?;
+        cfg.remember_contacts = !self.no_contact_memory;
+        cfg.token = self.token.clone().filter(|t| !t.is_empty());
+        cfg.max_frames = self.max_frames;
+        cfg.dt_s = 1.0 / self.fps;
+        cfg.car.speed_m_s = self.speed;
+        cfg.deadline = Duration::from_millis(self.deadline_ms);
+        Ok(cfg)
+    }
+}
+
+/// Errors go to stderr, at level ERROR (the drives' own output is on stdout).
+pub(super) fn quiet_logs() {
     let _ = tracing_subscriber::fmt()
         .with_target(false)
         .with_writer(std::io::stderr)
         .with_max_level(tracing::Level::ERROR)
         .try_init();
-    anyhow::ensure!(
-        args.fps.is_finite() && (1.0..=50.0).contains(&args.fps),
-        "--fps must be in 1..=50"
-    );
-    anyhow::ensure!(
-        args.speed.is_finite() && args.speed > 0.0 && args.speed <= 0.4,
-        "--speed must be in (0, 0.4] m/s"
-    );
-    anyhow::ensure!(args.deadline_ms >= 1, "--deadline-ms must be at least 1");
-    let mut cfg = DriveConfig::new(args.room);
-    cfg.formula = args.mission;
-    cfg.server = args.server;
-    cfg.models = args.models;
-    cfg.map_clear_beyond_m = super::map_clear_distance(args.map_clear_beyond_m)?;
-    cfg.overhang_min_factor = super::overhang_factor(args.overhang_min_factor)?;
-    cfg.remember_contacts = !args.no_contact_memory;
-    cfg.token = args.token.filter(|t| !t.is_empty());
-    cfg.max_frames = args.max_frames;
-    cfg.dt_s = 1.0 / args.fps;
-    cfg.car.speed_m_s = args.speed;
-    cfg.deadline = Duration::from_millis(args.deadline_ms);
+}
+
+/// Runs a drive and writes its outputs.
+pub fn run(args: DriveArgs) -> anyhow::Result<ExitCode> {
+    quiet_logs();
+    let mut cfg = args.settings.config(args.room)?;
     let out = args
         .out
         .unwrap_or_else(|| PathBuf::from(format!("out/drive-{}", args.room)));

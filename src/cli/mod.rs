@@ -5,6 +5,7 @@ mod depth;
 mod drive;
 mod eval;
 mod eval_depth;
+mod eval_drive;
 mod healthcheck;
 mod http1;
 mod loadtest;
@@ -44,6 +45,9 @@ pub enum Command {
     Map(map::MapArgs),
     /// Evaluate depth from frame pairs against a dataset's truth.
     EvalDepth(eval_depth::EvalDepthArgs),
+    /// Closed-loop drives through many simulated rooms: each as `sim drive`, and the tally
+    /// (rooms with every goal reached and no collision, collision events, map IoU).
+    EvalDrive(eval_drive::EvalDriveArgs),
     /// Plan and track an LTL mission over named regions of a map.
     Plan(plan::PlanArgs),
     /// Floor masks of images (superpixels, SVM, KDE, geometry, GMM + graph cut).
@@ -67,6 +71,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Depth(args) => depth::run(args),
         Command::Map(args) => map::run(args),
         Command::EvalDepth(args) => eval_depth::run(args),
+        Command::EvalDrive(args) => eval_drive::run(args),
         Command::Plan(args) => plan::run(args),
         Command::Segment(args) => segment::run(args),
         Command::Train(args) => train::run(args),

@@ -7,7 +7,8 @@
 //! - [`car`]: the kinematic bicycle with noise, and odometry with drift;
 //! - [`link`]: the simulator as the client's `FrameSource` and `Actuator`, in simulated time;
 //! - [`server`]: a real server in this process (started, killed, restarted by tests);
-//! - [`summary`] and [`picture`]: what the drive writes.
+//! - [`summary`] and [`picture`]: what the drive writes;
+//! - [`rooms`]: many drives at once and their tally (`groundnav eval-drive`).
 //!
 //! Every frame stands for [`DriveConfig::dt_s`] seconds of driving; the car moves by the
 //! command that answered the previous frame. Results depend on the seed, not on how fast the
@@ -18,6 +19,7 @@ pub mod car;
 pub mod link;
 pub mod mission;
 pub mod picture;
+pub mod rooms;
 pub mod server;
 pub mod summary;
 pub mod world;
