@@ -237,6 +237,7 @@ fn segment_with_the_embedded_models_finds_the_floor_of_a_validation_frame() {
         .arg("--out")
         .arg(tmp.path())
         .arg("--overlay")
+        .arg("--cues")
         .output()
         .unwrap();
     assert!(
@@ -258,6 +259,17 @@ fn segment_with_the_embedded_models_finds_the_floor_of_a_validation_frame() {
     let iou = inter as f64 / union as f64;
     assert!(iou > 0.85, "IoU {iou}");
     assert!(tmp.path().join("frame0-overlay.png").is_file());
+    // The cue picture: eight 640x480 panels (the frame is at the working size) with 4-pixel
+    // gutters; the third of the second row is the final mask that was written, the fourth the
+    // frame itself.
+    let cues = image::open(tmp.path().join("frame0-cues.png"))
+        .unwrap()
+        .to_rgb8();
+    assert_eq!(cues.dimensions(), (4 * 640 + 12, 2 * 480 + 4));
+    let panel = |col: u32| image::imageops::crop_imm(&cues, col * 644, 484, 640, 480).to_image();
+    assert_eq!(image::DynamicImage::ImageRgb8(panel(2)).to_luma8(), mask);
+    let frame = image::open(scene.join("frame0.png")).unwrap().to_rgb8();
+    assert_eq!(panel(3), frame);
 }
 
 /// The accuracy bar, end to end: the embedded default models on the 20 simulator scenes

@@ -1,9 +1,10 @@
-//! `groundnav segment IMAGE... [--models FILE] [--out DIR] [--overlay] [--json]`: floor masks
+//! `groundnav segment IMAGE... [--models FILE] [--out DIR] [--overlay] [--cues] [--json]`: floor masks
 //! of images (any size, JPEG or PNG) with per-stage timings.
 
 use anyhow::{Context, bail};
 use clap::Args;
 use groundnav_core::image_io::{DecodeLimits, read_file};
+use groundnav_segment::cues::cue_picture;
 use groundnav_segment::models::Models;
 use groundnav_segment::overlay::{draw_line, tint_mask};
 use groundnav_segment::pipeline::{FusionSource, PipelineParams, Segmenter, UnaryModel};
@@ -26,6 +27,11 @@ pub struct SegmentArgs {
     /// Also write `<stem>-overlay.png`: floor tinted green, free-space boundary in yellow.
     #[arg(long)]
     pub overlay: bool,
+    /// Also write `<stem>-cues.png` at the working size: Wa, Wb, Wc and the fused score on
+    /// the top row (black 0, white 1), the generic mask, the first and the final cut (white =
+    /// floor) and the frame below, to see which stage misread a frame.
+    #[arg(long)]
+    pub cues: bool,
     /// Pipeline options.
     #[command(flatten)]
     pub pipeline: PipelineArgs,
@@ -153,6 +159,13 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<ExitCode> {
             }
             let p = args.out.join(format!("{stem}-overlay.png"));
             o.save(&p)
+                .with_context(|| format!("writing {}", p.display()))?;
+        }
+        if args.cues {
+            let p = args.out.join(format!("{stem}-cues.png"));
+            cue_picture(&seg, &img)
+                .context("the cue picture")?
+                .save(&p)
                 .with_context(|| format!("writing {}", p.display()))?;
         }
         let t = &seg.timings;

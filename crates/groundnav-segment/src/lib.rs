@@ -36,6 +36,7 @@
 
 pub mod blur;
 pub mod color;
+pub mod cues;
 pub mod edges;
 pub mod error;
 pub mod evaluation;
