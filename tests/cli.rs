@@ -489,6 +489,7 @@ fn eval_drive_drives_each_room_as_sim_drive_does_and_tallies_them() {
     assert_eq!(t["clean"], 0);
     assert_eq!(t["not_done"], 2);
     assert_eq!(t["failed"], 0);
+    assert_eq!(t["frames_without_answer"], 0);
 }
 
 #[test]

@@ -100,6 +100,14 @@ pub fn run(args: EvalDriveArgs) -> anyhow::Result<ExitCode> {
         print_table(&report);
         println!("wrote {}", args.out.display());
     }
+    if report.tally.frames_without_answer > 0 {
+        eprintln!(
+            "warning: {} frame(s) were driven without an answer (the server was gone, or answered \
+             later than the link timeout with {jobs} drives at once); those drives may differ from \
+             single ones: use fewer --jobs",
+            report.tally.frames_without_answer
+        );
+    }
     let failed = report.rooms.iter().any(|r| r.error.is_some());
     Ok(if failed {
         ExitCode::FAILURE

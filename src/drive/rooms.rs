@@ -92,6 +92,10 @@ pub struct Tally {
     pub not_done: usize,
     /// Drives that could not run (their error is in the room's entry).
     pub failed: usize,
+    /// Frames driven without an answer over every drive: the server was gone, or answered
+    /// later than the client's link timeout (too many drives at once for the machine), and the
+    /// outcomes may then differ from those of single drives.
+    pub frames_without_answer: usize,
     /// Lowest map IoU of free cells over the drives that have one.
     pub map_iou_free_min: Option<f64>,
     /// Mean map IoU of free cells over the drives that have one.
@@ -148,6 +152,7 @@ pub fn tally(results: &[RoomResult]) -> Tally {
             .filter(|r| r.summary.as_ref().is_none_or(|s| !s.mission_done))
             .count(),
         failed: results.iter().filter(|r| r.summary.is_none()).count(),
+        frames_without_answer: summaries.iter().map(|s| s.frames_without_answer).sum(),
         map_iou_free_min: ious.iter().copied().reduce(f64::min),
         map_iou_free_mean: (!ious.is_empty()).then(|| ious.iter().sum::<f64>() / ious.len() as f64),
     }
@@ -157,7 +162,8 @@ pub fn tally(results: &[RoomResult]) -> Tally {
 /// its own server unless the configuration names one), and hands each finished drive to
 /// `finished` (on the drive's thread, as it ends, in any order). The results come back in the
 /// order of `configs`. A drive's outcome does not depend on how many run beside it (only its
-/// latencies do), as long as each answer comes within [`DriveConfig::answer_grace`].
+/// latencies do), as long as each answer comes before the client drops the link (5 s; see
+/// [`Tally::frames_without_answer`]).
 pub fn run_all<F>(configs: &[DriveConfig], jobs: usize, finished: F) -> Vec<RoomResult>
 where
     F: Fn(&DriveConfig, Result<DriveOutcome, DriveError>) -> RoomResult + Sync,
@@ -232,6 +238,7 @@ mod tests {
     }
 
     fn summary(room: u64, done: bool, collisions: usize, iou: Option<f64>) -> Summary {
+        let frames_without_answer = (room == 2) as usize * 3;
         Summary {
             room,
             formula: String::new(),
@@ -251,7 +258,7 @@ mod tests {
             ended_by: if done { "done" } else { "stuck" }.to_string(),
             odometry_error_m: 0.0,
             stops: BTreeMap::new(),
-            frames_without_answer: 0,
+            frames_without_answer,
         }
     }
 
@@ -273,6 +280,7 @@ mod tests {
         assert_eq!(t.rooms_with_collisions, 2);
         assert_eq!(t.not_done, 3);
         assert_eq!(t.failed, 1);
+        assert_eq!(t.frames_without_answer, 3);
         assert_eq!(t.map_iou_free_min, Some(0.6));
         let mean = t.map_iou_free_mean.unwrap();
         assert!((mean - 0.75).abs() < 1e-12, "{mean}");
