@@ -511,4 +511,13 @@ fn a_bad_room_list_is_refused_before_any_drive() {
         assert!(err.contains(expected), "{rooms}: {err}");
         assert!(!out.exists(), "{rooms}: the output folder was made");
     }
+    let out = dir.path().join("never");
+    let (code, err) = failure(
+        groundnav()
+            .args(["eval-drive", "--rooms", "1-3", "--max-frames", "0", "--out"])
+            .arg(&out),
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--max-frames must be at least 1"), "{err}");
+    assert!(!out.exists());
 }

@@ -82,6 +82,7 @@ impl DriveSettings {
             "--speed must be in (0, 0.4] m/s"
         );
         anyhow::ensure!(self.deadline_ms >= 1, "--deadline-ms must be at least 1");
+        anyhow::ensure!(self.max_frames >= 1, "--max-frames must be at least 1");
         let mut cfg = DriveConfig::new(room);
         cfg.formula = self.mission.clone();
         cfg.server = self.server.clone();
