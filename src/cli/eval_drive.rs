@@ -72,7 +72,7 @@ pub fn run(args: EvalDriveArgs) -> anyhow::Result<ExitCode> {
         jobs.min(configs.len()),
         args.out.display()
     );
-    let results = rooms::run_all(&configs, jobs, |cfg, outcome| {
+    let finished = |cfg: &DriveConfig, outcome| {
         let result = match outcome {
             Ok(o) => match drive::write_outputs(&o, &room_dir(&args.out, cfg.room)) {
                 Ok(()) => RoomResult::of(o.summary),
@@ -85,7 +85,27 @@ pub fn run(args: EvalDriveArgs) -> anyhow::Result<ExitCode> {
         };
         eprintln!("{}", room_line(&result));
         result
-    });
+    };
+    let mut results = rooms::run_all(&configs, jobs, finished);
+    if jobs > 1 {
+        // A drive that lost answers beside the others is driven again alone (it writes over
+        // its first outputs), so that the tally is that of single drives.
+        for (r, cfg) in results.iter_mut().zip(&configs) {
+            if r.needs_rerun_alone() {
+                eprintln!(
+                    "room {}: frames driven without an answer beside other drives; driving it again alone",
+                    r.room
+                );
+                let again = rooms::run_all(std::slice::from_ref(cfg), 1, finished);
+                if let Some(again) = again.into_iter().next() {
+                    *r = RoomResult {
+                        rerun_alone: true,
+                        ..again
+                    };
+                }
+            }
+        }
+    }
     let report = Report {
         formula: args.settings.mission.clone(),
         tally: rooms::tally(&results),
@@ -103,8 +123,8 @@ pub fn run(args: EvalDriveArgs) -> anyhow::Result<ExitCode> {
     if report.tally.frames_without_answer > 0 {
         eprintln!(
             "warning: {} frame(s) were driven without an answer (the server was gone, or answered \
-             later than the link timeout with {jobs} drives at once); those drives may differ from \
-             single ones: use fewer --jobs",
+             later than the client's link timeout even alone); those drives may differ from \
+             drives that had every answer",
             report.tally.frames_without_answer
         );
     }
@@ -125,8 +145,9 @@ fn room_dir(out: &std::path::Path, room: u64) -> PathBuf {
 fn room_line(r: &RoomResult) -> String {
     match (&r.summary, &r.error) {
         (Some(s), error) => format!(
-            "room {}: {}, goals {}/{}, collisions {}, {} frames, ended by {}{}",
+            "room {}{}: {}, goals {}/{}, collisions {}, {} frames, ended by {}{}",
             r.room,
+            if r.rerun_alone { " (alone)" } else { "" },
             if r.clean { "clean" } else { "not clean" },
             s.goals_reached,
             s.goals_total,
@@ -161,7 +182,11 @@ fn print_table(report: &Report) {
                 s.frames,
                 s.map_iou_free
                     .map_or("n/a".to_string(), |v| format!("{v:.3}")),
-                s.ended_by,
+                if r.rerun_alone {
+                    format!("{} (driven again alone)", s.ended_by)
+                } else {
+                    s.ended_by.clone()
+                },
                 if r.clean { "yes" } else { "no" }
             ),
             None => println!(

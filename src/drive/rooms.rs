@@ -113,6 +113,9 @@ pub struct RoomResult {
     pub error: Option<String>,
     /// [`is_clean`] of the summary (false without one).
     pub clean: bool,
+    /// This is a second drive, alone, after the first (beside others) drove frames without
+    /// an answer ([`RoomResult::needs_rerun_alone`]).
+    pub rerun_alone: bool,
 }
 
 impl RoomResult {
@@ -123,6 +126,7 @@ impl RoomResult {
             clean: is_clean(&summary),
             summary: Some(summary),
             error: None,
+            rerun_alone: false,
         }
     }
 
@@ -133,7 +137,19 @@ impl RoomResult {
             summary: None,
             error: Some(error.to_string()),
             clean: false,
+            rerun_alone: false,
         }
+    }
+
+    /// Whether a drive that ran beside others should be driven again alone: it drove frames
+    /// without an answer (the server answered later than the client's link timeout, so the
+    /// client reconnected), and its outcome may not be the one a single drive has.
+    pub fn needs_rerun_alone(&self) -> bool {
+        !self.rerun_alone
+            && self
+                .summary
+                .as_ref()
+                .is_some_and(|s| s.frames_without_answer > 0)
     }
 }
 
@@ -285,6 +301,18 @@ mod tests {
         let mean = t.map_iou_free_mean.unwrap();
         assert!((mean - 0.75).abs() < 1e-12, "{mean}");
         assert_eq!(results[4].error.as_deref(), Some("no server"));
+        // Room 2 drove 3 frames without an answer: it is driven again alone, once.
+        let again: Vec<u64> = results
+            .iter()
+            .filter(|r| r.needs_rerun_alone())
+            .map(|r| r.room)
+            .collect();
+        assert_eq!(again, vec![2]);
+        let rerun = RoomResult {
+            rerun_alone: true,
+            ..results[1].clone()
+        };
+        assert!(!rerun.needs_rerun_alone());
     }
 
     #[test]
