@@ -520,4 +520,45 @@ fn a_bad_room_list_is_refused_before_any_drive() {
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("--max-frames must be at least 1"), "{err}");
     assert!(!out.exists());
+    let (code, err) = failure(
+        groundnav()
+            .args([
+                "eval-drive",
+                "--rooms",
+                "1-3",
+                "--require-clean",
+                "4",
+                "--out",
+            ])
+            .arg(&out),
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("more clean rooms than the 3"), "{err}");
+    assert!(!out.exists());
+}
+
+/// `--require-clean` turns the tally into an exit code: six frames are no mission, so a room
+/// required clean fails the bar (exit 1), and none required passes it.
+#[test]
+fn eval_drive_exits_with_1_when_fewer_rooms_are_clean_than_required() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = |k: &str, out: &str| {
+        let mut c = groundnav();
+        c.args(["eval-drive", "--rooms", "5", "--max-frames", "6"])
+            .args(["--require-clean", k, "--out"])
+            .arg(dir.path().join(out));
+        c
+    };
+    let (code, err) = failure(&mut args("1", "one"));
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("bar not met: 0 of 1 rooms clean, 1 required"),
+        "{err}"
+    );
+    assert!(dir.path().join("one/eval-drive.json").is_file());
+    let output = args("0", "none").output().unwrap();
+    assert!(output.status.success());
+    assert!(
+        String::from_utf8_lossy(&output.stderr).contains("bar met: 0 of 1 rooms clean, 0 required")
+    );
 }

@@ -32,6 +32,10 @@ pub struct EvalDriveArgs {
     /// Also keep every frame sent and its true floor mask in each `room-<N>/frames`.
     #[arg(long)]
     pub keep_frames: bool,
+    /// Exit with 1 unless at least this many rooms are clean (every goal, no collision): a
+    /// bar for scripts and CI, e.g. `--rooms 1-5 --require-clean 4`.
+    #[arg(long)]
+    pub require_clean: Option<usize>,
 }
 
 /// What `eval-drive.json` holds.
@@ -49,6 +53,13 @@ struct Report {
 pub fn run(args: EvalDriveArgs) -> anyhow::Result<ExitCode> {
     quiet_logs();
     let seeds = rooms::parse_rooms(&args.rooms).context("--rooms")?;
+    if let Some(k) = args.require_clean {
+        anyhow::ensure!(
+            k <= seeds.len(),
+            "--require-clean {k} asks for more clean rooms than the {} the list names",
+            seeds.len()
+        );
+    }
     let jobs = match args.jobs {
         Some(0) => anyhow::bail!("--jobs must be at least 1"),
         Some(n) => n,
@@ -129,7 +140,16 @@ pub fn run(args: EvalDriveArgs) -> anyhow::Result<ExitCode> {
         );
     }
     let failed = report.rooms.iter().any(|r| r.error.is_some());
-    Ok(if failed {
+    let short = args.require_clean.is_some_and(|k| report.tally.clean < k);
+    if let Some(k) = args.require_clean {
+        eprintln!(
+            "{}: {} of {} rooms clean, {k} required",
+            if short { "bar not met" } else { "bar met" },
+            report.tally.clean,
+            report.tally.rooms
+        );
+    }
+    Ok(if failed || short {
         ExitCode::FAILURE
     } else {
         ExitCode::SUCCESS
