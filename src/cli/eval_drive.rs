@@ -83,7 +83,13 @@ pub fn run(args: EvalDriveArgs) -> anyhow::Result<ExitCode> {
         jobs.min(configs.len()),
         args.out.display()
     );
-    let finished = |cfg: &DriveConfig, outcome| {
+    let results = rooms::run_all(&configs, jobs, |cfg, outcome, alone| {
+        if alone {
+            eprintln!(
+                "room {}: frames driven without an answer beside other drives; drove it again alone",
+                cfg.room
+            );
+        }
         let result = match outcome {
             Ok(o) => match drive::write_outputs(&o, &room_dir(&args.out, cfg.room)) {
                 Ok(()) => RoomResult::of(o.summary),
@@ -94,29 +100,13 @@ pub fn run(args: EvalDriveArgs) -> anyhow::Result<ExitCode> {
             },
             Err(e) => RoomResult::failed(cfg.room, e),
         };
-        eprintln!("{}", room_line(&result));
+        eprintln!(
+            "{}{}",
+            room_line(&result),
+            if alone { " (alone)" } else { "" }
+        );
         result
-    };
-    let mut results = rooms::run_all(&configs, jobs, finished);
-    if jobs > 1 {
-        // A drive that lost answers beside the others is driven again alone (it writes over
-        // its first outputs), so that the tally is that of single drives.
-        for (r, cfg) in results.iter_mut().zip(&configs) {
-            if r.needs_rerun_alone() {
-                eprintln!(
-                    "room {}: frames driven without an answer beside other drives; driving it again alone",
-                    r.room
-                );
-                let again = rooms::run_all(std::slice::from_ref(cfg), 1, finished);
-                if let Some(again) = again.into_iter().next() {
-                    *r = RoomResult {
-                        rerun_alone: true,
-                        ..again
-                    };
-                }
-            }
-        }
-    }
+    });
     let report = Report {
         formula: args.settings.mission.clone(),
         tally: rooms::tally(&results),
@@ -165,9 +155,8 @@ fn room_dir(out: &std::path::Path, room: u64) -> PathBuf {
 fn room_line(r: &RoomResult) -> String {
     match (&r.summary, &r.error) {
         (Some(s), error) => format!(
-            "room {}{}: {}, goals {}/{}, collisions {}, {} frames, ended by {}{}",
+            "room {}: {}, goals {}/{}, collisions {}, {} frames, ended by {}{}",
             r.room,
-            if r.rerun_alone { " (alone)" } else { "" },
             if r.clean { "clean" } else { "not clean" },
             s.goals_reached,
             s.goals_total,

@@ -176,25 +176,49 @@ pub fn tally(results: &[RoomResult]) -> Tally {
 
 /// Runs the drive of every configuration, at most `jobs` at once (each on its own thread, with
 /// its own server unless the configuration names one), and hands each finished drive to
-/// `finished` (on the drive's thread, as it ends, in any order). The results come back in the
-/// order of `configs`. A drive's outcome does not depend on how many run beside it (only its
-/// latencies do), as long as each answer comes before the client drops the link (5 s; see
-/// [`Tally::frames_without_answer`]).
+/// `finished` (on the drive's thread, as it ends, in any order; its last argument says whether
+/// this is a drive again alone, below). The results come back in the order of `configs`.
+///
+/// A drive's outcome does not depend on how many run beside it (only its latencies do), as
+/// long as each answer comes before the client drops the link (5 s). When drives ran beside
+/// each other, every one that drove frames without an answer
+/// ([`RoomResult::needs_rerun_alone`]) is driven again alone, once, after the others, and that
+/// drive is its result ([`RoomResult::rerun_alone`]).
 pub fn run_all<F>(configs: &[DriveConfig], jobs: usize, finished: F) -> Vec<RoomResult>
 where
-    F: Fn(&DriveConfig, Result<DriveOutcome, DriveError>) -> RoomResult + Sync,
+    F: Fn(&DriveConfig, Result<DriveOutcome, DriveError>, bool) -> RoomResult + Sync,
+{
+    let jobs = jobs.clamp(1, configs.len().max(1));
+    let mut results = run_side_by_side(configs, jobs, &finished);
+    if jobs > 1 {
+        for (r, cfg) in results.iter_mut().zip(configs) {
+            if r.needs_rerun_alone() {
+                *r = RoomResult {
+                    rerun_alone: true,
+                    ..finished(cfg, super::run(cfg), true)
+                };
+            }
+        }
+    }
+    results
+}
+
+/// The drives of `configs`, `jobs` at once, each handed to `finished` as it ends.
+fn run_side_by_side<F>(configs: &[DriveConfig], jobs: usize, finished: &F) -> Vec<RoomResult>
+where
+    F: Fn(&DriveConfig, Result<DriveOutcome, DriveError>, bool) -> RoomResult + Sync,
 {
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<RoomResult>>> = Mutex::new(vec![None; configs.len()]);
     std::thread::scope(|scope| {
-        for _ in 0..jobs.clamp(1, configs.len().max(1)) {
+        for _ in 0..jobs {
             scope.spawn(|| {
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(cfg) = configs.get(i) else {
                         break;
                     };
-                    let result = finished(cfg, super::run(cfg));
+                    let result = finished(cfg, super::run(cfg), false);
                     if let Ok(mut all) = results.lock() {
                         all[i] = Some(result);
                     }
@@ -334,7 +358,8 @@ mod tests {
             })
             .collect();
         let calls = AtomicUsize::new(0);
-        let results = run_all(&configs, 3, |cfg, outcome| {
+        let results = run_all(&configs, 3, |cfg, outcome, alone| {
+            assert!(!alone, "a drive that failed is not driven again");
             calls.fetch_add(1, Ordering::Relaxed);
             match outcome {
                 Ok(o) => RoomResult::of(o.summary),

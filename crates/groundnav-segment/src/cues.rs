@@ -59,12 +59,14 @@ impl<'a> CueLayers<'a> {
 /// it is resized to the working size for its panel).
 pub fn cue_picture(seg: &Segmentation, frame: &RgbImage) -> Result<RgbImage> {
     let [w, h] = seg.working_size;
+    let resized;
     let working = if frame.dimensions() == (w, h) {
-        frame.clone()
+        frame
     } else {
-        resize(frame, w, h, FilterType::Triangle)
+        resized = resize(frame, w, h, FilterType::Triangle);
+        &resized
     };
-    cue_panels(&CueLayers::of(seg, &working))
+    cue_panels(&CueLayers::of(seg, working))
 }
 
 /// The 4 x 2 panels of the module documentation from their layers.

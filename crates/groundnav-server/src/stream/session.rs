@@ -16,8 +16,8 @@
 //!    obstacle the car grazes).
 //! 2. **World.** Occupied cells (the map's, the remembered contacts, and a hello region named
 //!    `obs`) are inflated by the car's radius plus half a cell (an obstacle may reach its
-//!    cell's edge; cells the car's
-//!    centre may never enter: the tracker's collision layer) and by that plus
+//!    cell's edge; cells the car's centre may never enter: the tracker's collision layer) and
+//!    by that plus
 //!    [`SessionConfig::margin_m`] (cells the planner avoids). Unknown cells are free: the car
 //!    explores optimistically and replans when it sees more. When the car is already within
 //!    the margin of an obstacle, the cells around it that are at least as far from every
@@ -880,11 +880,11 @@ impl Session {
 
     /// Keeps the mapped obstacles the car is too close to occupied for good
     /// ([`SessionConfig::remember_contacts`]): the occupied cells within the car's radius,
-    /// one period's travel and a cell of its position. Returns how many cells were added.
-    fn remember_contacts(&mut self, pose: &Pose) -> usize {
+    /// one period's travel and a cell of its position (counted in `contact_cells`).
+    fn remember_contacts(&mut self, pose: &Pose) {
         let grid = self.map.to_grid();
         let Some((col, row)) = grid.cell_at(pose.x_m, pose.y_m) else {
-            return 0;
+            return;
         };
         // The cells whose inflation can reach one period's motion: the radius and half a
         // cell (the tracker's layer), the travel, and half a cell for the grid's rounding.
@@ -904,8 +904,7 @@ impl Session {
                 }
             },
         );
-        self.contact_cells += added as u64;
-        added
+        self.contact_cells += added;
     }
 
     fn replan(&mut self, world: &World, start: (usize, usize)) -> bool {
