@@ -53,7 +53,8 @@ paths:
         `groundnav_stream_frames_dropped_total`, `groundnav_stream_map_clears_total` (times a
         session forgot its far obstacles to find a plan), `groundnav_stream_contact_cells_total`
         (map cells sessions keep occupied because their car came too close),
-        `groundnav_stream_sessions`.
+        `groundnav_stream_partial_plans_total` (plans made for part of a mission because
+        nothing on the session's map satisfied all of it), `groundnav_stream_sessions`.
       security: [{}]
       responses:
         "200":

@@ -53,6 +53,11 @@ pub struct DriveSettings {
     /// the car came too close to (`serve --no-contact-memory`; default: they are kept).
     #[arg(long, conflicts_with = "server")]
     pub no_contact_memory: bool,
+    /// The server started in this process drives the car to the goals it can reach when
+    /// nothing satisfies the whole mission on its map (`serve --partial-plans`; default: the
+    /// car stops, `no_path`).
+    #[arg(long, conflicts_with = "server")]
+    pub partial_plans: bool,
     /// Bearer token for --server.
     #[arg(long, env = "GROUNDNAV_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
@@ -90,6 +95,7 @@ impl DriveSettings {
         cfg.map_clear_beyond_m = super::map_clear_distance(self.map_clear_beyond_m)?;
         cfg.overhang_min_factor = super::overhang_factor(self.overhang_min_factor)?;
         cfg.remember_contacts = !self.no_contact_memory;
+        cfg.partial_plans = self.partial_plans;
         cfg.token = self.token.clone().filter(|t| !t.is_empty());
         cfg.max_frames = self.max_frames;
         cfg.dt_s = 1.0 / self.fps;

@@ -58,6 +58,11 @@ pub struct ServeArgs {
     /// occupied for good (README.md has why).
     #[arg(long, env = "GROUNDNAV_NO_CONTACT_MEMORY")]
     pub no_contact_memory: bool,
+    /// When nothing satisfies the whole mission on a stream session's map, the car drives to
+    /// the goals it can reach and plans the whole mission again from there; by default it
+    /// stops (`no_path`; README.md has why).
+    #[arg(long, env = "GROUNDNAV_PARTIAL_PLANS")]
+    pub partial_plans: bool,
 }
 
 /// Runs the server until Ctrl-C or SIGTERM, then drains.
@@ -93,6 +98,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
     config.map_clear_beyond_m = super::map_clear_distance(args.map_clear_beyond_m)?;
     config.overhang_min_factor = super::overhang_factor(args.overhang_min_factor)?;
     config.remember_contacts = !args.no_contact_memory;
+    config.partial_plans = args.partial_plans;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

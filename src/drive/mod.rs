@@ -62,6 +62,8 @@ pub struct DriveConfig {
     pub overhang_min_factor: Option<f64>,
     /// `ServerConfig::remember_contacts` of the server started in this process.
     pub remember_contacts: bool,
+    /// `ServerConfig::partial_plans` of the server started in this process.
+    pub partial_plans: bool,
     /// The car.
     pub car: CarParams,
     /// Simulated seconds per frame.
@@ -99,6 +101,7 @@ impl DriveConfig {
             map_clear_beyond_m: None,
             overhang_min_factor: None,
             remember_contacts: true,
+            partial_plans: false,
             car: CarParams::default(),
             dt_s: 0.25,
             max_frames: 600,
@@ -269,6 +272,7 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
                 map_clear_beyond_m: cfg.map_clear_beyond_m,
                 overhang_min_factor: cfg.overhang_min_factor,
                 remember_contacts: cfg.remember_contacts,
+                partial_plans: cfg.partial_plans,
                 ..groundnav_server::ServerConfig::default()
             };
             Some(server::LocalServer::start_with(

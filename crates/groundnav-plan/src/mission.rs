@@ -4,7 +4,7 @@
 use crate::buchi::{Buchi, TranslateError, translate};
 use crate::ltl::nnf::{NnfArena, Node};
 use crate::ltl::{Formula, ParseError, parse};
-use crate::search::{Plan, Planner, SearchError};
+use crate::search::{Plan, Planner, SearchError, grid_moves};
 use crate::world::World;
 use std::collections::BTreeMap;
 use thiserror::Error;
@@ -227,29 +227,12 @@ pub fn reachable_cells(world: &World, start: (usize, usize)) -> Vec<bool> {
     seen[s] = true;
     let mut stack = vec![s];
     while let Some(c) = stack.pop() {
-        let (col, row) = ((c % w) as isize, (c / w) as isize);
-        for dr in -1..=1isize {
-            for dc in -1..=1isize {
-                let (nc, nr) = (col + dc, row + dr);
-                if (dc == 0 && dr == 0) || nc < 0 || nr < 0 || nc >= w as isize || nr >= h as isize
-                {
-                    continue;
-                }
-                let n = nr as usize * w + nc as usize;
-                if seen[n] || blocked[n] {
-                    continue;
-                }
-                if dc != 0
-                    && dr != 0
-                    && (blocked[row as usize * w + nc as usize]
-                        || blocked[nr as usize * w + col as usize])
-                {
-                    continue;
-                }
+        grid_moves(w, h, blocked, c, |n, _| {
+            if !seen[n] {
                 seen[n] = true;
                 stack.push(n);
             }
-        }
+        });
     }
     seen
 }

@@ -3,7 +3,7 @@
 
 use groundnav_plan::ltl::eval::holds_on_lasso;
 use groundnav_plan::mission::{Mission, MissionError};
-use groundnav_plan::search::{Plan, Planner};
+use groundnav_plan::search::{Plan, Planner, SearchError, obligations_left};
 use groundnav_plan::world::{Region, RegionShape, World};
 use proptest::prelude::*;
 use std::collections::BinaryHeap;
@@ -187,6 +187,45 @@ proptest! {
     }
 
     #[test]
+    fn a_partial_plan_goes_to_the_nearest_goal_when_the_mission_is_infeasible(
+        (world, start) in world_strategy()) {
+        let mission = Mission::parse("F a && F b").unwrap();
+        let (w, h) = (world.width(), world.height());
+        let start_cell = world.index(start.0, start.1);
+        let in_region = |k: usize, c: usize| world.region_masks()[c] >> k & 1 == 1;
+        prop_assume!(!(in_region(0, start_cell) && in_region(1, start_cell)));
+        let mut planner = Planner::new();
+        prop_assume!(planner.plan(&world, &mission.automaton, start) == Err(SearchError::NoLasso));
+        // Brute force: the nearest cell of a goal the start does not already see.
+        let d = dijkstra(w, h, world.blocked(), &[(start_cell, 0.0)]);
+        let goals: Vec<usize> = (0..2).filter(|&k| !in_region(k, start_cell)).collect();
+        let best = (0..w * h)
+            .filter(|&c| goals.iter().any(|&k| in_region(k, c)))
+            .map(|c| d[c])
+            .fold(f64::INFINITY, f64::min);
+        match planner.plan_progress(&world, &mission.automaton, start, None) {
+            Ok(plan) => {
+                prop_assert!((plan.prefix_cost_cells - best).abs() < 1e-3,
+                    "partial plan {} vs Dijkstra {}", plan.prefix_cost_cells, best);
+                prop_assert!(plan.cycle.is_empty());
+                check_moves(&world, &plan);
+                let end = plan.prefix.last().unwrap();
+                let end_cell = world.index(end.col, end.row);
+                prop_assert!(goals.iter().any(|&k| in_region(k, end_cell)));
+                prop_assert_eq!(plan.prefix[0].col, start.0);
+                prop_assert_eq!(plan.prefix[0].row, start.1);
+            }
+            Err(e) => {
+                let blocked: Vec<usize> = (0..w * h).filter(|&c| world.blocked()[c]).collect();
+                let a: Vec<usize> = (0..w * h).filter(|&c| in_region(0, c)).collect();
+                let b: Vec<usize> = (0..w * h).filter(|&c| in_region(1, c)).collect();
+                prop_assert!(!best.is_finite(), "{e} but Dijkstra found {best}: w {w} start {start_cell} blocked {blocked:?} a {a:?} b {b:?}");
+                prop_assert_eq!(e, SearchError::NoLasso);
+            }
+        }
+    }
+
+    #[test]
     fn planned_words_satisfy_the_formula((world, start) in world_strategy(),
         f in prop::sample::select(vec!["G F a && G F b", "F a && G !b", "!a U b", "G (a -> F b) && F a", "F G !a && F b"])) {
         let mission = Mission::parse(f).unwrap();
@@ -330,4 +369,90 @@ fn infeasible_on_the_map_names_the_part() {
             part: "`F a` and `G (a -> X a)` together".into()
         }
     );
+}
+
+#[test]
+fn a_partial_plan_visits_the_side_of_the_wall_it_can_reach() {
+    // a is west of the wall, b east of it: "F a && F b" has no lasso from (0, 0), but a is
+    // four cells away: (0, 0) to (1, 3) is one diagonal step and two straight ones.
+    let world = open_world();
+    let mission = Mission::parse("F a && F b").unwrap();
+    let mut planner = Planner::new();
+    assert_eq!(
+        planner.plan(&world, &mission.automaton, (0, 0)),
+        Err(SearchError::NoLasso)
+    );
+    let plan = planner
+        .plan_progress(&world, &mission.automaton, (0, 0), None)
+        .unwrap();
+    let end = plan.prefix.last().unwrap();
+    assert_eq!((end.col, end.row), (1, 3));
+    assert!((plan.prefix_cost_cells - (2.0 + 2f64.sqrt())).abs() < 1e-5);
+    assert!(plan.cycle.is_empty());
+    assert_ne!(end.state, plan.prefix[0].state);
+    // From a, with a seen, nothing more can be reached: no partial plan either.
+    let states = [end.state];
+    assert_eq!(
+        planner.plan_progress(&world, &mission.automaton, (1, 3), Some(&states)),
+        Err(SearchError::NoLasso)
+    );
+    // Only b is asked for and it is walled off: nothing to make progress on.
+    let only_b = Mission::parse("F b").unwrap();
+    assert_eq!(
+        planner.plan_progress(&world, &only_b.automaton, (0, 0), None),
+        Err(SearchError::NoLasso)
+    );
+    // A start in the wall is refused as `plan` refuses it.
+    assert!(matches!(
+        planner.plan_progress(&world, &mission.automaton, (5, 0), None),
+        Err(SearchError::StartBlocked { .. })
+    ));
+}
+
+#[test]
+fn obligations_left_count_the_goals_still_to_visit() {
+    // Follow the automaton's runs on a word and take the fewest obligations over its states.
+    let after = |mission: &Mission, word: &[u64]| {
+        let a = &mission.automaton;
+        let mut states = vec![a.initial];
+        for &letter in word {
+            let mut next: Vec<usize> = states
+                .iter()
+                .flat_map(|&q| a.states[q].edges.iter())
+                .filter(|e| e.guard.satisfied_by(letter))
+                .map(|e| e.to)
+                .collect();
+            next.sort_unstable();
+            next.dedup();
+            states = next;
+        }
+        let left = obligations_left(a);
+        states.iter().map(|&q| left[q]).min().unwrap_or(u32::MAX)
+    };
+    let two = Mission::parse("F a && F b").unwrap();
+    let (a, b) = (1u64, 2u64);
+    assert_eq!(after(&two, &[]), 2);
+    assert_eq!(after(&two, &[0]), 2);
+    assert_eq!(after(&two, &[0, a, 0]), 1);
+    assert_eq!(after(&two, &[b, 0, a]), 0);
+    // The report's mission, in s at the start: three goals, then back in s.
+    let report = Mission::parse("[]<>s && <>g1 && <>g2 && <>g3 && []!obs").unwrap();
+    let bit = |name: &str| {
+        let i = report
+            .automaton
+            .propositions
+            .iter()
+            .position(|p| p == name)
+            .unwrap();
+        1u64 << i
+    };
+    let (s, g1, g2, g3) = (bit("s"), bit("g1"), bit("g2"), bit("g3"));
+    let at_start = after(&report, &[s]);
+    let one_goal = after(&report, &[s, 0, g2]);
+    let all_goals = after(&report, &[s, 0, g2, 0, g1, 0, g3]);
+    let back = after(&report, &[s, 0, g2, 0, g1, 0, g3, 0, s]);
+    assert!(at_start > one_goal, "{at_start} {one_goal}");
+    assert!(one_goal > all_goals, "{one_goal} {all_goals}");
+    assert!(all_goals > back, "{all_goals} {back}");
+    assert_eq!(back, 0);
 }

@@ -34,6 +34,9 @@ pub struct ServerConfig {
     /// Stream sessions keep the obstacles a car came too close to occupied for good (the
     /// stream session's `remember_contacts`; on by default).
     pub remember_contacts: bool,
+    /// Stream sessions with no plan for the whole mission plan for the part the map allows
+    /// (the stream session's `partial_plans`; off by default).
+    pub partial_plans: bool,
 }
 
 impl Default for ServerConfig {
@@ -52,6 +55,7 @@ impl Default for ServerConfig {
             map_clear_beyond_m: None,
             overhang_min_factor: None,
             remember_contacts: true,
+            partial_plans: false,
         }
     }
 }

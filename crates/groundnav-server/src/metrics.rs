@@ -56,6 +56,7 @@ pub struct Metrics {
     frames_dropped: AtomicU64,
     map_clears: AtomicU64,
     contact_cells: AtomicU64,
+    partial_plans: AtomicU64,
     sessions: AtomicI64,
 }
 
@@ -101,6 +102,11 @@ impl Metrics {
     /// A stream session remembered `cells` map cells as obstacles its car came too close to.
     pub fn count_contact_cells(&self, cells: u64) {
         self.contact_cells.fetch_add(cells, Ordering::Relaxed);
+    }
+
+    /// A stream session planned for part of its mission: nothing satisfied all of it.
+    pub fn count_partial_plan(&self) {
+        self.partial_plans.fetch_add(1, Ordering::Relaxed);
     }
 
     /// A stream session opened (+1) or closed (-1).
@@ -180,6 +186,12 @@ impl Metrics {
                 "counter",
                 "Map cells stream sessions keep occupied because their car came too close.",
                 self.contact_cells.load(Ordering::Relaxed) as f64,
+            ),
+            (
+                "groundnav_stream_partial_plans_total",
+                "counter",
+                "Plans stream sessions made for part of their mission (nothing satisfied all of it).",
+                self.partial_plans.load(Ordering::Relaxed) as f64,
             ),
             (
                 "groundnav_stream_sessions",

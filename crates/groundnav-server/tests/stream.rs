@@ -257,9 +257,11 @@ async fn frames_are_answered_with_commands_and_a_burst_keeps_the_newest() {
         metric(&text, "groundnav_stream_frames_dropped_total"),
         last.frames_dropped as f64
     );
-    // Nothing in this open room needed the map forgotten, nor came too close to anything.
+    // Nothing in this open room needed the map forgotten, nor came too close to anything,
+    // and the whole mission could be planned.
     assert_eq!(metric(&text, "groundnav_stream_map_clears_total"), 0.0);
     assert_eq!(metric(&text, "groundnav_stream_contact_cells_total"), 0.0);
+    assert_eq!(metric(&text, "groundnav_stream_partial_plans_total"), 0.0);
     for stage in ["decode", "segment", "map", "plan", "control", "frame"] {
         let line = format!("groundnav_stage_duration_seconds_count{{stage=\"stream_{stage}\"}}");
         let n = metric(&text, &line);

@@ -17,6 +17,10 @@
 //!    cell as heuristic: the cheapest cycle through `p`. If `p` lies on no cycle, the prefix
 //!    search resumes and the next accepting node is tried.
 //!
+//! **When no lasso exists** ([`Planner::plan_progress`]): the cheapest path to a reachable node
+//! with the fewest obligations left ([`obligations_left`]), if that is fewer than at the start:
+//! a mission whose goals are partly closed off still visits the ones the map lets it reach.
+//!
 //! **What is optimal.** The prefix is a cheapest path from the start to the chosen accepting
 //! node `p`, and cheapest among paths to any accepting node; the cycle is a cheapest cycle
 //! through `p`. The total `prefix + cycle` is *not* guaranteed to be the cheapest lasso: another
@@ -78,7 +82,8 @@ pub struct PlanStep {
 pub struct Plan {
     /// From the start cell to the accepting node, both included.
     pub prefix: Vec<PlanStep>,
-    /// The nodes after the accepting node up to and including it again (at least one).
+    /// The nodes after the accepting node up to and including it again (at least one); empty
+    /// for a plan of [`Planner::plan_progress`], which ends where its prefix does.
     pub cycle: Vec<PlanStep>,
     /// Length of the prefix, cells.
     pub prefix_cost_cells: f64,
@@ -167,6 +172,32 @@ impl Buffers {
     #[inline]
     fn closed(&self, v: usize) -> bool {
         self.mark[v] == self.open_gen() + 1
+    }
+    /// Pops the cheapest open node, closes it and returns it with its cost (stale heap
+    /// entries are skipped); `None` when the heap is empty.
+    #[inline]
+    fn pop_closing(&mut self) -> Option<(u32, f32)> {
+        while let Some(Item { g, node: v, .. }) = self.heap.pop() {
+            let vu = v as usize;
+            if self.closed(vu) || g > self.g[vu] {
+                continue;
+            }
+            self.mark[vu] = self.open_gen() + 1;
+            return Some((v, g));
+        }
+        None
+    }
+    /// The nodes from the search's root to `v` along the parents, ending at `v`; the walk
+    /// stops after `stop` (not included) or at a node without a parent (included).
+    fn path_to(&self, v: u32, stop: u32) -> Vec<u32> {
+        let mut path = vec![v];
+        let mut cur = self.parent[v as usize];
+        while cur != u32::MAX && cur != stop {
+            path.push(cur);
+            cur = self.parent[cur as usize];
+        }
+        path.reverse();
+        path
     }
     #[inline]
     fn relax(&mut self, v: usize, g: f32, parent: u32, h: f32) {
@@ -283,6 +314,72 @@ impl Planner {
         self.search(world, automaton, start, Some(states))
     }
 
+    /// When no lasso exists ([`SearchError::NoLasso`]), a plan that gets as far as the map
+    /// allows. A state's distance is the fewest automaton transitions from it to an accepting
+    /// state on letters of at most one region each ([`obligations_left`]: for `F a && F b`,
+    /// 2 before either is visited, 1 after one of them, 0 after both). The plan is the cheapest path from the start nodes (as in
+    /// [`Planner::plan`], or [`Planner::plan_from_states`] when `start_states` is given) to a
+    /// reachable product node of the smallest distance, if that is smaller than every start
+    /// state's; its `cycle` is empty and its `prefix` ends at that node.
+    /// [`SearchError::NoLasso`] when no reachable node is nearer acceptance (or a start state
+    /// is accepting already); the other errors as [`Planner::plan`].
+    ///
+    /// A mission on a map that closes some of its goals off (a wall seen from afar that is
+    /// not there) then still visits the goals it can reach, and the car sees the rest of the
+    /// map from there.
+    pub fn plan_progress(
+        &mut self,
+        world: &World,
+        automaton: &Buchi,
+        start: (usize, usize),
+        start_states: Option<&[usize]>,
+    ) -> Result<Plan, SearchError> {
+        let product = Product::new(world, automaton, start, start_states)?;
+        let q_count = product.q_count;
+        let distance = obligations_left(automaton);
+        let nearest = product
+            .init_targets
+            .iter()
+            .map(|&q| distance[q as usize])
+            .min()
+            .unwrap_or(u32::MAX);
+        if nearest == 0 || nearest == u32::MAX {
+            return Err(SearchError::NoLasso);
+        }
+        let pre = &mut self.prefix;
+        pre.reset(product.cells * q_count);
+        for &q in &product.init_targets {
+            let v = product.node(product.start_cell, q as usize);
+            pre.relax(v as usize, 0.0, u32::MAX, 0.0);
+        }
+        let mut expansions = 0usize;
+        let mut nb = Vec::with_capacity(64);
+        // Dijkstra over every reachable node: nodes are closed in order of cost, so the first
+        // one closed at each distance is the cheapest of that distance.
+        let mut best: Option<(u32, u32, f32)> = None;
+        while let Some((v, g)) = pre.pop_closing() {
+            expansions += 1;
+            let d = distance[v as usize % q_count];
+            if d < best.map_or(nearest, |b| b.0) {
+                best = Some((d, v, g));
+            }
+            product.neighbours(v, &mut nb);
+            for &(u, cost) in &nb {
+                pre.relax(u as usize, g + cost, v, 0.0);
+            }
+        }
+        let (_, v, g) = best.ok_or(SearchError::NoLasso)?;
+        let prefix = pre.path_to(v, u32::MAX);
+        Ok(Plan {
+            prefix: prefix.into_iter().map(|id| product.step(id)).collect(),
+            cycle: Vec::new(),
+            prefix_cost_cells: g as f64,
+            cycle_cost_cells: 0.0,
+            expansions,
+            accepting_nodes_tried: 0,
+        })
+    }
+
     fn search(
         &mut self,
         world: &World,
@@ -290,8 +387,116 @@ impl Planner {
         start: (usize, usize),
         start_states: Option<&[usize]>,
     ) -> Result<Plan, SearchError> {
+        let product = Product::new(world, automaton, start, start_states)?;
+        let (w, h, cells, q_count) = (product.w, product.h, product.cells, product.q_count);
+        let accepting = &product.accepting;
+        let free: Vec<bool> = world.blocked().iter().map(|&b| !b).collect();
+        let exits = product.exits();
+        let hfield = heuristic_fields(
+            accepting,
+            &exits,
+            product.classes,
+            &free,
+            w,
+            h,
+            &mut self.work,
+        );
+        let n = cells * q_count;
+        let node = |c: usize, q: usize| product.node(c, q);
+        let neighbours = |v: u32, out: &mut Vec<(u32, f32)>| product.neighbours(v, out);
+        let start_cell = product.start_cell;
+        let pre = &mut self.prefix;
+        pre.reset(n);
+        for &q in &product.init_targets {
+            let v = node(start_cell, q as usize);
+            let hv = hfield[q as usize * cells + start_cell];
+            if hv.is_finite() {
+                pre.relax(v as usize, 0.0, u32::MAX, hv);
+            }
+        }
+        let mut expansions = 0usize;
+        let mut tried = 0usize;
+        let mut nb = Vec::with_capacity(64);
+        let target_col_row = |c: usize| ((c % w) as f32, (c / w) as f32);
+        while let Some((v, g)) = pre.pop_closing() {
+            let vu = v as usize;
+            expansions += 1;
+            let (c, q) = (vu / q_count, vu % q_count);
+            if accepting[q] {
+                tried += 1;
+                // Cycle search from v back to v.
+                let cyc = &mut self.cycle;
+                cyc.reset(n);
+                let (tx, ty) = target_col_row(c);
+                let octile = |c2: usize| {
+                    let (x, y) = target_col_row(c2);
+                    let (dx, dy) = ((x - tx).abs(), (y - ty).abs());
+                    dx.max(dy) + (std::f32::consts::SQRT_2 - 1.0) * dx.min(dy)
+                };
+                neighbours(v, &mut nb);
+                for &(u, cost) in &nb {
+                    cyc.relax(u as usize, cost, v, octile(u as usize / q_count));
+                }
+                let mut found = false;
+                while let Some((u, gu)) = cyc.pop_closing() {
+                    expansions += 1;
+                    if u == v {
+                        found = true;
+                        break;
+                    }
+                    neighbours(u, &mut nb);
+                    for &(x, cost) in &nb {
+                        cyc.relax(x as usize, gu + cost, u, octile(x as usize / q_count));
+                    }
+                }
+                if found {
+                    let steps = |ids: Vec<u32>| ids.into_iter().map(|id| product.step(id));
+                    return Ok(Plan {
+                        prefix: steps(pre.path_to(v, u32::MAX)).collect(),
+                        cycle: steps(cyc.path_to(v, v)).collect(),
+                        prefix_cost_cells: g as f64,
+                        cycle_cost_cells: cyc.g[vu] as f64,
+                        expansions,
+                        accepting_nodes_tried: tried,
+                    });
+                }
+            }
+            neighbours(v, &mut nb);
+            for &(u, cost) in &nb {
+                let uu = u as usize;
+                let hu = hfield[(uu % q_count) * cells + uu / q_count];
+                if hu.is_finite() {
+                    pre.relax(uu, g + cost, v, hu);
+                }
+            }
+        }
+        Err(SearchError::NoLasso)
+    }
+}
+
+/// The product of one world and one automaton from one start: what both searches walk.
+struct Product<'w> {
+    w: usize,
+    h: usize,
+    cells: usize,
+    q_count: usize,
+    table: Table,
+    classes: &'w [u32],
+    blocked: &'w [bool],
+    accepting: Vec<bool>,
+    start_cell: usize,
+    /// The automaton states at the start cell, after reading its letter.
+    init_targets: Vec<u32>,
+}
+
+impl<'w> Product<'w> {
+    fn new(
+        world: &'w World,
+        automaton: &Buchi,
+        start: (usize, usize),
+        start_states: Option<&[usize]>,
+    ) -> Result<Self, SearchError> {
         let (w, h) = (world.width(), world.height());
-        let cells = w * h;
         // Letters of the automaton per world class.
         let mut prop_bits = Vec::with_capacity(automaton.propositions.len());
         for p in &automaton.propositions {
@@ -334,51 +539,8 @@ impl Planner {
             });
         }
         let table = Table::new(automaton, &class_letters);
-        let classes = world.classes();
         let q_count = automaton.states.len();
-        let accepting: Vec<bool> = automaton.states.iter().map(|s| s.accepting).collect();
-        let free: Vec<bool> = world.blocked().iter().map(|&b| !b).collect();
-        let exits: Vec<Vec<Vec<u32>>> = (0..q_count)
-            .map(|q| {
-                (0..table.classes as u32)
-                    .map(|c| table.exits(q, c).to_vec())
-                    .collect()
-            })
-            .collect();
-        let hfield = heuristic_fields(&accepting, &exits, classes, &free, w, h, &mut self.work);
-        let blocked = world.blocked();
-        let n = cells * q_count;
-        let node = |c: usize, q: usize| (c * q_count + q) as u32;
-
-        // Successors of a product node, with costs.
-        let neighbours = |v: u32, out: &mut Vec<(u32, f32)>| {
-            out.clear();
-            let (c, q) = (v as usize / q_count, v as usize % q_count);
-            let (col, row) = ((c % w) as isize, (c / w) as isize);
-            for &(dc, dr, cost) in &MOVES {
-                let (nc, nr) = (col + dc, row + dr);
-                if nc < 0 || nr < 0 || nc >= w as isize || nr >= h as isize {
-                    continue;
-                }
-                let c2 = nr as usize * w + nc as usize;
-                if blocked[c2] {
-                    continue;
-                }
-                if dc != 0
-                    && dr != 0
-                    && (blocked[row as usize * w + nc as usize]
-                        || blocked[nr as usize * w + col as usize])
-                {
-                    continue;
-                }
-                for &q2 in table.succ(q, classes[c2]) {
-                    out.push((node(c2, q2 as usize), cost));
-                }
-            }
-        };
-
-        let pre = &mut self.prefix;
-        pre.reset(n);
+        let classes = world.classes();
         let init_targets: Vec<u32> = match start_states {
             None => table.succ(automaton.initial, classes[start_cell]).to_vec(),
             Some(states) => {
@@ -399,99 +561,119 @@ impl Planner {
                     .join(", "),
             });
         }
-        for &q in &init_targets {
-            let v = node(start_cell, q as usize);
-            let hv = hfield[q as usize * cells + start_cell];
-            if hv.is_finite() {
-                pre.relax(v as usize, 0.0, u32::MAX, hv);
-            }
-        }
-        let mut expansions = 0usize;
-        let mut tried = 0usize;
-        let mut nb = Vec::with_capacity(64);
-        let target_col_row = |c: usize| ((c % w) as f32, (c / w) as f32);
-        while let Some(Item { g, node: v, .. }) = pre.heap.pop() {
-            let vu = v as usize;
-            if pre.closed(vu) || g > pre.g[vu] {
-                continue;
-            }
-            pre.mark[vu] = pre.open_gen() + 1;
-            expansions += 1;
-            let (c, q) = (vu / q_count, vu % q_count);
-            if accepting[q] {
-                tried += 1;
-                // Cycle search from v back to v.
-                let cyc = &mut self.cycle;
-                cyc.reset(n);
-                let (tx, ty) = target_col_row(c);
-                let octile = |c2: usize| {
-                    let (x, y) = target_col_row(c2);
-                    let (dx, dy) = ((x - tx).abs(), (y - ty).abs());
-                    dx.max(dy) + (std::f32::consts::SQRT_2 - 1.0) * dx.min(dy)
-                };
-                neighbours(v, &mut nb);
-                for &(u, cost) in &nb {
-                    cyc.relax(u as usize, cost, v, octile(u as usize / q_count));
-                }
-                let mut found = false;
-                while let Some(Item { g: gu, node: u, .. }) = cyc.heap.pop() {
-                    let uu = u as usize;
-                    if cyc.closed(uu) || gu > cyc.g[uu] {
-                        continue;
-                    }
-                    cyc.mark[uu] = cyc.open_gen() + 1;
-                    expansions += 1;
-                    if u == v {
-                        found = true;
-                        break;
-                    }
-                    neighbours(u, &mut nb);
-                    for &(x, cost) in &nb {
-                        cyc.relax(x as usize, gu + cost, u, octile(x as usize / q_count));
-                    }
-                }
-                if found {
-                    let step = |id: u32| {
-                        let c = id as usize / q_count;
-                        PlanStep {
-                            col: c % w,
-                            row: c / w,
-                            state: id as usize % q_count,
-                        }
-                    };
-                    let mut prefix = vec![step(v)];
-                    let mut cur = pre.parent[vu];
-                    while cur != u32::MAX {
-                        prefix.push(step(cur));
-                        cur = pre.parent[cur as usize];
-                    }
-                    prefix.reverse();
-                    let mut cycle = vec![step(v)];
-                    let mut cur = cyc.parent[vu];
-                    while cur != v {
-                        cycle.push(step(cur));
-                        cur = cyc.parent[cur as usize];
-                    }
-                    cycle.reverse();
-                    return Ok(Plan {
-                        prefix,
-                        cycle,
-                        prefix_cost_cells: g as f64,
-                        cycle_cost_cells: cyc.g[vu] as f64,
-                        expansions,
-                        accepting_nodes_tried: tried,
-                    });
-                }
-            }
-            neighbours(v, &mut nb);
-            for &(u, cost) in &nb {
-                let uu = u as usize;
-                let hu = hfield[(uu % q_count) * cells + uu / q_count];
-                if hu.is_finite() {
-                    pre.relax(uu, g + cost, v, hu);
-                }
-            }
-        }
-        Err(SearchError::NoLasso)
+        Ok(Self {
+            w,
+            h,
+            cells: w * h,
+            q_count,
+            table,
+            classes,
+            blocked: world.blocked(),
+            accepting: automaton.states.iter().map(|s| s.accepting).collect(),
+            start_cell,
+            init_targets,
+        })
     }
+
+    #[inline]
+    fn node(&self, c: usize, q: usize) -> u32 {
+        (c * self.q_count + q) as u32
+    }
+
+    fn step(&self, id: u32) -> PlanStep {
+        let c = id as usize / self.q_count;
+        PlanStep {
+            col: c % self.w,
+            row: c / self.w,
+            state: id as usize % self.q_count,
+        }
+    }
+
+    /// `exits[q][class]`: the states other than `q` that `q` moves to on the letter of `class`.
+    fn exits(&self) -> Vec<Vec<Vec<u32>>> {
+        (0..self.q_count)
+            .map(|q| {
+                (0..self.table.classes as u32)
+                    .map(|c| self.table.exits(q, c).to_vec())
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Successors of product node `v`, with their costs (cells).
+    fn neighbours(&self, v: u32, out: &mut Vec<(u32, f32)>) {
+        out.clear();
+        let (c, q) = (v as usize / self.q_count, v as usize % self.q_count);
+        grid_moves(self.w, self.h, self.blocked, c, |c2, cost| {
+            for &q2 in self.table.succ(q, self.classes[c2]) {
+                out.push((self.node(c2, q2 as usize), cost));
+            }
+        });
+    }
+}
+
+/// Calls `visit(c2, cost)` for every move of the planner's grid (`w` x `h` cells, row-major)
+/// out of cell `c`: 8-connected, into cells not `blocked`, never cutting a blocked cell's corner;
+/// the cost is 1 or √2 cells.
+#[inline]
+pub fn grid_moves(
+    w: usize,
+    h: usize,
+    blocked: &[bool],
+    c: usize,
+    mut visit: impl FnMut(usize, f32),
+) {
+    let (col, row) = ((c % w) as isize, (c / w) as isize);
+    for &(dc, dr, cost) in &MOVES {
+        let (nc, nr) = (col + dc, row + dr);
+        if nc < 0 || nr < 0 || nc >= w as isize || nr >= h as isize {
+            continue;
+        }
+        let c2 = nr as usize * w + nc as usize;
+        if blocked[c2] {
+            continue;
+        }
+        if dc != 0
+            && dr != 0
+            && (blocked[row as usize * w + nc as usize] || blocked[nr as usize * w + col as usize])
+        {
+            continue;
+        }
+        visit(c2, cost);
+    }
+}
+
+/// Per automaton state, the fewest transitions (to another state each) that lead from it to an
+/// accepting state on letters of at most one proposition each: the obligations of the mission
+/// still open when regions do not overlap (0 for accepting states, `u32::MAX` when no such
+/// letters lead to acceptance).
+pub fn obligations_left(automaton: &Buchi) -> Vec<u32> {
+    let props = automaton.propositions.len().min(63);
+    let letters: Vec<u64> = std::iter::once(0)
+        .chain((0..props).map(|i| 1u64 << i))
+        .collect();
+    let mut left: Vec<u32> = automaton
+        .states
+        .iter()
+        .map(|s| if s.accepting { 0 } else { u32::MAX })
+        .collect();
+    // Bellman–Ford over the automaton's few states: relax until nothing changes.
+    let mut changed = true;
+    while changed {
+        changed = false;
+        for (q, state) in automaton.states.iter().enumerate() {
+            let best = state
+                .edges
+                .iter()
+                .filter(|e| e.to != q && letters.iter().any(|&l| e.guard.satisfied_by(l)))
+                .map(|e| left[e.to].saturating_add(1))
+                .min()
+                .unwrap_or(u32::MAX);
+            if best < left[q] {
+                left[q] = best;
+                changed = true;
+            }
+        }
+    }
+    left
 }

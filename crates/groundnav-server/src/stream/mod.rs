@@ -190,6 +190,7 @@ async fn connection(state: AppState, mut socket: WebSocket) {
         clear_beyond_m: state.config.map_clear_beyond_m,
         overhang_min_factor: state.config.overhang_min_factor,
         remember_contacts: state.config.remember_contacts,
+        partial_plans: state.config.partial_plans,
         ..SessionConfig::default()
     };
     let session = match Session::new(setup, config) {
@@ -427,6 +428,9 @@ async fn process(
                     m.count_map_clear();
                 }
                 m.count_contact_cells(answer.contact_cells_added);
+                if answer.partial_plan {
+                    m.count_partial_plan();
+                }
                 if answer.timings.plan > 0.0 {
                     m.record_stage("stream_plan", answer.timings.plan / 1e3);
                 }

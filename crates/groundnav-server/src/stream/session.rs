@@ -41,7 +41,11 @@
 //!    unknown: the "clear the costmap" recovery of mobile-robot navigation; a boundary seen
 //!    from afar may have mapped phantom walls that close the room off, and the car will look
 //!    at them again from nearer) and the session plans again, margin first; declared
-//!    obstacles stay. No plan at all: a stop with reason `no_path`.
+//!    obstacles stay. Still no plan for the whole mission: with
+//!    [`SessionConfig::partial_plans`] (off by default) a *partial plan*, the cheapest path to where the
+//!    mission's automaton has the fewest obligations left that the map lets the car reach
+//!    (the goals it can reach; [`Planner::plan_progress`]), margin first; from there the
+//!    whole mission is planned again. No plan at all: a stop with reason `no_path`.
 //! 6. **Control.** The plan tracker's rule for one period of [`SessionConfig::period_s`]
 //!    ([`Stepper`]: pure pursuit over the candidate steering angles of the bicycle model,
 //!    motions into the radius-inflated cells rejected, a way out kept): steering in radians,
@@ -119,6 +123,13 @@ pub struct SessionConfig {
     /// On by default: on the tuning rooms 6–25 (README.md) 13 of 20 finish cleanly with it
     /// against 10 without, with 10 collision events against 11, and one more room unfinished.
     pub remember_contacts: bool,
+    /// When no plan satisfies the whole mission, the car still makes the progress the map
+    /// allows: it drives to where the mission's automaton has the fewest obligations left
+    /// that it can reach (the goals it can reach; [`Planner::plan_progress`]), and plans the
+    /// whole mission again from there. Off (the default), such a car stops (`no_path`) where
+    /// it stands: on the tuning rooms 6–25 (README.md) partial plans finish 12 of 20 rooms
+    /// cleanly against 13 without, with 44 collision events against 10.
+    pub partial_plans: bool,
 }
 
 /// How far the camera must have moved since the frame a boundary is compared with for
@@ -145,6 +156,7 @@ impl Default for SessionConfig {
             clear_beyond_m: None,
             overhang_min_factor: None,
             remember_contacts: true,
+            partial_plans: false,
         }
     }
 }
@@ -184,6 +196,9 @@ pub struct Answer {
     /// Map cells remembered as contacts while answering this frame
     /// ([`SessionConfig::remember_contacts`]).
     pub contact_cells_added: u64,
+    /// This frame's plan goes only part of the way: nothing satisfied the whole mission
+    /// ([`SessionConfig::partial_plans`]).
+    pub partial_plan: bool,
 }
 
 struct Active {
@@ -236,6 +251,11 @@ pub struct Session {
     contacts: Vec<bool>,
     /// Cells remembered so far ([`SessionConfig::remember_contacts`]).
     contact_cells: u64,
+    /// Plans made for part of the mission ([`SessionConfig::partial_plans`]).
+    partial_plans: u64,
+    /// Whether [`Session::replan`] may make a plan for part of the mission: only while the
+    /// last fallback of [`Session::step`] decides.
+    partial_allowed: bool,
 }
 
 impl std::fmt::Debug for Session {
@@ -368,6 +388,8 @@ impl Session {
             overhang_columns: 0,
             contacts: vec![false; width * height],
             contact_cells: 0,
+            partial_plans: 0,
+            partial_allowed: false,
         })
     }
 
@@ -403,6 +425,11 @@ impl Session {
         self.map_clears
     }
 
+    /// Plans made for part of the mission so far ([`SessionConfig::partial_plans`]).
+    pub fn partial_plans(&self) -> u64 {
+        self.partial_plans
+    }
+
     /// Boundary columns mapped nearer as overhangs so far
     /// ([`SessionConfig::overhang_min_factor`]).
     pub fn overhang_columns(&self) -> u64 {
@@ -434,6 +461,7 @@ impl Session {
             timings: StageMs::default(),
             map_cleared: false,
             contact_cells_added: 0,
+            partial_plan: false,
         }
     }
 
@@ -442,6 +470,7 @@ impl Session {
     pub fn step(&mut self, pose: &Pose, mask: &FloorMask, camera: &Intrinsics) -> Answer {
         let t = Instant::now();
         let contacts_before = self.contact_cells;
+        let partial_before = self.partial_plans;
         let pose2 = Pose2::new(pose.x_m, pose.y_m, pose.yaw_rad);
         let (mask, camera) = decimate_columns(mask, camera, self.cell_m, self.config.max_range_m);
         let column_opts = ColumnOptions {
@@ -495,8 +524,19 @@ impl Session {
                 answer.map_cleared = true;
             }
         }
+        if answer.reason == Reason::NoPath && self.config.partial_plans {
+            // Nothing satisfies the whole mission, with the margin or without: plan for the
+            // part of it the map allows, margin first.
+            self.partial_allowed = true;
+            answer = self.decide_again(pose, false, answer, &mut map_ms);
+            if answer.reason == Reason::NoPath {
+                answer = self.decide_again(pose, true, answer, &mut map_ms);
+            }
+            self.partial_allowed = false;
+        }
         answer.timings.map = map_ms;
         answer.contact_cells_added = self.contact_cells - contacts_before;
+        answer.partial_plan = self.partial_plans > partial_before;
         answer
     }
 
@@ -852,6 +892,7 @@ impl Session {
                     timings,
                     map_cleared: false,
                     contact_cells_added: 0,
+                    partial_plan: false,
                 };
             }
             return Answer {
@@ -875,6 +916,7 @@ impl Session {
             timings,
             map_cleared: false,
             contact_cells_added: 0,
+            partial_plan: false,
         }
     }
 
@@ -911,11 +953,26 @@ impl Session {
         let Some(run) = self.run.as_ref() else {
             return false;
         };
-        let result = if run.started() {
-            self.planner
-                .plan_from_states(world, run.automaton(), start, run.states())
+        let states = run.started().then(|| run.states());
+        let result = if self.partial_allowed {
+            // Nothing satisfies the whole mission on this map (a goal closed off, perhaps by
+            // a wall seen from afar that is not there): go as far as the map allows.
+            let partial = self
+                .planner
+                .plan_progress(world, run.automaton(), start, states);
+            if partial.is_ok() {
+                self.partial_plans += 1;
+                tracing::debug!("no plan for the whole mission: a partial plan");
+            }
+            partial
         } else {
-            self.planner.plan(world, run.automaton(), start)
+            match states {
+                Some(states) => {
+                    self.planner
+                        .plan_from_states(world, run.automaton(), start, states)
+                }
+                None => self.planner.plan(world, run.automaton(), start),
+            }
         };
         match result {
             Ok(plan) => {
@@ -958,6 +1015,7 @@ impl Session {
             timings,
             map_cleared: false,
             contact_cells_added: 0,
+            partial_plan: false,
         })
     }
 
@@ -1092,6 +1150,14 @@ mod tests {
     fn session_with(config: SessionConfig) -> Session {
         let setup = validate(&hello(), &HelloLimits::default()).unwrap();
         Session::new(setup, config).unwrap()
+    }
+
+    /// The default configuration with partial plans on.
+    fn partial() -> SessionConfig {
+        SessionConfig {
+            partial_plans: true,
+            ..SessionConfig::default()
+        }
     }
 
     fn pose(x: f64, y: f64, yaw: f64) -> Pose {
@@ -1272,7 +1338,7 @@ mod tests {
     }
 
     #[test]
-    fn a_walled_off_goal_answers_no_path() {
+    fn a_walled_off_goal_answers_no_path_or_a_partial_plan_to_the_others() {
         let mut s = session();
         let k = *s.camera();
         // A wall from (2.8, 0) up to (2.8, 1.0) and along to (4.0, 1.0): g1 (3.2..3.6,
@@ -1281,7 +1347,19 @@ mod tests {
         let a = s.step(&pose(0.4, 0.4, 0.0), &mask_from_row(&k, 0), &k);
         assert!(a.stop, "{a:?}");
         assert_eq!(a.reason, Reason::NoPath);
-        assert_eq!(a.plan_version, 0);
+        assert_eq!((a.plan_version, a.partial_plan), (0, false));
+        // With partial plans the car drives on to the goals it can reach.
+        let mut s = session_with(partial());
+        wall_off_g1(&mut s, 0.0..0.0);
+        let a = s.step(&pose(0.4, 0.4, 0.0), &mask_from_row(&k, 0), &k);
+        assert!(!a.stop, "{a:?}");
+        assert_eq!((a.reason, a.plan_version), (Reason::Replanned, 1));
+        assert!(a.partial_plan && s.partial_plans() == 1, "{a:?}");
+        assert!(matches!(a.next_goal.as_deref(), Some("g2" | "g3")), "{a:?}");
+        // The plan is kept while it holds: the next frame from the same pose plans nothing.
+        let b = s.step(&pose(0.4, 0.4, 0.0), &mask_from_row(&k, 0), &k);
+        assert!(!b.stop && !b.partial_plan, "{b:?}");
+        assert_eq!((b.plan_version, s.partial_plans()), (1, 1));
     }
 
     /// Walls the session knows from the start: x in 2.8..2.9 m below y = 1.0 m but for a gap
@@ -1327,8 +1405,10 @@ mod tests {
         // Facing west out of the area, seeing no floor: the frames add nothing to the map.
         let p = pose(0.4, 0.4, std::f64::consts::PI);
         let lo = |s: &Session, at: [f64; 2]| s.log_odds_at(at[0], at[1]).unwrap();
+        // Partial plans off: this is about the recovery that plans the whole mission.
         let off = SessionConfig {
             clear_beyond_m: None,
+            partial_plans: false,
             ..SessionConfig::default()
         };
         let mut s = session_with(off);
@@ -1345,6 +1425,7 @@ mod tests {
         // mission planned; the obstacle 0.78 m away is kept.
         let on = SessionConfig {
             clear_beyond_m: Some(1.0),
+            partial_plans: false,
             ..SessionConfig::default()
         };
         let mut s = session_with(on.clone());
@@ -1385,7 +1466,12 @@ mod tests {
         assert!(!a.stop, "{a:?}");
         // g1 is reachable only through the gap, so a plan of the whole mission passes it.
         assert_eq!(a.reason, Reason::Replanned);
-        // A gap of 6 cells (0.3 m) is too narrow for the car itself: no path.
+        // A gap of 6 cells (0.3 m) is too narrow for the car itself: no path for the whole
+        // mission; a partial plan to the other goals only when those are on.
+        let mut s = session_with(partial());
+        wall_off_g1(&mut s, 0.35..0.65);
+        let a = s.step(&p, &mask_from_row(&k, 0), &k);
+        assert!(!a.stop && a.partial_plan, "{a:?}");
         let mut s = session();
         wall_off_g1(&mut s, 0.35..0.65);
         let a = s.step(&p, &mask_from_row(&k, 0), &k);
