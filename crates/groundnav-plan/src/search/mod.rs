@@ -187,8 +187,9 @@ impl Buffers {
         }
         None
     }
-    /// The nodes from the search's root to `v` along the parents, ending at `v`; the walk
-    /// stops after `stop` (not included) or at a node without a parent (included).
+    /// The nodes from the search's root to `v` along the parents, ending at `v`: walking
+    /// back from `v`, the path ends before `stop` (not included) or at a node without a
+    /// parent (included).
     fn path_to(&self, v: u32, stop: u32) -> Vec<u32> {
         let mut path = vec![v];
         let mut cur = self.parent[v as usize];
@@ -317,10 +318,11 @@ impl Planner {
     /// When no lasso exists ([`SearchError::NoLasso`]), a plan that gets as far as the map
     /// allows. A state's distance is the fewest automaton transitions from it to an accepting
     /// state on letters of at most one region each ([`obligations_left`]: for `F a && F b`,
-    /// 2 before either is visited, 1 after one of them, 0 after both). The plan is the cheapest path from the start nodes (as in
-    /// [`Planner::plan`], or [`Planner::plan_from_states`] when `start_states` is given) to a
-    /// reachable product node of the smallest distance, if that is smaller than every start
-    /// state's; its `cycle` is empty and its `prefix` ends at that node.
+    /// 2 before either is visited, 1 after one of them, 0 after both). The plan is the
+    /// cheapest path from the start nodes (as in [`Planner::plan`], or
+    /// [`Planner::plan_from_states`] when `start_states` is given) to a reachable product node
+    /// of the smallest distance, if that is smaller than every start state's; its `cycle` is
+    /// empty and its `prefix` ends at that node.
     /// [`SearchError::NoLasso`] when no reachable node is nearer acceptance (or a start state
     /// is accepting already); the other errors as [`Planner::plan`].
     ///
