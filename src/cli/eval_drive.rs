@@ -130,15 +130,16 @@ pub fn run(args: EvalDriveArgs) -> anyhow::Result<ExitCode> {
         );
     }
     let failed = report.rooms.iter().any(|r| r.error.is_some());
-    let short = args.require_clean.is_some_and(|k| report.tally.clean < k);
-    if let Some(k) = args.require_clean {
+    let short = args.require_clean.is_some_and(|k| {
+        let short = report.tally.clean < k;
         eprintln!(
             "{}: {} of {} rooms clean, {k} required",
             if short { "bar not met" } else { "bar met" },
             report.tally.clean,
             report.tally.rooms
         );
-    }
+        short
+    });
     Ok(if failed || short {
         ExitCode::FAILURE
     } else {

@@ -404,13 +404,11 @@ impl Planner {
             &mut self.work,
         );
         let n = cells * q_count;
-        let node = |c: usize, q: usize| product.node(c, q);
-        let neighbours = |v: u32, out: &mut Vec<(u32, f32)>| product.neighbours(v, out);
         let start_cell = product.start_cell;
         let pre = &mut self.prefix;
         pre.reset(n);
         for &q in &product.init_targets {
-            let v = node(start_cell, q as usize);
+            let v = product.node(start_cell, q as usize);
             let hv = hfield[q as usize * cells + start_cell];
             if hv.is_finite() {
                 pre.relax(v as usize, 0.0, u32::MAX, hv);
@@ -435,7 +433,7 @@ impl Planner {
                     let (dx, dy) = ((x - tx).abs(), (y - ty).abs());
                     dx.max(dy) + (std::f32::consts::SQRT_2 - 1.0) * dx.min(dy)
                 };
-                neighbours(v, &mut nb);
+                product.neighbours(v, &mut nb);
                 for &(u, cost) in &nb {
                     cyc.relax(u as usize, cost, v, octile(u as usize / q_count));
                 }
@@ -446,7 +444,7 @@ impl Planner {
                         found = true;
                         break;
                     }
-                    neighbours(u, &mut nb);
+                    product.neighbours(u, &mut nb);
                     for &(x, cost) in &nb {
                         cyc.relax(x as usize, gu + cost, u, octile(x as usize / q_count));
                     }
@@ -463,7 +461,7 @@ impl Planner {
                     });
                 }
             }
-            neighbours(v, &mut nb);
+            product.neighbours(v, &mut nb);
             for &(u, cost) in &nb {
                 let uu = u as usize;
                 let hu = hfield[(uu % q_count) * cells + uu / q_count];

@@ -17,12 +17,11 @@
 //! 2. **World.** Occupied cells (the map's, the remembered contacts, and a hello region named
 //!    `obs`) are inflated by the car's radius plus half a cell (an obstacle may reach its
 //!    cell's edge; cells the car's centre may never enter: the tracker's collision layer) and
-//!    by that plus
-//!    [`SessionConfig::margin_m`] (cells the planner avoids). Unknown cells are free: the car
-//!    explores optimistically and replans when it sees more. When the car is already within
-//!    the margin of an obstacle, the cells around it that are at least as far from every
-//!    obstacle as the car is are freed, so it may plan and drive away but never closer. The
-//!    proposition `obs` holds on occupied cells.
+//!    by that plus [`SessionConfig::margin_m`] (cells the planner avoids). Unknown cells are
+//!    free: the car explores optimistically and replans when it sees more. When the car is
+//!    already within the margin of an obstacle, the cells around it that are at least as far
+//!    from every obstacle as the car is are freed, so it may plan and drive away but never
+//!    closer. The proposition `obs` holds on occupied cells.
 //! 3. **Mission.** The automaton run ([`MissionRun`]) reads the letter of every cell the car
 //!    entered since the last frame (along the straight segment between the two poses). The
 //!    car's own cells read `obs` as false. A region of the mission is *reached* when the car
@@ -42,10 +41,11 @@
 //!    from afar may have mapped phantom walls that close the room off, and the car will look
 //!    at them again from nearer) and the session plans again, margin first; declared
 //!    obstacles stay. Still no plan for the whole mission: with
-//!    [`SessionConfig::partial_plans`] (off by default) a *partial plan*, the cheapest path to where the
-//!    mission's automaton has the fewest obligations left that the map lets the car reach
-//!    (the goals it can reach; [`Planner::plan_progress`]), margin first; from there the
-//!    whole mission is planned again. No plan at all: a stop with reason `no_path`.
+//!    [`SessionConfig::partial_plans`] (off by default) a *partial plan*, the cheapest path
+//!    to where the mission's automaton has the fewest obligations left that the map lets the
+//!    car reach (the goals it can reach; [`Planner::plan_progress`]), margin first; from
+//!    there the whole mission is planned again. No plan at all: a stop with reason
+//!    `no_path`.
 //! 6. **Control.** The plan tracker's rule for one period of [`SessionConfig::period_s`]
 //!    ([`Stepper`]: pure pursuit over the candidate steering angles of the bicycle model,
 //!    motions into the radius-inflated cells rejected, a way out kept): steering in radians,
