@@ -398,6 +398,12 @@ fn a_bad_overhang_factor_is_refused_before_any_work() {
     }
 }
 
+/// The commands that take the map-clearing flags, up to the flags.
+const MAP_CLEARING_COMMANDS: [&[&str]; 2] = [
+    &["sim", "drive", "--room", "1"],
+    &["serve", "--bind", "127.0.0.1:0"],
+];
+
 #[test]
 fn a_bad_map_clearing_distance_is_refused_before_any_work() {
     for bad in ["-1", "nan", "inf"] {
@@ -408,6 +414,29 @@ fn a_bad_map_clearing_distance_is_refused_before_any_work() {
         let (code, err) = failure(groundnav().args(["serve", "--bind", "127.0.0.1:0", &flag]));
         assert_eq!(code, Some(2), "{bad}: {err}");
         assert!(err.contains("--map-clear-beyond-m must be"), "{bad}: {err}");
+        let keep = format!("--map-clear-keep-seen-within-m={bad}");
+        for cmd in MAP_CLEARING_COMMANDS {
+            let (code, err) = failure(
+                groundnav()
+                    .args(cmd)
+                    .args(["--map-clear-beyond-m=0.5", &keep]),
+            );
+            assert_eq!(code, Some(2), "{bad}: {err}");
+            assert!(
+                err.contains("--map-clear-keep-seen-within-m must be"),
+                "{bad}: {err}"
+            );
+        }
+    }
+    // Keeping what was seen near means nothing without forgetting the far obstacles.
+    for cmd in MAP_CLEARING_COMMANDS {
+        let (code, err) = failure(
+            groundnav()
+                .args(cmd)
+                .arg("--map-clear-keep-seen-within-m=1.0"),
+        );
+        assert_eq!(code, Some(2), "{err}");
+        assert!(err.contains("--map-clear-beyond-m"), "{err}");
     }
 }
 

@@ -45,6 +45,11 @@ pub struct DriveSettings {
     /// the car when it finds no plan, metres (`serve --map-clear-beyond-m`; default: never).
     #[arg(long, conflicts_with = "server")]
     pub map_clear_beyond_m: Option<f64>,
+    /// With --map-clear-beyond-m, the obstacles the car saw from within this range of its
+    /// camera are kept when the far ones are forgotten, metres (`serve
+    /// --map-clear-keep-seen-within-m`; default: none is kept).
+    #[arg(long, conflicts_with = "server", requires = "map_clear_beyond_m")]
+    pub map_clear_keep_seen_within_m: Option<f64>,
     /// The server started in this process maps overhangs seen by motion parallax at their
     /// true distance (`serve --overhang-min-factor`; default: never).
     #[arg(long, conflicts_with = "server")]
@@ -92,7 +97,8 @@ impl DriveSettings {
         cfg.formula = self.mission.clone();
         cfg.server = self.server.clone();
         cfg.models = self.models.clone();
-        cfg.map_clear_beyond_m = super::map_clear_distance(self.map_clear_beyond_m)?;
+        (cfg.map_clear_beyond_m, cfg.map_clear_keep_seen_within_m) =
+            super::map_clearing(self.map_clear_beyond_m, self.map_clear_keep_seen_within_m)?;
         cfg.overhang_min_factor = super::overhang_factor(self.overhang_min_factor)?;
         cfg.remember_contacts = !self.no_contact_memory;
         cfg.partial_plans = self.partial_plans;

@@ -81,15 +81,24 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     }
 }
 
-/// `--map-clear-beyond-m` (`serve`, `sim drive`) checked: a finite distance of 0 metres or more.
-fn map_clear_distance(m: Option<f64>) -> anyhow::Result<Option<f64>> {
-    if let Some(m) = m {
-        anyhow::ensure!(
-            m.is_finite() && m >= 0.0,
-            "--map-clear-beyond-m must be a distance of 0 metres or more"
-        );
+/// `--map-clear-beyond-m` and `--map-clear-keep-seen-within-m` (`serve`, `sim drive`)
+/// checked: each a finite distance of 0 metres or more.
+fn map_clearing(
+    beyond_m: Option<f64>,
+    keep_seen_within_m: Option<f64>,
+) -> anyhow::Result<(Option<f64>, Option<f64>)> {
+    for (flag, m) in [
+        ("--map-clear-beyond-m", beyond_m),
+        ("--map-clear-keep-seen-within-m", keep_seen_within_m),
+    ] {
+        if let Some(m) = m {
+            anyhow::ensure!(
+                m.is_finite() && m >= 0.0,
+                "{flag} must be a distance of 0 metres or more"
+            );
+        }
     }
-    Ok(m)
+    Ok((beyond_m, keep_seen_within_m))
 }
 
 /// `--overhang-min-factor` (`serve`, `sim drive`) checked: a finite factor above 1 (a point

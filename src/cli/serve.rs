@@ -48,6 +48,15 @@ pub struct ServeArgs {
     /// the car, metres, and plan again (off by default: README.md has what it does).
     #[arg(long, env = "GROUNDNAV_MAP_CLEAR_BEYOND_M")]
     pub map_clear_beyond_m: Option<f64>,
+    /// With --map-clear-beyond-m: the obstacles a car saw at least once from within this
+    /// range of its camera are kept when the far ones are forgotten, metres (off by default:
+    /// README.md has what it does).
+    #[arg(
+        long,
+        env = "GROUNDNAV_MAP_CLEAR_KEEP_SEEN_WITHIN_M",
+        requires = "map_clear_beyond_m"
+    )]
+    pub map_clear_keep_seen_within_m: Option<f64>,
     /// Stream sessions map a floor boundary at its true distance when its motion parallax
     /// between frames says it is above the floor by a height factor of at least this (an
     /// overhang; off by default: README.md has what it does).
@@ -95,7 +104,10 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
         "--timeout-s must be a positive number of seconds"
     );
     config.request_timeout = Duration::from_secs_f64(args.timeout_s);
-    config.map_clear_beyond_m = super::map_clear_distance(args.map_clear_beyond_m)?;
+    (
+        config.map_clear_beyond_m,
+        config.map_clear_keep_seen_within_m,
+    ) = super::map_clearing(args.map_clear_beyond_m, args.map_clear_keep_seen_within_m)?;
     config.overhang_min_factor = super::overhang_factor(args.overhang_min_factor)?;
     config.remember_contacts = !args.no_contact_memory;
     config.partial_plans = args.partial_plans;

@@ -58,6 +58,9 @@ pub struct DriveConfig {
     /// `ServerConfig::map_clear_beyond_m` of the server started in this process, metres.
     /// Not used with `server`.
     pub map_clear_beyond_m: Option<f64>,
+    /// `ServerConfig::map_clear_keep_seen_within_m` of the server started in this process,
+    /// metres.
+    pub map_clear_keep_seen_within_m: Option<f64>,
     /// `ServerConfig::overhang_min_factor` of the server started in this process.
     pub overhang_min_factor: Option<f64>,
     /// `ServerConfig::remember_contacts` of the server started in this process.
@@ -99,6 +102,7 @@ impl DriveConfig {
             models: None,
             token: None,
             map_clear_beyond_m: None,
+            map_clear_keep_seen_within_m: None,
             overhang_min_factor: None,
             remember_contacts: true,
             partial_plans: false,
@@ -270,6 +274,7 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
                 });
             let config = groundnav_server::ServerConfig {
                 map_clear_beyond_m: cfg.map_clear_beyond_m,
+                map_clear_keep_seen_within_m: cfg.map_clear_keep_seen_within_m,
                 overhang_min_factor: cfg.overhang_min_factor,
                 remember_contacts: cfg.remember_contacts,
                 partial_plans: cfg.partial_plans,

@@ -225,10 +225,21 @@ impl LogOddsMap {
     /// room off; forgetting them lets the car drive nearer and look again, while everything
     /// within `radius_m` of it stays.
     pub fn forget_occupied_beyond(&mut self, centre_m: [f64; 2], radius_m: f64) -> usize {
+        self.forget_occupied_beyond_except(centre_m, radius_m, |_| false)
+    }
+
+    /// [`LogOddsMap::forget_occupied_beyond`], but a cell for which `keep` (given the cell's
+    /// row-major index) is true stays as it is. Returns how many cells were reset.
+    pub fn forget_occupied_beyond_except(
+        &mut self,
+        centre_m: [f64; 2],
+        radius_m: f64,
+        keep: impl Fn(usize) -> bool,
+    ) -> usize {
         let w = self.shape.width();
         let mut reset = 0;
         for (i, l) in self.log_odds.iter_mut().enumerate() {
-            if *l <= 0.0 {
+            if *l <= 0.0 || keep(i) {
                 continue;
             }
             let [x, y] = self.shape.cell_centre(i % w, i / w);
@@ -238,6 +249,14 @@ impl LogOddsMap {
             }
         }
         reset
+    }
+
+    /// The row-major index of the cell containing room point `(x, y)` (metres), or `None`
+    /// outside the map.
+    pub fn index_at(&self, x: f64, y: f64) -> Option<usize> {
+        self.shape
+            .cell_at(x, y)
+            .map(|(c, r)| r * self.shape.width() + c)
     }
 
     /// The log-odds of cell `(col, row)`, or `None` outside the map.
@@ -274,17 +293,31 @@ impl LogOddsMap {
 mod tests {
     use super::*;
 
-    #[test]
-    fn forgetting_far_obstacles_resets_only_occupied_cells_beyond_the_radius() {
+    /// A 2 m x 2 m map of 10 cm cells from (0, 0).
+    fn map_2m() -> LogOddsMap {
         let opts = MapOptions {
             resolution_m: 0.1,
             ..MapOptions::default()
         };
-        let mut m = LogOddsMap::covering(0.0, 0.0, 2.0, 2.0, opts).unwrap();
-        let at = |x: f64, y: f64| FloorPoint {
+        LogOddsMap::covering(0.0, 0.0, 2.0, 2.0, opts).unwrap()
+    }
+
+    fn at(x: f64, y: f64) -> FloorPoint {
+        FloorPoint {
             forward_m: x,
             left_m: y,
-        };
+        }
+    }
+
+    /// The log-odds of the cell at room point `(x, y)`.
+    fn lo(m: &LogOddsMap, x: f64, y: f64) -> f32 {
+        let (c, r) = m.cell_at(x, y).unwrap();
+        m.log_odds(c, r).unwrap()
+    }
+
+    #[test]
+    fn forgetting_far_obstacles_resets_only_occupied_cells_beyond_the_radius() {
+        let mut m = map_2m();
         let seen = FrameObservation {
             // Free near and far; occupied at 0.3 m, at 1.2 m, and a weak one (log-odds 0.45
             // after a free frame) at 1.5 m from (0.05, 0.05).
@@ -300,10 +333,6 @@ mod tests {
             },
             &pose,
         );
-        let lo = |m: &LogOddsMap, x: f64, y: f64| {
-            let (c, r) = m.cell_at(x, y).unwrap();
-            m.log_odds(c, r).unwrap()
-        };
         assert!((lo(&m, 1.55, 0.05) - 0.45).abs() < 1e-6);
         assert_eq!(m.forget_occupied_beyond([0.05, 0.05], 1.0), 2);
         assert_eq!(lo(&m, 0.35, 0.05), 0.85);
@@ -313,6 +342,28 @@ mod tests {
         assert_eq!(lo(&m, 1.85, 0.05), -0.4);
         // Nothing is left to forget.
         assert_eq!(m.forget_occupied_beyond([0.05, 0.05], 1.0), 0);
+    }
+
+    #[test]
+    fn forgetting_far_obstacles_keeps_the_cells_asked_for() {
+        let mut m = map_2m();
+        // Occupied at 0.3 m, 1.2 m and 1.5 m from (0.05, 0.05); the one at 1.2 m is kept.
+        let seen = FrameObservation {
+            free: vec![],
+            occupied: vec![at(0.35, 0.05), at(0.05, 1.25), at(1.55, 0.05)],
+        };
+        m.integrate(&seen, &Pose2::new(0.0, 0.0, 0.0));
+        let kept = m.index_at(0.05, 1.25).unwrap();
+        let (c, r) = m.cell_at(0.05, 1.25).unwrap();
+        assert_eq!(kept, r * m.to_grid().width() + c);
+        assert_eq!(m.index_at(2.5, 0.5), None);
+        assert_eq!(
+            m.forget_occupied_beyond_except([0.05, 0.05], 1.0, |i| i == kept),
+            1
+        );
+        assert_eq!(lo(&m, 0.35, 0.05), 0.85);
+        assert_eq!(lo(&m, 0.05, 1.25), 0.85);
+        assert_eq!(lo(&m, 1.55, 0.05), 0.0);
     }
 
     /// Capping the row step higher only skips samples near the car, where the floor is

@@ -27,6 +27,10 @@ pub struct ServerConfig {
     /// Stream sessions with no plan forget the obstacles mapped farther than this from the
     /// car and plan again, metres (`None`: never; the stream session's `clear_beyond_m`).
     pub map_clear_beyond_m: Option<f64>,
+    /// With `map_clear_beyond_m`: obstacles seen at least once from within this range of the
+    /// camera are kept when far obstacles are forgotten, metres (`None`: none is kept; the
+    /// stream session's `clear_keep_seen_within_m`).
+    pub map_clear_keep_seen_within_m: Option<f64>,
     /// Stream sessions map a floor boundary whose motion parallax gives a height factor of
     /// at least this at its true distance (`None`: never; the stream session's
     /// `overhang_min_factor`).
@@ -53,6 +57,7 @@ impl Default for ServerConfig {
             cors_origins: Vec::new(),
             decode_limits: DecodeLimits::default(),
             map_clear_beyond_m: None,
+            map_clear_keep_seen_within_m: None,
             overhang_min_factor: None,
             remember_contacts: true,
             partial_plans: false,

@@ -188,6 +188,7 @@ async fn connection(state: AppState, mut socket: WebSocket) {
     let car_id_formula = setup.mission.text.clone();
     let config = SessionConfig {
         clear_beyond_m: state.config.map_clear_beyond_m,
+        clear_keep_seen_within_m: state.config.map_clear_keep_seen_within_m,
         overhang_min_factor: state.config.overhang_min_factor,
         remember_contacts: state.config.remember_contacts,
         partial_plans: state.config.partial_plans,

@@ -40,7 +40,8 @@
 //!    unknown: the "clear the costmap" recovery of mobile-robot navigation; a boundary seen
 //!    from afar may have mapped phantom walls that close the room off, and the car will look
 //!    at them again from nearer) and the session plans again, margin first; declared
-//!    obstacles stay. Still no plan for the whole mission: with
+//!    obstacles stay, and so, with [`SessionConfig::clear_keep_seen_within_m`], do the
+//!    obstacles once seen from near the camera. Still no plan for the whole mission: with
 //!    [`SessionConfig::partial_plans`] (off by default) a *partial plan*, the cheapest path
 //!    to where the mission's automaton has the fewest obligations left that the map lets the
 //!    car reach (the goals it can reach; [`Planner::plan_progress`]), margin first; from
@@ -109,6 +110,15 @@ pub struct SessionConfig {
     /// (README.md) 0.5 m and 1.0 m finish as many rooms cleanly as never forgetting (10 of
     /// 20), with one unfinished room fewer but two collision events more.
     pub clear_beyond_m: Option<f64>,
+    /// With [`SessionConfig::clear_beyond_m`]: an obstacle cell seen occupied at least once
+    /// from within this range of the camera is kept when the far obstacles are forgotten,
+    /// metres (`None`: every far obstacle is forgotten). An obstacle seen only from afar, where
+    /// one image row spans centimetres to tens of centimetres, may be a phantom (a glossy
+    /// floor's reflections, a boundary row a few pixels off); one seen from near is not
+    /// forgotten because the car has since driven away from it. Off by default: on the
+    /// tuning rooms 6–25 (README.md) 0.5 m with 1.5 m finishes 14 of 20 rooms cleanly
+    /// against 13, with 13 collision events against 10, and ties on the 45 other rooms.
+    pub clear_keep_seen_within_m: Option<f64>,
     /// Overhangs seen by motion parallax ([`groundnav_depth::parallax`]): where a column's
     /// floor boundary, compared with an earlier frame's at least [`PARALLAX_BASELINE_M`]
     /// away, has a height factor `k = h / (h − g)` of at least this (a point `g` above the
@@ -154,6 +164,7 @@ impl Default for SessionConfig {
             },
             reverse_periods: 4,
             clear_beyond_m: None,
+            clear_keep_seen_within_m: None,
             overhang_min_factor: None,
             remember_contacts: true,
             partial_plans: false,
@@ -242,6 +253,9 @@ pub struct Session {
     reversing_left: u32,
     /// Times far obstacles were forgotten ([`SessionConfig::clear_beyond_m`]).
     map_clears: u64,
+    /// Map cells seen occupied from within [`SessionConfig::clear_keep_seen_within_m`],
+    /// row-major (all false when that is `None`).
+    seen_near: Vec<bool>,
     /// The last frames' floor boundaries ([`SessionConfig::overhang_min_factor`]).
     traces: VecDeque<BoundaryTrace>,
     /// Boundary columns mapped nearer as overhangs.
@@ -384,6 +398,7 @@ impl Session {
             seen: BTreeSet::new(),
             reversing_left: 0,
             map_clears: 0,
+            seen_near: vec![false; width * height],
             traces: VecDeque::new(),
             overhang_columns: 0,
             contacts: vec![false; width * height],
@@ -482,6 +497,7 @@ impl Session {
             self.correct_overhangs(&mut columns, &pose2, &camera, min_factor);
         }
         let obs = observe_frame(&camera, &self.mount, &mask, &columns, &self.map_opts);
+        self.note_seen_near(&obs, &pose2);
         self.map.integrate(&obs, &pose2);
         self.map.integrate(&self.footprint, &pose2);
         let world = match self.world(pose, false) {
@@ -506,9 +522,10 @@ impl Session {
             // Still none: forget the obstacles mapped far from the car (phantoms of a boundary
             // seen from afar may close the room off) and plan again, margin first.
             let t = Instant::now();
+            let seen_near = &self.seen_near;
             let reset = self
                 .map
-                .forget_occupied_beyond([pose.x_m, pose.y_m], radius);
+                .forget_occupied_beyond_except([pose.x_m, pose.y_m], radius, |i| seen_near[i]);
             map_ms += ms(t);
             if reset > 0 {
                 tracing::info!(
@@ -538,6 +555,23 @@ impl Session {
         answer.contact_cells_added = self.contact_cells - contacts_before;
         answer.partial_plan = self.partial_plans > partial_before;
         answer
+    }
+
+    /// Marks the cells of `obs` (seen from `pose`) seen occupied from within
+    /// [`SessionConfig::clear_keep_seen_within_m`] of the camera.
+    fn note_seen_near(&mut self, obs: &FrameObservation, pose: &Pose2) {
+        let (Some(_), Some(range)) = (
+            self.config.clear_beyond_m,
+            self.config.clear_keep_seen_within_m,
+        ) else {
+            return;
+        };
+        for p in obs.occupied.iter().filter(|p| p.range_m() <= range) {
+            let [x, y] = pose.to_world(p.forward_m, p.left_m);
+            if let Some(i) = self.map.index_at(x, y) {
+                self.seen_near[i] = true;
+            }
+        }
     }
 
     /// Decides again on the current map (after a `NoPath` answer `first`), `tight` as in
@@ -1447,6 +1481,41 @@ mod tests {
             (a.reason, a.map_cleared, s.map_clears()),
             (Reason::NoPath, false, 0)
         );
+    }
+
+    #[test]
+    fn far_obstacles_seen_from_near_are_kept_when_the_far_ones_are_forgotten() {
+        // One frame facing +x from (1.0, 1.5) maps an obstacle `edge` metres ahead; then the
+        // walls around g1 are mapped (never seen from near) and the car, 1.6 m and more
+        // from both, finds no plan.
+        let run = |keep_within_m: Option<f64>| {
+            let mut s = session_with(SessionConfig {
+                clear_beyond_m: Some(1.0),
+                clear_keep_seen_within_m: keep_within_m,
+                partial_plans: false,
+                ..SessionConfig::default()
+            });
+            let k = *s.camera();
+            let edge = s.mount.pixel_to_floor(&k, k.cx, 199.5).unwrap()[0];
+            let a = s.step(&pose(1.0, 1.5, 0.0), &mask_from_row(&k, 200), &k);
+            assert_eq!(a.reason, Reason::Replanned, "{a:?}");
+            map_walls_around_g1(&mut s, [1.0, 0.9]);
+            let blind = mask_from_row(&k, k.height as usize);
+            let a = s.step(&pose(0.4, 0.4, std::f64::consts::PI), &blind, &k);
+            assert_eq!(
+                (a.reason, a.map_cleared),
+                (Reason::Replanned, true),
+                "{a:?}"
+            );
+            let seen = s.log_odds_at(1.0 + edge, 1.5).unwrap();
+            (edge, seen, s.log_odds_at(2.85, 0.5).unwrap())
+        };
+        let (edge, forgotten, wall) = run(None);
+        assert!(edge > 0.5 && edge < 1.5, "edge at {edge} m");
+        assert_eq!((forgotten, wall), (0.0, 0.0));
+        // Seen from `edge` metres: kept when that is within the range, forgotten when not.
+        assert_eq!(run(Some(edge + 0.05)), (edge, 0.85, 0.0));
+        assert_eq!(run(Some(edge - 0.05)), (edge, 0.0, 0.0));
     }
 
     #[test]
