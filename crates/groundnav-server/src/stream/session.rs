@@ -107,8 +107,9 @@ pub struct SessionConfig {
     /// When no plan exists even on the collision layer, the obstacles mapped farther than
     /// this from the car are forgotten and the session plans again, metres (`None`: never;
     /// [`LogOddsMap::forget_occupied_beyond`]). Off by default: on the tuning rooms 6–25
-    /// (README.md) 0.5 m and 1.0 m finish as many rooms cleanly as never forgetting (10 of
-    /// 20), with one unfinished room fewer but two collision events more.
+    /// (README.md) 0.5 m and 1.0 m finished as many rooms cleanly as never forgetting (10 of
+    /// 20 then), with one unfinished room fewer but two collision events more; with contacts
+    /// remembered, 0.5 m ties the default on all three counts (13 of 20 clean).
     pub clear_beyond_m: Option<f64>,
     /// With [`SessionConfig::clear_beyond_m`]: an obstacle cell seen occupied at least once
     /// from within this range of the camera is kept when the far obstacles are forgotten,
@@ -117,7 +118,8 @@ pub struct SessionConfig {
     /// floor's reflections, a boundary row a few pixels off); one seen from near is not
     /// forgotten because the car has since driven away from it. Off by default: on the
     /// tuning rooms 6–25 (README.md) 0.5 m with 1.5 m finishes 14 of 20 rooms cleanly
-    /// against 13, with 13 collision events against 10, and ties on the 45 other rooms.
+    /// against 13, with 13 collision events against 10, and as many clean rooms on the
+    /// 45 others (14 of 45).
     pub clear_keep_seen_within_m: Option<f64>,
     /// Overhangs seen by motion parallax ([`groundnav_depth::parallax`]): where a column's
     /// floor boundary, compared with an earlier frame's at least [`PARALLAX_BASELINE_M`]
