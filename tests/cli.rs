@@ -408,14 +408,11 @@ const MAP_CLEARING_COMMANDS: [&[&str]; 2] = [
 fn a_bad_map_clearing_distance_is_refused_before_any_work() {
     for bad in ["-1", "nan", "inf"] {
         let flag = format!("--map-clear-beyond-m={bad}");
-        let (code, err) = failure(groundnav().args(["sim", "drive", "--room", "1", &flag]));
-        assert_eq!(code, Some(2), "{bad}: {err}");
-        assert!(err.contains("--map-clear-beyond-m must be"), "{bad}: {err}");
-        let (code, err) = failure(groundnav().args(["serve", "--bind", "127.0.0.1:0", &flag]));
-        assert_eq!(code, Some(2), "{bad}: {err}");
-        assert!(err.contains("--map-clear-beyond-m must be"), "{bad}: {err}");
         let keep = format!("--map-clear-keep-seen-within-m={bad}");
         for cmd in MAP_CLEARING_COMMANDS {
+            let (code, err) = failure(groundnav().args(cmd).arg(&flag));
+            assert_eq!(code, Some(2), "{bad}: {err}");
+            assert!(err.contains("--map-clear-beyond-m must be"), "{bad}: {err}");
             let (code, err) = failure(
                 groundnav()
                     .args(cmd)

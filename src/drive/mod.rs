@@ -59,7 +59,7 @@ pub struct DriveConfig {
     /// Not used with `server`.
     pub map_clear_beyond_m: Option<f64>,
     /// `ServerConfig::map_clear_keep_seen_within_m` of the server started in this process,
-    /// metres.
+    /// metres. Not used with `server`.
     pub map_clear_keep_seen_within_m: Option<f64>,
     /// `ServerConfig::overhang_min_factor` of the server started in this process.
     pub overhang_min_factor: Option<f64>,
