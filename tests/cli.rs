@@ -398,6 +398,40 @@ fn a_bad_overhang_factor_is_refused_before_any_work() {
     }
 }
 
+/// The first line `groundnav serve` logs, with `GROUNDNAV_ONE_CORE_PER_JOB` set to `one_core`
+/// (unset when `None`); the server is killed once it has logged it.
+fn serve_startup_line(one_core: Option<&str>) -> String {
+    use std::io::BufRead;
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_groundnav"));
+    cmd.args(["serve", "--bind", "127.0.0.1:0"])
+        .env_remove("GROUNDNAV_ONE_CORE_PER_JOB")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null());
+    if let Some(v) = one_core {
+        cmd.env("GROUNDNAV_ONE_CORE_PER_JOB", v);
+    }
+    let mut child = cmd.spawn().unwrap();
+    let mut line = String::new();
+    std::io::BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    line
+}
+
+#[test]
+fn serve_runs_lone_jobs_on_one_core_when_told_by_its_environment() {
+    let spread = serve_startup_line(None);
+    assert!(spread.contains("lone_jobs=Spread"), "{spread}");
+    // Piped, the log has no colour codes.
+    assert!(!spread.contains('\u{1b}'), "{spread}");
+    let one = serve_startup_line(Some("true"));
+    assert!(one.contains("lone_jobs=OneCore"), "{one}");
+    let off = serve_startup_line(Some("false"));
+    assert!(off.contains("lone_jobs=Spread"), "{off}");
+}
+
 /// The commands that take the map-clearing flags, up to the flags.
 const MAP_CLEARING_COMMANDS: [&[&str]; 2] = [
     &["sim", "drive", "--room", "1"],

@@ -2,7 +2,9 @@
 
 use anyhow::Context;
 use clap::Args;
+use groundnav_server::pool::LoneJobs;
 use groundnav_server::{AppState, ModelSource, ModelStore, ServerConfig};
+use std::io::IsTerminal;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -21,6 +23,11 @@ pub struct ServeArgs {
     /// CPU jobs that may wait before requests are shed with 503.
     #[arg(long, env = "GROUNDNAV_QUEUE", default_value_t = 2)]
     pub queue: usize,
+    /// Run every CPU job on one core, even when no other runs (by default a lone job spreads
+    /// its stages over every core: faster alone, the same throughput under load; BENCHMARKS.md
+    /// has both).
+    #[arg(long, env = "GROUNDNAV_ONE_CORE_PER_JOB")]
+    pub one_core_per_job: bool,
     /// Largest request body, bytes.
     #[arg(long, env = "GROUNDNAV_MAX_BODY_BYTES", default_value_t = 8 * 1024 * 1024)]
     pub max_body_bytes: usize,
@@ -76,7 +83,11 @@ pub struct ServeArgs {
 
 /// Runs the server until Ctrl-C or SIGTERM, then drains.
 pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
-    let _ = tracing_subscriber::fmt().with_target(false).try_init();
+    // Colour codes only on a terminal: a container's or a service manager's log stays plain.
+    let _ = tracing_subscriber::fmt()
+        .with_target(false)
+        .with_ansi(std::io::stdout().is_terminal())
+        .try_init();
     let models = args.models.clone();
     anyhow::ensure!(
         (16..=16384).contains(&args.max_image_side),
@@ -85,6 +96,11 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
     let mut config = ServerConfig {
         bind: args.bind,
         queue: args.queue,
+        lone_jobs: if args.one_core_per_job {
+            LoneJobs::OneCore
+        } else {
+            LoneJobs::Spread
+        },
         max_body_bytes: args.max_body_bytes,
         token: args.token.filter(|t| !t.is_empty()),
         cors_origins: args.cors_origins,
@@ -124,6 +140,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
             addr = %local,
             workers = config.workers,
             queue = config.queue,
+            lone_jobs = ?config.lone_jobs,
             token = config.token.is_some(),
             "groundnav serving"
         );

@@ -1,6 +1,7 @@
 //! Server configuration: every limit has a default and can be set by flag or environment
 //! (the CLI maps `GROUNDNAV_*` variables onto these fields).
 
+use crate::pool::LoneJobs;
 use groundnav_core::image_io::DecodeLimits;
 use std::net::SocketAddr;
 use std::time::Duration;
@@ -14,6 +15,9 @@ pub struct ServerConfig {
     pub workers: usize,
     /// CPU jobs that may wait for a worker before requests are shed with 503.
     pub queue: usize,
+    /// Where a job that starts while no other runs does its parallel stages (every core by
+    /// default).
+    pub lone_jobs: LoneJobs,
     /// Largest request body, bytes.
     pub max_body_bytes: usize,
     /// Time after which a request is answered with 503 `timeout`.
@@ -51,6 +55,7 @@ impl Default for ServerConfig {
                 .map(|n| n.get())
                 .unwrap_or(2),
             queue: 2,
+            lone_jobs: LoneJobs::Spread,
             max_body_bytes: 8 * 1024 * 1024,
             request_timeout: Duration::from_secs(10),
             token: None,

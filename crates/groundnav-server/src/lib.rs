@@ -48,7 +48,7 @@ pub struct AppState {
 impl AppState {
     /// State for a configuration and the loaded models.
     pub fn new(config: ServerConfig, models: ModelStore) -> Self {
-        let pool = CpuPool::new(config.workers, config.queue);
+        let pool = CpuPool::with_lone_jobs(config.workers, config.queue, config.lone_jobs);
         Self {
             config: Arc::new(config),
             metrics: Arc::new(Metrics::default()),

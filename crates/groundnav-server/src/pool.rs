@@ -8,16 +8,29 @@
 //! finished, even when the request that asked for it timed out or went away, so no more than
 //! `workers` jobs ever run.
 //!
-//! A job that starts while no other runs is moved onto rayon's global pool, and the pipeline's
-//! parallel stages spread over every core: the lowest latency for a lone car. A job that starts while others run
-//! keeps its stages on one thread of its own (a one-thread rayon pool per blocking thread): the
-//! cores are already busy, and splitting would only add overhead and make the jobs wait on each
-//! other's pieces.
+//! By default ([`LoneJobs::Spread`]) a job that starts while no other runs is moved onto rayon's
+//! global pool, and the pipeline's parallel stages spread over every core: the lowest latency for
+//! a lone car. A job that starts while others run keeps its stages on one thread of its own (a
+//! one-thread rayon pool per blocking thread): the cores are already busy, and splitting would
+//! only add overhead and make the jobs wait on each other's pieces. With [`LoneJobs::OneCore`]
+//! every job keeps to its own thread, alone or not: a lone job is slower, but its latency is the
+//! same at every load and the throughput grows with the jobs in flight up to `workers`
+//! (BENCHMARKS.md has both, measured).
 
 use crate::error::ApiError;
 use crate::metrics::Metrics;
 use std::sync::Arc;
 use tokio::sync::Semaphore;
+
+/// Where a job that starts while no other runs does its parallel stages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LoneJobs {
+    /// On rayon's global pool, over every core (the default: the lowest latency alone).
+    #[default]
+    Spread,
+    /// On one thread of its own, as when others run (the same latency at every load).
+    OneCore,
+}
 
 /// Execution and admission slots.
 #[derive(Debug, Clone)]
@@ -26,6 +39,7 @@ pub struct CpuPool {
     admit: Arc<Semaphore>,
     workers: usize,
     queue: usize,
+    lone_jobs: LoneJobs,
 }
 
 thread_local! {
@@ -39,15 +53,28 @@ thread_local! {
 }
 
 impl CpuPool {
-    /// A pool running `workers` jobs at once with up to `queue` more waiting.
+    /// A pool running `workers` jobs at once with up to `queue` more waiting, lone jobs
+    /// spreading over every core.
     pub fn new(workers: usize, queue: usize) -> Self {
+        Self::with_lone_jobs(workers, queue, LoneJobs::Spread)
+    }
+
+    /// A pool running `workers` jobs at once with up to `queue` more waiting, lone jobs placed
+    /// as `lone_jobs` says.
+    pub fn with_lone_jobs(workers: usize, queue: usize, lone_jobs: LoneJobs) -> Self {
         let workers = workers.max(1);
         Self {
             execute: Arc::new(Semaphore::new(workers)),
             admit: Arc::new(Semaphore::new(workers + queue)),
             workers,
             queue,
+            lone_jobs,
         }
+    }
+
+    /// Where lone jobs run.
+    pub fn lone_jobs(&self) -> LoneJobs {
+        self.lone_jobs
     }
 
     /// Jobs that may run at once.
@@ -79,11 +106,12 @@ impl CpuPool {
             .await
             .map_err(|_| ApiError::internal("the worker pool is closed"))?;
         let (execute, workers) = (self.execute.clone(), self.workers);
+        let spread = self.lone_jobs == LoneJobs::Spread;
         tokio::task::spawn_blocking(move || {
             // Held until the job ends or unwinds.
             let _slots = (slot, admitted);
             // Only this job holds an execution slot: it runs alone.
-            if execute.available_permits() + 1 >= workers {
+            if spread && execute.available_permits() + 1 >= workers {
                 // On one of the global pool's own threads, so that the stages' parallel pieces
                 // are shared out by work stealing rather than injected from outside one by one.
                 rayon::scope(|_| job())
@@ -238,5 +266,22 @@ mod tests {
         assert_eq!(pool.run(&metrics, threads).await.unwrap(), (1, true));
         release_tx.send(()).unwrap();
         assert_eq!(first.await.unwrap().unwrap(), (global, true));
+    }
+
+    /// With `OneCore` a lone job gets a pool of one thread too (on a machine with more than
+    /// one core the global pool has more, so the test tells the two apart there).
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn with_one_core_a_lone_job_keeps_to_one_thread() {
+        let pool = CpuPool::with_lone_jobs(2, 0, LoneJobs::OneCore);
+        assert_eq!(pool.lone_jobs(), LoneJobs::OneCore);
+        let metrics = Metrics::default();
+        let threads = || {
+            (
+                rayon::current_num_threads(),
+                rayon::current_thread_index().is_some(),
+            )
+        };
+        assert_eq!(pool.run(&metrics, threads).await.unwrap(), (1, true));
+        assert_eq!(CpuPool::new(2, 0).lone_jobs(), LoneJobs::Spread);
     }
 }
