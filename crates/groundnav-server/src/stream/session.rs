@@ -256,7 +256,7 @@ pub struct Session {
     /// Times far obstacles were forgotten ([`SessionConfig::clear_beyond_m`]).
     map_clears: u64,
     /// Map cells seen occupied from within [`SessionConfig::clear_keep_seen_within_m`],
-    /// row-major (all false when that is `None`).
+    /// row-major (empty unless both it and [`SessionConfig::clear_beyond_m`] are set).
     seen_near: Vec<bool>,
     /// The last frames' floor boundaries ([`SessionConfig::overhang_min_factor`]).
     traces: VecDeque<BoundaryTrace>,
@@ -371,6 +371,13 @@ impl Session {
                 }
             }
         }
+        // Only kept when the far obstacles may be forgotten with the near ones kept.
+        let seen_near =
+            if config.clear_beyond_m.is_some() && config.clear_keep_seen_within_m.is_some() {
+                vec![false; width * height]
+            } else {
+                Vec::new()
+            };
         Ok(Self {
             camera: setup.camera,
             mount: setup.mount,
@@ -400,7 +407,7 @@ impl Session {
             seen: BTreeSet::new(),
             reversing_left: 0,
             map_clears: 0,
-            seen_near: vec![false; width * height],
+            seen_near,
             traces: VecDeque::new(),
             overhang_columns: 0,
             contacts: vec![false; width * height],
@@ -527,7 +534,9 @@ impl Session {
             let seen_near = &self.seen_near;
             let reset = self
                 .map
-                .forget_occupied_beyond_except([pose.x_m, pose.y_m], radius, |i| seen_near[i]);
+                .forget_occupied_beyond_except([pose.x_m, pose.y_m], radius, |i| {
+                    seen_near.get(i).copied().unwrap_or(false)
+                });
             map_ms += ms(t);
             if reset > 0 {
                 tracing::info!(
