@@ -55,7 +55,7 @@ impl Default for ServerConfig {
                 .map(|n| n.get())
                 .unwrap_or(2),
             queue: 2,
-            lone_jobs: LoneJobs::Spread,
+            lone_jobs: LoneJobs::default(),
             max_body_bytes: 8 * 1024 * 1024,
             request_timeout: Duration::from_secs(10),
             token: None,

@@ -56,7 +56,7 @@ impl CpuPool {
     /// A pool running `workers` jobs at once with up to `queue` more waiting, lone jobs
     /// spreading over every core.
     pub fn new(workers: usize, queue: usize) -> Self {
-        Self::with_lone_jobs(workers, queue, LoneJobs::Spread)
+        Self::with_lone_jobs(workers, queue, LoneJobs::default())
     }
 
     /// A pool running `workers` jobs at once with up to `queue` more waiting, lone jobs placed

@@ -570,13 +570,14 @@ impl Session {
 
     /// Marks the cells of `obs` (seen from `pose`) seen occupied from within
     /// [`SessionConfig::clear_keep_seen_within_m`] of the camera.
+    /// Nothing is marked when the cells are not kept (`seen_near` empty).
     fn note_seen_near(&mut self, obs: &FrameObservation, pose: &Pose2) {
-        let (Some(_), Some(range)) = (
-            self.config.clear_beyond_m,
-            self.config.clear_keep_seen_within_m,
-        ) else {
+        let Some(range) = self.config.clear_keep_seen_within_m else {
             return;
         };
+        if self.seen_near.is_empty() {
+            return;
+        }
         for p in obs.occupied.iter().filter(|p| p.range_m() <= range) {
             let [x, y] = pose.to_world(p.forward_m, p.left_m);
             if let Some(i) = self.map.index_at(x, y) {
