@@ -468,6 +468,11 @@ components:
             cy: {type: number}
             height_m: {type: number}
             pitch_rad: {type: number}
+            max_pan_rad:
+              type: [number, "null"]
+              minimum: 0
+              maximum: 1.5
+              description: "How far a pan servo turns the camera either way, radians. Absent: a fixed camera; when set, every command carries camera_pan_rad."
         mission:
           type: object
           required: [formula, regions, area]
@@ -491,6 +496,9 @@ components:
         seq: {type: integer, minimum: 0}
         pose: {$ref: "#/components/schemas/Pose"}
         captured_ms: {type: [integer, "null"]}
+        camera_pan_rad:
+          type: [number, "null"]
+          description: "Where the camera pointed, radians from the car's heading, positive to the left; within the hello's camera.max_pan_rad (0 without one), else error bad_frame. Absent: straight ahead."
     StreamCommand:
       type: object
       required: [type, seq, steering_rad, speed_m_s, stop, reason, goals_reached, plan_version, frames_dropped, server_ms]
@@ -507,6 +515,9 @@ components:
         frames_dropped: {type: integer}
         server_ms: {type: number}
         captured_ms: {type: [integer, "null"]}
+        camera_pan_rad:
+          type: [number, "null"]
+          description: "Where to point the camera, radians from the car's heading, positive to the left (the plan about 0.6 m ahead while driving forwards, 0 otherwise). Only when the hello declared camera.max_pan_rad."
         map:
           type: [object, "null"]
           description: The session's fused map (every few frames and on stop), as an occupancy grid.

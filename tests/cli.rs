@@ -380,6 +380,16 @@ fn depth_of_a_validation_pair_with_and_without_the_prior_check() {
 }
 
 #[test]
+fn a_pan_servo_beyond_its_range_is_refused_before_any_work() {
+    for bad in ["86", "-1", "nan"] {
+        let flag = format!("--camera-max-pan-deg={bad}");
+        let (code, err) = failure(groundnav().args(["sim", "drive", "--room", "1", &flag]));
+        assert_eq!(code, Some(2), "{bad}: {err}");
+        assert!(err.contains("--camera-max-pan-deg must be"), "{bad}: {err}");
+    }
+}
+
+#[test]
 fn a_bad_overhang_factor_is_refused_before_any_work() {
     for bad in ["1", "0.5", "-2", "nan", "inf"] {
         let flag = format!("--overhang-min-factor={bad}");

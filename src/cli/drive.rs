@@ -63,6 +63,16 @@ pub struct DriveSettings {
     /// car stops, `no_path`).
     #[arg(long, conflicts_with = "server")]
     pub partial_plans: bool,
+    /// The server started in this process makes a car that must back off steer towards its
+    /// plan's aim, a three-point turn (`serve --back-off-toward-plan`; default: the back-off
+    /// ends farthest from obstacles).
+    #[arg(long, conflicts_with = "server")]
+    pub back_off_toward_plan: bool,
+    /// The simulated car's camera sits on a pan servo that turns this far either way,
+    /// degrees (0..=85; the hello declares it, and the server points the camera along its
+    /// plan). Default 0: a fixed camera looking straight ahead.
+    #[arg(long, default_value_t = 0.0)]
+    pub camera_max_pan_deg: f64,
     /// Bearer token for --server.
     #[arg(long, env = "GROUNDNAV_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
@@ -92,6 +102,10 @@ impl DriveSettings {
             "--speed must be in (0, 0.4] m/s"
         );
         anyhow::ensure!(self.deadline_ms >= 1, "--deadline-ms must be at least 1");
+        anyhow::ensure!(
+            self.camera_max_pan_deg.is_finite() && (0.0..=85.0).contains(&self.camera_max_pan_deg),
+            "--camera-max-pan-deg must be in 0..=85"
+        );
         anyhow::ensure!(self.max_frames >= 1, "--max-frames must be at least 1");
         let mut cfg = DriveConfig::new(room);
         cfg.formula = self.mission.clone();
@@ -102,10 +116,12 @@ impl DriveSettings {
         cfg.overhang_min_factor = super::overhang_factor(self.overhang_min_factor)?;
         cfg.remember_contacts = !self.no_contact_memory;
         cfg.partial_plans = self.partial_plans;
+        cfg.back_off_toward_aim = self.back_off_toward_plan;
         cfg.token = self.token.clone().filter(|t| !t.is_empty());
         cfg.max_frames = self.max_frames;
         cfg.dt_s = 1.0 / self.fps;
         cfg.car.speed_m_s = self.speed;
+        cfg.car.camera_max_pan_rad = self.camera_max_pan_deg.to_radians();
         cfg.deadline = Duration::from_millis(self.deadline_ms);
         Ok(cfg)
     }

@@ -79,6 +79,11 @@ pub struct ServeArgs {
     /// stops (`no_path`; README.md has why).
     #[arg(long, env = "GROUNDNAV_PARTIAL_PLANS")]
     pub partial_plans: bool,
+    /// A stream session's car that must back off steers so that its heading turns towards
+    /// where its plan aimed (a three-point turn); by default it backs off along the motion
+    /// that ends farthest from obstacles (README.md has why).
+    #[arg(long, env = "GROUNDNAV_BACK_OFF_TOWARD_PLAN")]
+    pub back_off_toward_plan: bool,
 }
 
 /// Runs the server until Ctrl-C or SIGTERM, then drains.
@@ -127,6 +132,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
     config.overhang_min_factor = super::overhang_factor(args.overhang_min_factor)?;
     config.remember_contacts = !args.no_contact_memory;
     config.partial_plans = args.partial_plans;
+    config.back_off_toward_aim = args.back_off_toward_plan;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

@@ -24,6 +24,12 @@ pub struct CarParams {
     pub camera_height_m: f64,
     /// Camera downward pitch, radians.
     pub camera_pitch_rad: f64,
+    /// How far the camera's pan servo turns either way, radians (0: a fixed camera, the
+    /// default; the hello then declares no pan servo).
+    pub camera_max_pan_rad: f64,
+    /// How fast the pan servo turns, radians per second (an SG90 hobby servo's 0.1 s per 60°
+    /// unloaded is about 10; half of that by default).
+    pub camera_pan_rate_rad_s: f64,
     /// Standard deviation of the relative speed error, per step (0.05 = 5 %).
     pub speed_noise: f64,
     /// Standard deviation of the steering error, radians, per step.
@@ -46,6 +52,8 @@ impl Default for CarParams {
             radius_m: 0.1,
             camera_height_m: 0.10,
             camera_pitch_rad: 10f64.to_radians(),
+            camera_max_pan_rad: 0.0,
+            camera_pan_rate_rad_s: 5.0,
             speed_noise: 0.05,
             steer_noise_rad: 0.02,
             steer_trim_rad: 0.01,
@@ -81,6 +89,9 @@ pub struct SimCar {
     pub truth: Pose,
     /// Odometry pose (same frame, starts equal to the truth).
     pub odometry: Pose,
+    /// The camera's pan from the car's heading, radians, positive to the left (0 straight
+    /// ahead; always 0 for a fixed camera).
+    pub camera_pan_rad: f64,
     trim_rad: f64,
     noise: SeededNoise,
 }
@@ -102,6 +113,7 @@ impl SimCar {
             params,
             truth: pose,
             odometry: pose,
+            camera_pan_rad: 0.0,
             trim_rad,
             noise,
         }
@@ -113,6 +125,20 @@ impl SimCar {
             max_steer_rad: self.params.max_steer_rad,
             step_rad: 0.01,
         }
+    }
+
+    /// Turns the camera's pan servo towards `target_rad` (radians from the heading, positive
+    /// to the left) for `dt_s` seconds at [`CarParams::camera_pan_rate_rad_s`], within
+    /// `±`[`CarParams::camera_max_pan_rad`]. A non-finite target is ignored.
+    pub fn turn_camera(&mut self, target_rad: f64, dt_s: f64) {
+        let p = self.params;
+        if !target_rad.is_finite() {
+            return;
+        }
+        let target = target_rad.clamp(-p.camera_max_pan_rad, p.camera_max_pan_rad);
+        let reach = (p.camera_pan_rate_rad_s * dt_s).max(0.0);
+        let delta = (target - self.camera_pan_rad).clamp(-reach, reach);
+        self.camera_pan_rad += delta;
     }
 
     /// Drives `control` for `dt_s` seconds; `visit` sees the true pose after every sub-step
@@ -226,6 +252,31 @@ mod tests {
             |_| {},
         );
         assert_eq!(a.truth, b.truth);
+    }
+
+    #[test]
+    fn the_camera_pans_at_the_servo_rate_within_its_range() {
+        let params = CarParams {
+            camera_max_pan_rad: 1.0,
+            camera_pan_rate_rad_s: 4.0,
+            ..quiet()
+        };
+        let mut car = SimCar::new(params, [0.0, 0.0, 0.0], 1);
+        car.turn_camera(0.7, 0.1);
+        assert!(
+            (car.camera_pan_rad - 0.4).abs() < 1e-12,
+            "{}",
+            car.camera_pan_rad
+        );
+        car.turn_camera(0.7, 0.1);
+        assert!((car.camera_pan_rad - 0.7).abs() < 1e-12);
+        car.turn_camera(-3.0, 1.0);
+        assert_eq!(car.camera_pan_rad, -1.0, "clamped to the servo's range");
+        car.turn_camera(f64::NAN, 1.0);
+        assert_eq!(car.camera_pan_rad, -1.0);
+        let mut fixed = SimCar::new(quiet(), [0.0, 0.0, 0.0], 1);
+        fixed.turn_camera(0.5, 1.0);
+        assert_eq!(fixed.camera_pan_rad, 0.0, "a fixed camera never pans");
     }
 
     #[test]

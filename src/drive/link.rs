@@ -98,6 +98,9 @@ pub struct StepRecord {
     pub decided_by: String,
     /// Collision events so far.
     pub collisions: u64,
+    /// The camera's pan from the heading when the frame was rendered, radians (0 for a
+    /// fixed camera).
+    pub camera_pan_rad: f64,
 }
 
 /// A true pose at a simulation sub-step.
@@ -179,6 +182,8 @@ pub struct Record {
     /// The server said `done`.
     pub done: bool,
     current: Option<Control>,
+    /// The pan the session last asked the camera for, radians.
+    pan_target: f64,
     answer: Option<(Control, String)>,
     handed_out: Option<Instant>,
     frames: u64,
@@ -283,6 +288,11 @@ impl Actuator for SimActuator {
         });
         drop(r);
         self.shared.signal.notify_all();
+        Ok(())
+    }
+
+    fn point_camera(&mut self, pan_rad: f64) -> Result<(), ActuatorError> {
+        self.shared.lock().pan_target = pan_rad;
         Ok(())
     }
 
@@ -395,7 +405,7 @@ impl SimSource {
             pose: Pose2::new(
                 self.car.truth.x_m,
                 self.car.truth.y_m,
-                self.car.truth.heading_rad,
+                self.car.truth.heading_rad + self.car.camera_pan_rad,
             ),
             mount: CameraMount {
                 height_m: p.camera_height_m,
@@ -442,6 +452,7 @@ impl SimSource {
         self.car.step(control, dt, |pose| points.push(*pose));
         let n = points.len().max(1) as f64;
         let mut r = self.shared.lock();
+        self.car.turn_camera(r.pan_target, dt);
         for (i, pose) in points.iter().enumerate() {
             let t_s = t0 + dt * (i + 1) as f64 / n;
             r.path.push(PathPoint {
@@ -514,6 +525,7 @@ impl FrameSource for SimSource {
                 control,
                 decided_by,
                 collisions,
+                camera_pan_rad: self.car.camera_pan_rad,
             });
             r.answer = None;
             r.handed_out = Some(Instant::now());
@@ -529,6 +541,8 @@ impl FrameSource for SimSource {
                 yaw_rad: odo.heading_rad,
             },
             captured_ms: groundnav_car::source::unix_ms(),
+            camera_pan_rad: (self.car.params.camera_max_pan_rad > 0.0)
+                .then_some(self.car.camera_pan_rad),
         }))
     }
 }

@@ -67,6 +67,8 @@ pub struct DriveConfig {
     pub remember_contacts: bool,
     /// `ServerConfig::partial_plans` of the server started in this process.
     pub partial_plans: bool,
+    /// `ServerConfig::back_off_toward_aim` of the server started in this process.
+    pub back_off_toward_aim: bool,
     /// The car.
     pub car: CarParams,
     /// Simulated seconds per frame.
@@ -106,6 +108,7 @@ impl DriveConfig {
             overhang_min_factor: None,
             remember_contacts: true,
             partial_plans: false,
+            back_off_toward_aim: false,
             car: CarParams::default(),
             dt_s: 0.25,
             max_frames: 600,
@@ -221,6 +224,7 @@ pub fn hello(cfg: &DriveConfig, world: &World, regions: &BTreeMap<String, Rect>)
             cy: k.cy,
             height_m: cfg.car.camera_height_m,
             pitch_rad: cfg.car.camera_pitch_rad,
+            max_pan_rad: (cfg.car.camera_max_pan_rad > 0.0).then_some(cfg.car.camera_max_pan_rad),
         },
         mission: MissionSpec {
             formula: cfg.formula.clone(),
@@ -278,6 +282,7 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
                 overhang_min_factor: cfg.overhang_min_factor,
                 remember_contacts: cfg.remember_contacts,
                 partial_plans: cfg.partial_plans,
+                back_off_toward_aim: cfg.back_off_toward_aim,
                 ..groundnav_server::ServerConfig::default()
             };
             Some(server::LocalServer::start_with(

@@ -108,7 +108,24 @@ fn open_source(cli: &Cli, hello: &groundnav_protocol::Hello) -> Result<Box<dyn F
     Ok(Box::new(s))
 }
 
-fn open_actuator(cli: &Cli) -> Result<Box<dyn Actuator>> {
+/// The hello's pan range made to agree with the car's pan servo (`servo_rad`, from the
+/// PCA9685 config): declared from the servo when the mission file gives none; refused when the
+/// mission file declares a pan the car has no servo for, or more than its servo turns.
+fn reconcile_pan(hello: &mut groundnav_protocol::Hello, servo_rad: Option<f64>) -> Result<()> {
+    match (hello.camera.max_pan_rad.filter(|&p| p > 0.0), servo_rad) {
+        (None, servo) => hello.camera.max_pan_rad = servo,
+        (Some(p), None) => bail!(
+            "the mission's camera.max_pan_rad is {p} but --config has no pan servo (pca9685.pan)"
+        ),
+        (Some(p), Some(s)) if p > s => bail!(
+            "the mission's camera.max_pan_rad {p} is more than the pan servo's max_pan_rad {s}"
+        ),
+        (Some(_), Some(_)) => {}
+    }
+    Ok(())
+}
+
+fn open_actuator(cli: &Cli, hello: &mut groundnav_protocol::Hello) -> Result<Box<dyn Actuator>> {
     if cli.actuator == "log" {
         return Ok(Box::new(LogActuator::new(Box::new(std::io::stdout()))));
     }
@@ -126,6 +143,7 @@ fn open_actuator(cli: &Cli) -> Result<Box<dyn Actuator>> {
             .as_ref()
             .context("--actuator pca9685 needs --config FILE (see car.example.json)")?;
         let cfg = Pca9685Config::load(path)?;
+        reconcile_pan(hello, cfg.pan.map(|p| p.max_pan_rad))?;
         #[cfg(feature = "pca9685")]
         {
             use groundnav_car::actuator::pca9685::{LinuxI2c, PiCarActuator};
@@ -150,7 +168,7 @@ fn open_actuator(cli: &Cli) -> Result<Box<dyn Actuator>> {
 async fn real_main(cli: Cli) -> Result<()> {
     let text = std::fs::read_to_string(&cli.mission)
         .with_context(|| format!("--mission {}", cli.mission.display()))?;
-    let hello = mission::hello_from_json(&text, cli.car_id.as_deref())
+    let mut hello = mission::hello_from_json(&text, cli.car_id.as_deref())
         .with_context(|| format!("--mission {}", cli.mission.display()))?;
     if !(cli.fps.is_finite() && cli.fps > 0.0 && cli.fps <= 1000.0) {
         bail!("--fps {}: expected a number in (0, 1000]", cli.fps);
@@ -163,8 +181,8 @@ async fn real_main(cli: Cli) -> Result<()> {
     config.backoff_max = Duration::from_millis(cli.max_backoff_ms);
     config.max_attempts = cli.max_attempts;
     config.ca_file = cli.ca_file.clone();
+    let actuator = open_actuator(&cli, &mut hello)?;
     let source = open_source(&cli, &hello)?;
-    let actuator = open_actuator(&cli)?;
     let shutdown = async {
         if tokio::signal::ctrl_c().await.is_err() {
             std::future::pending::<()>().await;

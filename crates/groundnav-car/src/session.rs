@@ -132,6 +132,9 @@ struct Driver {
     filter: SeqFilter,
     report: RunReport,
     next_seq: u64,
+    /// The pan the actuator was last told to point the camera at, radians (`None` until a
+    /// command carried one: a fixed camera, or none received yet).
+    camera_pan_rad: Option<f64>,
 }
 
 impl Driver {
@@ -154,6 +157,10 @@ impl Driver {
         }
         self.report.commands_applied += 1;
         self.actuator.observe(&c);
+        if let Some(pan) = c.camera_pan_rad.filter(|p| p.is_finite()) {
+            self.actuator.point_camera(pan)?;
+            self.camera_pan_rad = Some(pan);
+        }
         if c.stop {
             self.stop(StopReason::Server {
                 seq: c.seq,
@@ -335,6 +342,8 @@ async fn drive<S: Future<Output = ()>>(
                     seq: driver.next_seq,
                     pose: frame.pose,
                     captured_ms: Some(frame.captured_ms),
+                    // The source's own reading when it has one, else the pan last commanded.
+                    camera_pan_rad: frame.camera_pan_rad.or(driver.camera_pan_rad),
                 };
                 let bytes = encode_frame(&header, &frame.image);
                 let now = Instant::now();
@@ -401,6 +410,7 @@ where
         filter: SeqFilter::new(),
         report: RunReport::default(),
         next_seq: 1,
+        camera_pan_rad: None,
     };
     driver.stop(StopReason::Startup)?;
     let rng = config

@@ -3,7 +3,8 @@
 
 use futures_util::{SinkExt, StreamExt};
 use groundnav_car::{
-    ClientError, Frame, FrameSource, LogActuator, RunEnd, SessionConfig, SourceError, run,
+    ClientError, Frame, FrameSource, LogActuator, RunEnd, RunReport, SessionConfig, SourceError,
+    run,
 };
 use groundnav_protocol::{
     CameraSpec, ClientMessage, Command, FrameHeader, Hello, MissionSpec, PROTOCOL_VERSION, Pose,
@@ -56,6 +57,7 @@ impl FrameSource for CountingSource {
                 yaw_rad: 0.0,
             },
             captured_ms: self.n * 100,
+            camera_pan_rad: None,
         }))
     }
 }
@@ -99,6 +101,7 @@ fn hello() -> Hello {
             cy: 240.0,
             height_m: 0.1,
             pitch_rad: 0.1,
+            max_pan_rad: None,
         },
         mission: MissionSpec {
             formula: "<>g1".into(),
@@ -113,10 +116,15 @@ fn hello() -> Hello {
 /// A command answering frame `seq` (built from JSON, so optional fields the protocol may gain
 /// keep their defaults).
 fn command(seq: u64) -> ServerMessage {
+    command_panned(seq, None)
+}
+
+/// [`command`] with a camera pan, radians.
+fn command_panned(seq: u64, pan: Option<f64>) -> ServerMessage {
     let c: Command = serde_json::from_value(serde_json::json!({
         "seq": seq, "steering_rad": seq as f64 * 0.01, "speed_m_s": 0.3, "stop": false,
         "reason": "tracking", "goals_reached": [], "plan_version": 1, "frames_dropped": 0,
-        "server_ms": 1.0
+        "server_ms": 1.0, "camera_pan_rad": pan
     }))
     .unwrap();
     ServerMessage::Command(c)
@@ -139,6 +147,8 @@ enum Behaviour {
     Slow(u64),
     /// Answer every frame, then send the previous frame's command again (a stale one).
     ResendOld,
+    /// Answer every frame with a camera pan of `seq / 10` radians.
+    Pan,
 }
 
 #[derive(Default)]
@@ -275,7 +285,8 @@ async fn serve(
                     _ => 20,
                 };
                 tokio::time::sleep(Duration::from_millis(delay)).await;
-                let text = serde_json::to_string(&command(header.seq)).unwrap();
+                let pan = matches!(behaviour, Behaviour::Pan).then_some(header.seq as f64 / 10.0);
+                let text = serde_json::to_string(&command_panned(header.seq, pan)).unwrap();
                 if ws.send(Message::text(text)).await.is_err() {
                     return;
                 }
@@ -310,19 +321,26 @@ fn events<'a>(log: &'a [Value], event: &str) -> Vec<&'a Value> {
 
 // ---------------------------------------------------------------- tests
 
-#[tokio::test(flavor = "current_thread", start_paused = true)]
-async fn commands_are_applied_in_order_and_frames_carry_seq_and_pose() {
-    let server = FakeServer::start("127.0.0.1:0", Behaviour::Answer, u64::MAX).await;
+/// Runs a session against `server` with `frames` frames and the log actuator; the report and
+/// the log.
+async fn run_logged(server: &FakeServer, frames: u64) -> (RunReport, SharedLog) {
     let log = SharedLog::default();
     let report = run(
         config(server.url()),
         hello(),
-        CountingSource::finite(5),
+        CountingSource::finite(frames),
         Box::new(LogActuator::new(Box::new(log.clone()))),
         std::future::pending(),
     )
     .await
     .unwrap();
+    (report, log)
+}
+
+#[tokio::test(flavor = "current_thread", start_paused = true)]
+async fn commands_are_applied_in_order_and_frames_carry_seq_and_pose() {
+    let server = FakeServer::start("127.0.0.1:0", Behaviour::Answer, u64::MAX).await;
+    let (report, log) = run_logged(&server, 5).await;
     assert_eq!(report.end, Some(RunEnd::SourceEnded));
     assert_eq!(report.connections, 1);
     assert_eq!(report.frames_sent, 5);
@@ -367,6 +385,24 @@ async fn commands_are_applied_in_order_and_frames_carry_seq_and_pose() {
     for w in t.windows(2) {
         assert!((w[1] - w[0] - 100.0).abs() < 1.0, "{t:?}");
     }
+}
+
+#[tokio::test(flavor = "current_thread", start_paused = true)]
+async fn a_commanded_pan_points_the_camera_and_the_next_frames_carry_it() {
+    let server = FakeServer::start("127.0.0.1:0", Behaviour::Pan, u64::MAX).await;
+    let (_, log) = run_logged(&server, 4).await;
+    let seen = server.kill();
+    let seen = seen.lock().unwrap();
+    // The first frame goes before any command; each later one carries the pan of the
+    // command answering the frame before it (seq / 10 radians).
+    let pans: Vec<Option<f64>> = seen.frames.iter().map(|(h, _)| h.camera_pan_rad).collect();
+    assert_eq!(pans, [None, Some(0.1), Some(0.2), Some(0.3)]);
+    let log = log.lines();
+    let pointed: Vec<f64> = events(&log, "pan")
+        .iter()
+        .map(|l| l["pan_rad"].as_f64().unwrap())
+        .collect();
+    assert_eq!(pointed, [0.1, 0.2, 0.3, 0.4]);
 }
 
 #[tokio::test(flavor = "current_thread", start_paused = true)]

@@ -88,6 +88,46 @@ fn missing_flags_and_bad_inputs_fail_clearly() {
     assert_eq!(out.status.code(), Some(1));
     assert!(stderr(&out).contains("needs --config"), "{}", stderr(&out));
 
+    // A mission declaring more pan than the configured servo turns, or a pan servo the
+    // config does not have, is refused before anything moves.
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("car.example.json");
+    let panned = MISSION.replace(r#""pitch_rad":0.1"#, r#""pitch_rad":0.1,"max_pan_rad":1.2"#);
+    std::fs::write(d.path().join("panned.json"), panned).unwrap();
+    let mut with_pan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&example).unwrap()).unwrap();
+    with_pan["pca9685"]["pan"] = serde_json::json!({
+        "channel": 1, "centre_us": 1500, "left_us": 2100, "right_us": 900, "max_pan_rad": 1.0
+    });
+    std::fs::write(d.path().join("with-pan.json"), with_pan.to_string()).unwrap();
+    let out = invoke(
+        "panned.json",
+        "frames",
+        &["--actuator", "pca9685", "--config", "with-pan.json"],
+    );
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        stderr(&out).contains("more than the pan servo's max_pan_rad 1"),
+        "{}",
+        stderr(&out)
+    );
+    // The example config has no pan servo.
+    let out = invoke(
+        "panned.json",
+        "frames",
+        &[
+            "--actuator",
+            "pca9685",
+            "--config",
+            example.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        stderr(&out).contains("has no pan servo (pca9685.pan)"),
+        "{}",
+        stderr(&out)
+    );
+
     let out = base(&["--actuator", "servo"]);
     assert!(
         stderr(&out).contains("expected log, log:FILE or pca9685"),

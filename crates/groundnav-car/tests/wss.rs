@@ -35,6 +35,7 @@ impl FrameSource for Frames {
                 yaw_rad: 0.0,
             },
             captured_ms: 0,
+            camera_pan_rad: None,
         }))
     }
 }

@@ -7,11 +7,17 @@
 //!    frame) and the area to map.
 //! 2. The server answers [`ServerMessage::Ready`], or [`ServerMessage::Error`] and closes.
 //! 3. The client sends frames as binary messages ([`encode_frame`]): a small JSON
-//!    [`FrameHeader`] (sequence number, odometry pose) followed by a JPEG or PNG image.
+//!    [`FrameHeader`] (sequence number, odometry pose, and the camera's pan when it sits on a
+//!    pan servo) followed by a JPEG or PNG image.
 //! 4. The server answers each frame it processes with a [`ServerMessage::Command`] tagged with
 //!    that frame's `seq`. When frames arrive faster than it can process them it keeps only the
 //!    newest and drops the rest (counted in [`Command::frames_dropped`]), so a command is never
 //!    older than one processing time plus one frame.
+//!
+//! The protocol's additions since version 1 are optional fields with serde defaults, so a
+//! client or server without them still interoperates: a car whose hello declares
+//! [`CameraSpec::max_pan_rad`] gets [`Command::camera_pan_rad`] in every command and reports
+//! [`FrameHeader::camera_pan_rad`] in every frame; one that does not declares a fixed camera.
 //!
 //! Units: metres, radians, metres per second, milliseconds. Poses are `(x, y, yaw)` in a
 //! right-handed floor frame, yaw measured from +x towards +y.
@@ -61,6 +67,12 @@ pub struct CameraSpec {
     pub height_m: f64,
     /// Downward pitch of the optical axis, radians (0 = horizontal).
     pub pitch_rad: f64,
+    /// How far a pan servo can turn the camera either way, radians (0..=1.5). Absent (or 0):
+    /// the camera looks straight ahead, and the server sends no `camera_pan_rad`. When set,
+    /// every command says where to point the camera ([`Command::camera_pan_rad`]) and every
+    /// frame should say where it pointed ([`FrameHeader::camera_pan_rad`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_pan_rad: Option<f64>,
 }
 
 /// An axis-aligned rectangle of the floor, metres, in the odometry frame.
@@ -140,6 +152,11 @@ pub struct FrameHeader {
     /// Client clock when the frame was taken, milliseconds (echoed back, never interpreted).
     #[serde(default)]
     pub captured_ms: Option<u64>,
+    /// Where the camera pointed when the frame was taken: its pan from the car's heading,
+    /// radians, positive to the left (towards +yaw), within the hello's
+    /// [`CameraSpec::max_pan_rad`]. Absent: straight ahead.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_pan_rad: Option<f64>,
 }
 
 /// Why the server answered a frame as it did, sent as one snake_case word
@@ -226,6 +243,11 @@ pub struct Command {
     /// The frame header's `captured_ms`, echoed.
     #[serde(default)]
     pub captured_ms: Option<u64>,
+    /// Where to point the camera for the next frames: pan from the car's heading, radians,
+    /// positive to the left, within the hello's [`CameraSpec::max_pan_rad`]. Sent only when
+    /// the hello declared a pan servo.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_pan_rad: Option<f64>,
     /// The session's map as the server has fused it so far (added for `groundnav sim drive`,
     /// which compares it with the simulator's true map). Optional and additive: a server
     /// attaches it to every stop command and to one command in every [`MAP_SNAPSHOT_EVERY`]
@@ -353,6 +375,7 @@ mod tests {
                 yaw_rad: 0.75,
             },
             captured_ms: Some(1234),
+            camera_pan_rad: Some(-0.5),
         }
     }
 

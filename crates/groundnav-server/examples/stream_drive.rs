@@ -76,6 +76,7 @@ fn main() {
             cy: k.cy,
             height_m: cam.mount.height_m,
             pitch_rad: cam.mount.pitch_rad,
+            max_pan_rad: None,
         },
         mission: MissionSpec {
             formula: formula.clone(),

@@ -45,6 +45,9 @@ pub struct ServerConfig {
     /// Stream sessions with no plan for the whole mission plan for the part the map allows
     /// (the stream session's `partial_plans`; off by default).
     pub partial_plans: bool,
+    /// Stream sessions back off towards their plan's aim: a three-point turn instead of an arc
+    /// retraced (the stream session's `back_off_toward_aim`; off by default).
+    pub back_off_toward_aim: bool,
 }
 
 impl Default for ServerConfig {
@@ -66,6 +69,7 @@ impl Default for ServerConfig {
             overhang_min_factor: None,
             remember_contacts: true,
             partial_plans: false,
+            back_off_toward_aim: false,
         }
     }
 }

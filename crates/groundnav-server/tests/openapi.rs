@@ -386,7 +386,7 @@ async fn every_route_answers_as_the_spec_says() {
     let hello = serde_json::json!({
         "type": "hello", "protocol": 1, "car_id": "openapi",
         "camera": {"width": 640, "height": 480, "fx": 532.5694, "fy": 532.5694, "cx": 319.5, "cy": 239.5,
-                   "height_m": 0.1287, "pitch_rad": 0.119},
+                   "height_m": 0.1287, "pitch_rad": 0.119, "max_pan_rad": 0.8},
         "mission": {"formula": "<> g1", "regions": {"g1": {"min_x_m": 1.0, "min_y_m": 1.0, "max_x_m": 1.4, "max_y_m": 1.4}},
                     "area": {"min_x_m": 0.0, "min_y_m": 0.0, "max_x_m": 4.0, "max_y_m": 4.0}}
     });
@@ -413,6 +413,7 @@ async fn every_route_answers_as_the_spec_says() {
             yaw_rad: 0.0,
         },
         captured_ms: Some(7),
+        camera_pan_rad: Some(0.3),
     };
     assert!(
         v.errors(
@@ -435,6 +436,10 @@ async fn every_route_answers_as_the_spec_says() {
     };
     assert_eq!(command["type"], "command", "{command}");
     assert_eq!(command["seq"], 1);
+    let pan = command["camera_pan_rad"]
+        .as_f64()
+        .expect("a pan for a pan servo");
+    assert!(pan.abs() <= 0.8, "{command}");
     let e = v.errors(&schema("StreamServerMessage"), &command);
     assert!(e.is_empty(), "command: {e:#?}");
     let _ = ws.close(None).await;

@@ -8,7 +8,7 @@ use futures_util::{SinkExt, StreamExt};
 use groundnav_core::camera::{CameraPose, Intrinsics};
 use groundnav_protocol::{
     CameraSpec, ClientMessage, Command, FrameHeader, Hello, MissionSpec, PROTOCOL_VERSION, Pose,
-    Rect, ServerMessage, encode_frame,
+    Rect, ServerMessage, decode_frame, encode_frame,
 };
 use groundnav_server::ServerConfig;
 use groundnav_sim::{RenderOptions, Simulator};
@@ -100,6 +100,7 @@ fn hello(formula: &str) -> Hello {
             cy: s.k.cy,
             height_m: s.cam.mount.height_m,
             pitch_rad: s.cam.mount.pitch_rad,
+            max_pan_rad: None,
         },
         mission: MissionSpec {
             formula: formula.into(),
@@ -184,6 +185,7 @@ fn frame(seq: u64, which: usize) -> Vec<u8> {
             yaw_rad: p.yaw,
         },
         captured_ms: Some(1000 + seq),
+        camera_pan_rad: None,
     };
     encode_frame(&header, &s.jpegs[which])
 }
@@ -319,6 +321,7 @@ async fn bad_frames_are_answered_and_the_session_goes_on() {
             yaw_rad: 0.0,
         },
         captured_ms: None,
+        camera_pan_rad: None,
     };
     ws.send(Message::binary(encode_frame(&header, b"\xff\xd8garbage")))
         .await
@@ -337,9 +340,34 @@ async fn bad_frames_are_answered_and_the_session_goes_on() {
         }
         other => panic!("{other:?}"),
     }
-    // The session still answers a good frame.
-    ws.send(Message::binary(frame(6, 0))).await.unwrap();
-    assert_eq!(command(&mut ws).await.seq, 6);
+    // A camera pan either way from a car whose hello declared a fixed camera (JSON has no
+    // non-finite numbers: serde writes them as null, which reads as no pan).
+    for (seq, pan) in [(6, 0.2), (7, -0.3)] {
+        let header = FrameHeader {
+            camera_pan_rad: Some(pan),
+            ..decode_frame(&frame(seq, 0)).unwrap().0
+        };
+        let image = &scene().jpegs[0];
+        ws.send(Message::binary(encode_frame(&header, image)))
+            .await
+            .unwrap();
+        match next(&mut ws).await {
+            Some(ServerMessage::Error {
+                code,
+                seq: got,
+                message,
+            }) => {
+                assert_eq!((code.as_str(), got), ("bad_frame", Some(seq)));
+                assert!(message.contains("camera_pan_rad"), "{message}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+    // The session still answers a good frame, and a fixed camera gets no pan.
+    ws.send(Message::binary(frame(8, 0))).await.unwrap();
+    let c = command(&mut ws).await;
+    assert_eq!(c.seq, 8);
+    assert_eq!(c.camera_pan_rad, None);
     // An abrupt disconnect (no close) still brings the gauge back.
     drop(ws);
     wait_for_sessions(&server, 0.0).await;

@@ -9,12 +9,21 @@ use tokio::time::Instant;
 ///
 /// Lines look like
 /// `{"t_ms":1234.5,"unix_ms":1765600000000,"event":"apply","seq":3,"steering_rad":0.1,"speed_m_s":0.3,"reason":"tracking"}` and
-/// `{"t_ms":1540.0,"unix_ms":1765600000306,"event":"stop","reason":"watchdog","deadline_ms":300}`.
+/// `{"t_ms":1540.0,"unix_ms":1765600000306,"event":"stop","reason":"watchdog","deadline_ms":300}`;
+/// a pan-mounted camera's new direction is a line
+/// `{"t_ms":1234.4,"unix_ms":1765600000000,"event":"pan","pan_rad":0.4}` (only when it changes).
 /// `t_ms` is milliseconds since the logger was made, on tokio's clock (so tests on a paused
 /// clock read virtual time); `unix_ms` is the system clock.
 pub struct LogActuator {
     out: Box<dyn Write + Send>,
     start: Instant,
+    /// The pan last logged, radians.
+    pan_rad: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct Pan {
+    pan_rad: f64,
 }
 
 #[derive(Serialize)]
@@ -32,6 +41,7 @@ impl LogActuator {
         LogActuator {
             out,
             start: Instant::now(),
+            pan_rad: None,
         }
     }
 
@@ -58,6 +68,14 @@ impl Actuator for LogActuator {
 
     fn stop(&mut self, reason: &StopReason) -> Result<(), ActuatorError> {
         self.write("stop", reason)
+    }
+
+    fn point_camera(&mut self, pan_rad: f64) -> Result<(), ActuatorError> {
+        if self.pan_rad == Some(pan_rad) {
+            return Ok(());
+        }
+        self.pan_rad = Some(pan_rad);
+        self.write("pan", &Pan { pan_rad })
     }
 }
 
@@ -98,12 +116,15 @@ mod tests {
             why: Reason::Done,
         })
         .unwrap();
+        log.point_camera(0.5).unwrap();
+        log.point_camera(0.5).unwrap();
+        log.point_camera(-0.25).unwrap();
         let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
         let lines: Vec<serde_json::Value> = text
             .lines()
             .map(|l| serde_json::from_str(l).unwrap())
             .collect();
-        assert_eq!(lines.len(), 3);
+        assert_eq!(lines.len(), 5, "the repeated pan is not logged again");
         assert_eq!(lines[0]["event"], "apply");
         assert_eq!(lines[0]["seq"], 3);
         assert_eq!(lines[0]["steering_rad"], 0.25);
@@ -115,5 +136,8 @@ mod tests {
         assert_eq!(lines[1]["t_ms"], 300.0);
         assert_eq!(lines[2]["reason"], "server");
         assert_eq!(lines[2]["why"], "done");
+        assert_eq!(lines[3]["event"], "pan");
+        assert_eq!(lines[3]["pan_rad"], 0.5);
+        assert_eq!(lines[4]["pan_rad"], -0.25);
     }
 }

@@ -76,6 +76,13 @@ pub trait Actuator: Send {
     /// into a stop (goals reached, next goal, timings, an attached map). Does nothing by
     /// default; the simulated drive (`groundnav sim drive`) records from it.
     fn observe(&mut self, _command: &groundnav_protocol::Command) {}
+    /// Points a pan-mounted camera `pan_rad` from the car's heading (radians, positive to the
+    /// left), when a command carries a pan (the hello declared `camera.max_pan_rad`). Called
+    /// before the command is applied or turned into a stop. Does nothing by default (a fixed
+    /// camera).
+    fn point_camera(&mut self, _pan_rad: f64) -> Result<(), ActuatorError> {
+        Ok(())
+    }
 }
 
 impl<A: Actuator + ?Sized> Actuator for Box<A> {
@@ -87,5 +94,8 @@ impl<A: Actuator + ?Sized> Actuator for Box<A> {
     }
     fn observe(&mut self, command: &groundnav_protocol::Command) {
         (**self).observe(command)
+    }
+    fn point_camera(&mut self, pan_rad: f64) -> Result<(), ActuatorError> {
+        (**self).point_camera(pan_rad)
     }
 }

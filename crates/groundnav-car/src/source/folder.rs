@@ -127,6 +127,7 @@ impl FrameSource for FolderSource {
             image,
             pose: *pose,
             captured_ms: unix_ms(),
+            camera_pan_rad: None,
         }))
     }
 }

@@ -27,6 +27,10 @@ pub struct Frame {
     pub pose: Pose,
     /// Capture time on the client's clock, milliseconds (any epoch; echoed by the server).
     pub captured_ms: u64,
+    /// Where a pan-mounted camera pointed, radians from the car's heading (positive to the
+    /// left), when the source knows it (a simulator); `None`: the session sends the pan it
+    /// last commanded, if any.
+    pub camera_pan_rad: Option<f64>,
 }
 
 /// Why a source could not give a frame.

@@ -78,6 +78,7 @@ impl FrameSource for V4l2Source {
             image: buf[..used].to_vec(),
             pose: self.pose,
             captured_ms: unix_ms(),
+            camera_pan_rad: None,
         }))
     }
 }

@@ -70,6 +70,8 @@ pub struct Setup {
     pub camera: Intrinsics,
     /// Its mount.
     pub mount: CameraMount,
+    /// How far its pan servo turns it either way, radians (0: a fixed camera).
+    pub max_pan_rad: f64,
     /// The translated mission.
     pub mission: Mission,
     /// Named regions other than `obs`, metres.
@@ -157,6 +159,12 @@ pub fn validate(hello: &Hello, limits: &HelloLimits) -> Result<Setup, HelloError
         return Err(HelloError::bad(format!(
             "camera.pitch_rad: must be within -1.5..1.5 radians, got {}",
             c.pitch_rad
+        )));
+    }
+    let max_pan_rad = c.max_pan_rad.unwrap_or(0.0);
+    if !(max_pan_rad.is_finite() && (0.0..=1.5).contains(&max_pan_rad)) {
+        return Err(HelloError::bad(format!(
+            "camera.max_pan_rad: must be within 0..=1.5 radians, got {max_pan_rad}"
         )));
     }
     let mount = CameraMount {
@@ -281,6 +289,7 @@ pub fn validate(hello: &Hello, limits: &HelloLimits) -> Result<Setup, HelloError
     Ok(Setup {
         camera,
         mount,
+        max_pan_rad,
         mission,
         regions,
         known_obstacle,
@@ -324,6 +333,7 @@ pub(crate) mod tests {
                 cy: 239.5,
                 height_m: 0.1,
                 pitch_rad: 0.2,
+                max_pan_rad: None,
             },
             mission: MissionSpec {
                 formula: "[]<> s && <> g1 && <> g2 && <> g3 && [] !obs".into(),
@@ -348,6 +358,7 @@ pub(crate) mod tests {
         assert_eq!(s.regions.len(), 4);
         assert_eq!(s.vehicle, default_vehicle());
         assert!(s.known_obstacle.is_none());
+        assert_eq!(s.max_pan_rad, 0.0, "no pan servo declared: a fixed camera");
     }
 
     #[test]
@@ -376,6 +387,19 @@ pub(crate) mod tests {
         let mut h = hello();
         h.camera.pitch_rad = -1.2;
         assert_eq!(code(&h), "bad_hello", "a camera that never sees the floor");
+        for pan in [-0.1, 1.6, f64::NAN] {
+            let mut h = hello();
+            h.camera.max_pan_rad = Some(pan);
+            let e = validate(&h, &HelloLimits::default()).unwrap_err();
+            assert_eq!(e.code, "bad_hello");
+            assert!(e.message.contains("camera.max_pan_rad"), "{}", e.message);
+        }
+        let mut h = hello();
+        h.camera.max_pan_rad = Some(1.0);
+        assert_eq!(
+            validate(&h, &HelloLimits::default()).unwrap().max_pan_rad,
+            1.0
+        );
         let mut h = hello();
         h.mission
             .regions

@@ -14,8 +14,9 @@
 //! 3. Binary frames (`"GNF1"`, header length, JSON header `{seq, pose}`, JPEG or PNG) are read
 //!    as they come. A frame whose header cannot be read is answered with `error bad_frame`
 //!    (no `seq`: it is unknown); a `seq` not larger than the last accepted one with
-//!    `error stale_seq` (with `seq`); a non-finite pose with `error bad_frame` (with `seq`). In
-//!    every case the session goes on.
+//!    `error stale_seq` (with `seq`); a non-finite pose, or a `camera_pan_rad` that is not
+//!    finite or lies outside the hello's `camera.max_pan_rad` (0 when the hello declared no pan
+//!    servo), with `error bad_frame` (with `seq`). In every case the session goes on.
 //! 4. Accepted frames go into a one-frame slot ([`slot::FrameSlot`]): a frame still waiting
 //!    when a newer one arrives is dropped and counted (`frames_dropped` of the next command, and
 //!    `groundnav_stream_frames_dropped_total`). So a command answers the newest frame and is
@@ -41,6 +42,7 @@
 //! [`session`].
 
 pub mod hello;
+pub mod pan;
 pub mod session;
 pub mod slot;
 
@@ -70,6 +72,9 @@ const SHED_PATIENCE: Duration = Duration::from_millis(100);
 const SHED_RETRY: Duration = Duration::from_millis(20);
 /// A session logs its frame times at info level on the first frame and every this many.
 const LOG_EVERY: u64 = 50;
+/// How far a frame's `camera_pan_rad` may lie beyond the hello's range (rounding of a
+/// servo's reading), radians.
+const PAN_TOLERANCE_RAD: f64 = 1e-3;
 /// The fused map rides on the first answered frame, every stop, and every this many frames
 /// (the protocol's `MAP_SNAPSHOT_EVERY`).
 const MAP_EVERY: u64 = 10;
@@ -192,8 +197,10 @@ async fn connection(state: AppState, mut socket: WebSocket) {
         overhang_min_factor: state.config.overhang_min_factor,
         remember_contacts: state.config.remember_contacts,
         partial_plans: state.config.partial_plans,
+        back_off_toward_aim: state.config.back_off_toward_aim,
         ..SessionConfig::default()
     };
+    let max_pan_rad = setup.max_pan_rad;
     let session = match Session::new(setup, config) {
         Ok(s) => s,
         Err(e) => {
@@ -230,7 +237,7 @@ async fn connection(state: AppState, mut socket: WebSocket) {
             msg = socket.recv() => match msg {
                 Some(Ok(Message::Binary(bytes))) => {
                     frames += 1;
-                    if let Some(reply) = accept_frame(&state, &slot, &mut last_seq, bytes)
+                    if let Some(reply) = accept_frame(&state, &slot, &mut last_seq, max_pan_rad, bytes)
                         && socket.send(text(&reply)).await.is_err()
                     {
                         break "send failed";
@@ -280,11 +287,12 @@ async fn refuse(socket: &mut WebSocket, e: HelloError) {
 }
 
 /// Reads a binary frame message; puts an acceptable frame into the slot, or returns the error
-/// to answer.
+/// to answer. `max_pan_rad` is the hello's pan range (0 for a fixed camera).
 fn accept_frame(
     state: &AppState,
     slot: &FrameSlot<Incoming>,
     last_seq: &mut Option<u64>,
+    max_pan_rad: f64,
     bytes: axum::body::Bytes,
 ) -> Option<ServerMessage> {
     let arrived = Instant::now();
@@ -307,6 +315,17 @@ fn accept_frame(
         return Some(error(
             "bad_frame",
             "the pose must be finite",
+            Some(header.seq),
+        ));
+    }
+    if let Some(pan) = header.camera_pan_rad
+        && !(pan.is_finite() && pan.abs() <= max_pan_rad + PAN_TOLERANCE_RAD)
+    {
+        return Some(error(
+            "bad_frame",
+            format!(
+                "camera_pan_rad: {pan} is outside the hello's camera.max_pan_rad ({max_pan_rad})"
+            ),
             Some(header.seq),
         ));
     }
@@ -375,7 +394,11 @@ fn process_frame(
     } else {
         declared.scaled_to(seg.width, seg.height)
     };
-    Ok((session.step(&header.pose, &mask, &camera), times))
+    let pan_rad = header.camera_pan_rad.unwrap_or(0.0);
+    Ok((
+        session.step_looking(&header.pose, pan_rad, &mask, &camera),
+        times,
+    ))
 }
 
 fn ms(t: Instant) -> f64 {
@@ -531,6 +554,7 @@ fn to_command(
         "frames_dropped": frames_dropped,
         "server_ms": frame.arrived.elapsed().as_secs_f64() * 1e3,
         "captured_ms": frame.header.captured_ms,
+        "camera_pan_rad": a.camera_pan_rad,
     });
     if let (Some(m), Some(obj)) = (map, v.as_object_mut()) {
         obj.insert("map".into(), m);

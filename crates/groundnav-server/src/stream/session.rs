@@ -9,7 +9,8 @@
 //!    ends the run only when most of the pixels above it are not floor either
 //!    ([`SessionConfig::solid`]): isolated non-floor pixels on the floor are the
 //!    segmentation's speckle, not an obstacle. The observation is
-//!    fused at the frame's pose into the session's bounded log-odds map ([`LogOddsMap`], one
+//!    fused at the frame's pose (turned by the camera's pan, [`Session::step_looking`]) into
+//!    the session's bounded log-odds map ([`LogOddsMap`], one
 //!    cell = `mission.cell_m`; one frame's obstacle blocks its cell, later frames that see
 //!    floor there clear it). The car's own cell is fused as free too: where the car stands
 //!    there is no obstacle (only that cell: a disc of the car's radius would erode an
@@ -60,6 +61,11 @@
 //!    it cannot reverse, it drives off forwards at half speed along the motion that ends
 //!    farthest from every occupied cell (reason `escaping`), among those that stay 1.5 cells
 //!    from all of them; when there is none the answer is a stop with reason `blocked`.
+//!    ([`SessionConfig::back_off_toward_aim`], off by default, backs off towards the plan's
+//!    aim instead: a three-point turn.)
+//! 7. **Camera.** When the hello declared a pan servo, the answer says where to point the
+//!    camera: at the plan [`SessionConfig::pan_lookahead_m`] ahead while driving forwards on
+//!    it, straight ahead otherwise ([`pan_toward_path`]).
 
 use super::hello::{OBS, Setup};
 use groundnav_core::camera::{CameraMount, Intrinsics, Pose2};
@@ -81,6 +87,7 @@ use std::collections::{BTreeSet, VecDeque};
 use std::time::Instant;
 
 use super::hello::HelloError;
+use super::pan::pan_toward_path;
 
 /// How the session maps, plans and steers (server-side settings, not in the hello).
 #[derive(Debug, Clone, PartialEq)]
@@ -104,6 +111,13 @@ pub struct SessionConfig {
     /// Periods the car backs off for when it is too close to an obstacle to drive on (0:
     /// never reverse; it then creeps away forwards, or stops `blocked`).
     pub reverse_periods: u32,
+    /// While backing off, steer so that the car's heading turns towards the point the plan
+    /// aimed at when it had to back off (the pure-pursuit aim): the back-off and the drive
+    /// forwards then make a three-point turn. Without it (`false`) the back-off steers to end
+    /// farthest from every obstacle, which often is the same lock as the forward turn that
+    /// follows: reversing on an arc and driving forwards on the same lock retraces the arc,
+    /// into the same wall, in a cycle of eight periods.
+    pub back_off_toward_aim: bool,
     /// When no plan exists even on the collision layer, the obstacles mapped farther than
     /// this from the car are forgotten and the session plans again, metres (`None`: never;
     /// [`LogOddsMap::forget_occupied_beyond`]). Off by default: on the tuning rooms 6–25
@@ -142,6 +156,9 @@ pub struct SessionConfig {
     /// it stands: on the tuning rooms 6–25 (README.md) partial plans finish 12 of 20 rooms
     /// cleanly against 13 without, with 44 collision events against 10.
     pub partial_plans: bool,
+    /// How far along the plan a pan-mounted camera looks, metres ([`pan_toward_path`]; only
+    /// for a hello that declares `camera.max_pan_rad`).
+    pub pan_lookahead_m: f64,
 }
 
 /// How far the camera must have moved since the frame a boundary is compared with for
@@ -165,11 +182,13 @@ impl Default for SessionConfig {
                 min_non_floor_px: 6,
             },
             reverse_periods: 4,
+            back_off_toward_aim: false,
             clear_beyond_m: None,
             clear_keep_seen_within_m: None,
             overhang_min_factor: None,
             remember_contacts: true,
             partial_plans: false,
+            pan_lookahead_m: 0.6,
         }
     }
 }
@@ -212,6 +231,9 @@ pub struct Answer {
     /// This frame's plan goes only part of the way: nothing satisfied the whole mission
     /// ([`SessionConfig::partial_plans`]).
     pub partial_plan: bool,
+    /// Where the camera should look, radians from the car's heading, positive to the left
+    /// ([`pan_toward_path`]); `None` for a fixed camera (the hello declared no pan servo).
+    pub camera_pan_rad: Option<f64>,
 }
 
 struct Active {
@@ -225,6 +247,8 @@ struct Active {
 pub struct Session {
     camera: Intrinsics,
     mount: CameraMount,
+    /// The pan servo's range either way, radians (0: a fixed camera).
+    max_pan_rad: f64,
     mission: Mission,
     /// Regions in world order; the last is `obs` (its cells are filled per frame).
     regions: Vec<Region>,
@@ -253,6 +277,9 @@ pub struct Session {
     seen: BTreeSet<String>,
     /// Periods of backing off still to drive (see [`SessionConfig::reverse_periods`]).
     reversing_left: u32,
+    /// Where the plan aimed when the car last had to back off, room metres
+    /// ([`SessionConfig::back_off_toward_aim`]).
+    back_off_aim: Option<[f64; 2]>,
     /// Times far obstacles were forgotten ([`SessionConfig::clear_beyond_m`]).
     map_clears: u64,
     /// Map cells seen occupied from within [`SessionConfig::clear_keep_seen_within_m`],
@@ -381,6 +408,7 @@ impl Session {
         Ok(Self {
             camera: setup.camera,
             mount: setup.mount,
+            max_pan_rad: setup.max_pan_rad,
             mission: setup.mission,
             regions,
             positive,
@@ -406,6 +434,7 @@ impl Session {
             goals_reached: Vec::new(),
             seen: BTreeSet::new(),
             reversing_left: 0,
+            back_off_aim: None,
             map_clears: 0,
             seen_near,
             traces: VecDeque::new(),
@@ -475,6 +504,7 @@ impl Session {
     /// busy to process it).
     pub fn stop_answer(&self, reason: Reason) -> Answer {
         Answer {
+            camera_pan_rad: (self.max_pan_rad > 0.0).then_some(0.0),
             steering_rad: 0.0,
             speed_m_s: 0.0,
             stop: true,
@@ -490,12 +520,27 @@ impl Session {
     }
 
     /// Processes one frame: its floor mask (any size; `camera` are the intrinsics at that
-    /// size) seen from `pose` (room metres, radians).
+    /// size) seen from `pose` (room metres, radians) by a camera looking straight ahead.
     pub fn step(&mut self, pose: &Pose, mask: &FloorMask, camera: &Intrinsics) -> Answer {
+        self.step_looking(pose, 0.0, mask, camera)
+    }
+
+    /// [`Session::step`] for a frame taken with the camera panned `pan_rad` from the car's
+    /// heading (radians, positive to the left; the pan axis is taken to be vertical through
+    /// the camera). The mask is mapped along the camera's direction; the car's footprint and
+    /// the plan stay at the car's heading.
+    pub fn step_looking(
+        &mut self,
+        pose: &Pose,
+        pan_rad: f64,
+        mask: &FloorMask,
+        camera: &Intrinsics,
+    ) -> Answer {
         let t = Instant::now();
         let contacts_before = self.contact_cells;
         let partial_before = self.partial_plans;
         let pose2 = Pose2::new(pose.x_m, pose.y_m, pose.yaw_rad);
+        let camera_pose = Pose2::new(pose.x_m, pose.y_m, pose.yaw_rad + pan_rad);
         let (mask, camera) = decimate_columns(mask, camera, self.cell_m, self.config.max_range_m);
         let column_opts = ColumnOptions {
             solid: self.config.solid,
@@ -503,11 +548,11 @@ impl Session {
         };
         let mut columns = column_distances(&camera, &self.mount, &mask, None, &column_opts);
         if let Some(min_factor) = self.config.overhang_min_factor {
-            self.correct_overhangs(&mut columns, &pose2, &camera, min_factor);
+            self.correct_overhangs(&mut columns, &camera_pose, &camera, min_factor);
         }
         let obs = observe_frame(&camera, &self.mount, &mask, &columns, &self.map_opts);
-        self.note_seen_near(&obs, &pose2);
-        self.map.integrate(&obs, &pose2);
+        self.note_seen_near(&obs, &camera_pose);
+        self.map.integrate(&obs, &camera_pose);
         self.map.integrate(&self.footprint, &pose2);
         let world = match self.world(pose, false) {
             Ok(w) => w,
@@ -565,7 +610,35 @@ impl Session {
         answer.timings.map = map_ms;
         answer.contact_cells_added = self.contact_cells - contacts_before;
         answer.partial_plan = self.partial_plans > partial_before;
+        answer.camera_pan_rad = (self.max_pan_rad > 0.0).then(|| self.pan_for(pose, &answer));
         answer
+    }
+
+    /// Where a pan-mounted camera should look after `answer`: along the plan
+    /// ([`SessionConfig::pan_lookahead_m`] ahead) while driving forwards on it, straight ahead
+    /// otherwise (stopped, backing off, creeping away).
+    fn pan_for(&self, pose: &Pose, answer: &Answer) -> f64 {
+        let driving = matches!(answer.reason, Reason::Tracking | Reason::Replanned);
+        let Some(active) = self.active.as_ref().filter(|_| driving && !answer.stop) else {
+            return 0.0;
+        };
+        let from = active.progress.vertex.min(active.track.points.len());
+        let path: Vec<[f64; 2]> = active.track.points[from..]
+            .iter()
+            .map(|p| {
+                [
+                    self.origin_m[0] + p[0] * self.cell_m,
+                    self.origin_m[1] + p[1] * self.cell_m,
+                ]
+            })
+            .collect();
+        pan_toward_path(
+            &path,
+            [pose.x_m, pose.y_m],
+            pose.yaw_rad,
+            self.config.pan_lookahead_m,
+            self.max_pan_rad,
+        )
     }
 
     /// Marks the cells of `obs` (seen from `pose`) seen occupied from within
@@ -920,13 +993,14 @@ impl Session {
             if self.config.remember_contacts {
                 self.remember_contacts(pose);
             }
+            self.back_off_aim = Some(world.to_metres(d.aim));
             if self.config.reverse_periods > 0
                 && let Some(answer) = self.back_off(world, plan_pose, timings)
             {
                 self.reversing_left = self.config.reverse_periods - 1;
                 return answer;
             }
-            if let Some(u) = self.escape(world, plan_pose, 0.5) {
+            if let Some(u) = self.escape(world, plan_pose, 0.5, None) {
                 return Answer {
                     steering_rad: u,
                     speed_m_s: 0.5 * self.speed_m_s,
@@ -939,6 +1013,7 @@ impl Session {
                     map_cleared: false,
                     contact_cells_added: 0,
                     partial_plan: false,
+                    camera_pan_rad: None,
                 };
             }
             return Answer {
@@ -963,6 +1038,7 @@ impl Session {
             map_cleared: false,
             contact_cells_added: 0,
             partial_plan: false,
+            camera_pan_rad: None,
         }
     }
 
@@ -1048,7 +1124,10 @@ impl Session {
     /// clear ([`Session::escape`]); the plan is dropped so that the car plans again from
     /// where it stops reversing.
     fn back_off(&mut self, world: &World, pose: PlanPose, timings: StageMs) -> Option<Answer> {
-        let u = self.escape(world, pose, -1.0)?;
+        let toward = self
+            .back_off_aim
+            .filter(|_| self.config.back_off_toward_aim);
+        let u = self.escape(world, pose, -1.0, toward)?;
         self.active = None;
         Some(Answer {
             steering_rad: u,
@@ -1062,13 +1141,22 @@ impl Session {
             map_cleared: false,
             contact_cells_added: 0,
             partial_plan: false,
+            camera_pan_rad: None,
         })
     }
 
     /// The steering angle whose motion over one period at `speed_factor` times the cruise
     /// speed (negative: reversing) ends farthest from every occupied cell, among the motions
-    /// that stay at least 1.5 cells from all of them.
-    fn escape(&self, world: &World, pose: PlanPose, speed_factor: f64) -> Option<f64> {
+    /// that stay at least 1.5 cells from all of them. With `toward` (room metres), the motion
+    /// among those that ends with the car's heading closest to the bearing of `toward`, the
+    /// farthest from obstacles among equals.
+    fn escape(
+        &self,
+        world: &World,
+        pose: PlanPose,
+        speed_factor: f64,
+        toward: Option<[f64; 2]>,
+    ) -> Option<f64> {
         let obs = self.obs_bit();
         let masks = world.region_masks();
         let reach = ((self.radius_m + self.config.margin_m) / self.cell_m).ceil() as isize + 2;
@@ -1098,19 +1186,25 @@ impl Session {
             1.5
         };
         let substeps = 6;
-        let mut best: Option<(f64, f64)> = None;
+        // Ranked by (heading error to `toward`, radians, 0 without it; minus the clearance).
+        let mut best: Option<((f64, f64), f64)> = None;
         for u in k.vehicle.candidates() {
-            let (mut worst, mut end) = (f64::INFINITY, 0.0);
+            let (mut worst, mut end, mut last) = (f64::INFINITY, 0.0, pose);
             for s in 1..=substeps {
                 let t = s as f64 / substeps as f64;
-                let p = k
+                last = k
                     .vehicle
                     .step(pose, u, speed_factor * k.speed_m_s, k.period_s * t);
-                end = clearance(p);
+                end = clearance(last);
                 worst = worst.min(end);
             }
-            if worst >= least && best.is_none_or(|(b, _)| end > b) {
-                best = Some((end, u));
+            let error = toward.map_or(0.0, |[x, y]| {
+                let bearing = (y - last.y_m).atan2(x - last.x_m);
+                angle_between(bearing, last.heading_rad)
+            });
+            let rank = (error, -end);
+            if worst >= least && best.is_none_or(|(b, _)| rank < b) {
+                best = Some((rank, u));
             }
         }
         best.map(|(_, u)| u)
@@ -1177,6 +1271,11 @@ fn for_disc(col: usize, row: usize, radius: f64, w: usize, h: usize, mut f: impl
             }
         }
     }
+}
+
+/// The absolute difference of two angles, radians in `[0, π]`.
+fn angle_between(a: f64, b: f64) -> f64 {
+    (a - b).sin().atan2((a - b).cos()).abs()
 }
 
 fn ms(t: Instant) -> f64 {
@@ -1247,6 +1346,90 @@ mod tests {
         // Facing +y instead, the same mask maps to the north.
         s.step(&pose(1.0, 1.5, std::f64::consts::FRAC_PI_2), &mask, &k);
         assert_eq!(s.log_odds_at(1.0, 1.5 + edge).unwrap(), 0.85);
+    }
+
+    /// A session whose hello declares a pan servo of `max_pan_rad`.
+    fn panned_session(max_pan_rad: f64) -> Session {
+        let mut h = hello();
+        h.camera.max_pan_rad = Some(max_pan_rad);
+        let setup = validate(&h, &HelloLimits::default()).unwrap();
+        Session::new(setup, SessionConfig::default()).unwrap()
+    }
+
+    #[test]
+    fn a_panned_frame_is_mapped_along_the_camera_and_the_footprint_stays_put() {
+        let mut s = panned_session(1.0);
+        let k = *s.camera();
+        let mask = mask_from_row(&k, 200);
+        let edge = s.mount.pixel_to_floor(&k, k.cx, 199.5).unwrap()[0];
+        // Facing +x with the camera panned 0.8 rad to the left.
+        let pan = 0.8f64;
+        s.step_looking(&pose(1.0, 1.0, 0.0), pan, &mask, &k);
+        let (c, sn) = (pan.cos(), pan.sin());
+        assert_eq!(
+            s.log_odds_at(1.0 + edge * c, 1.0 + edge * sn).unwrap(),
+            0.85
+        );
+        let mid = 0.5 * edge;
+        assert_eq!(s.log_odds_at(1.0 + mid * c, 1.0 + mid * sn).unwrap(), -0.4);
+        // Nothing is mapped straight ahead of the car, where the camera did not look.
+        assert_eq!(s.log_odds_at(1.0 + edge, 1.0).unwrap(), 0.0);
+        assert_eq!(s.log_odds_at(1.0 + mid, 1.0).unwrap(), 0.0);
+        // The footprint is the car's own cell.
+        assert_eq!(s.log_odds_at(1.0, 1.0).unwrap(), -0.4);
+    }
+
+    #[test]
+    fn a_pan_servo_is_pointed_along_the_plan_and_a_fixed_camera_gets_none() {
+        // The car stands in s (south-west corner) facing north; g1 lies east, g3 north. The
+        // plan's first goal decides where it heads; the camera looks where the plan goes
+        // 0.6 m on, within the servo's range.
+        let mut s = panned_session(1.0);
+        let k = *s.camera();
+        let mask = mask_from_row(&k, 0);
+        let p = pose(0.4, 0.4, std::f64::consts::FRAC_PI_2);
+        let a = s.step_looking(&p, 0.0, &mask, &k);
+        assert!(!a.stop, "{a:?}");
+        let pan = a.camera_pan_rad.expect("a pan servo gets a pan");
+        assert!(pan.abs() < 1.0, "not at the servo's limit here: {pan}");
+        // The camera's ray passes through the plan within 0.6 m of the car: some point of
+        // the ray lies on the path's polyline (the plan's vertices in metres).
+        let active = s.active.as_ref().unwrap();
+        let path: Vec<[f64; 2]> = active.track.points[active.progress.vertex..]
+            .iter()
+            .map(|q| {
+                [
+                    s.origin_m[0] + q[0] * s.cell_m,
+                    s.origin_m[1] + q[1] * s.cell_m,
+                ]
+            })
+            .collect();
+        let to_segment = |x: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let len2 = (dx * dx + dy * dy).max(1e-12);
+            let t = (((x[0] - a[0]) * dx + (x[1] - a[1]) * dy) / len2).clamp(0.0, 1.0);
+            (x[0] - a[0] - t * dx).hypot(x[1] - a[1] - t * dy)
+        };
+        let dir = p.yaw_rad + pan;
+        let nearest = (50..=600)
+            .map(|mm| {
+                let r = mm as f64 / 1000.0;
+                let x = [0.4 + r * dir.cos(), 0.4 + r * dir.sin()];
+                path.windows(2)
+                    .map(|w| to_segment(x, w[0], w[1]))
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!(nearest < 2e-3, "the camera looks {nearest} m off the plan");
+        // Stopped (outside the area), the camera is centred.
+        let out = s.step_looking(&pose(-5.0, -5.0, 0.0), 0.0, &mask, &k);
+        assert_eq!(out.reason, Reason::OutsideArea);
+        assert_eq!(out.camera_pan_rad, Some(0.0));
+        // A fixed camera gets no pan at all.
+        let mut fixed = session();
+        let a = fixed.step(&p, &mask, &k);
+        assert_eq!(a.camera_pan_rad, None);
+        assert_eq!(fixed.stop_answer(Reason::Overloaded).camera_pan_rad, None);
     }
 
     /// Drives straight along +x from (1.0, 1.5) in three frames 7.5 cm apart towards an edge
@@ -1559,6 +1742,28 @@ mod tests {
         assert_eq!((a.stop, a.reason), (true, Reason::NoPath));
     }
 
+    /// The masks, car and start of the wall tests: the floor ending 0.2 m ahead (a wall's
+    /// foot), a mask with no floor at all, the hello's default vehicle as a bicycle, and the
+    /// car at (2.0, 1.5) facing +x.
+    fn wall_ahead(s: &Session) -> (FloorMask, FloorMask, Vehicle, PlanPose) {
+        let k = *s.camera();
+        let (_, v) = s.mount.floor_to_pixel(&k, 0.2, 0.0).unwrap();
+        (
+            mask_from_row(&k, v.ceil() as usize),
+            mask_from_row(&k, k.height as usize),
+            Vehicle::Bicycle {
+                wheelbase_m: 0.16,
+                max_steer_rad: 30f64.to_radians(),
+                step_rad: 0.01,
+            },
+            PlanPose {
+                x_m: 2.0,
+                y_m: 1.5,
+                heading_rad: 0.0,
+            },
+        )
+    }
+
     /// A wall 0.2 m ahead across the view (about 0.24 m wide) in the first frame, then
     /// frames that see no floor (the map keeps the wall); the car (radius 0.15 m) drives by
     /// the answers for up to 30 frames. The reasons, and the car centre's nearest distance to
@@ -1566,19 +1771,7 @@ mod tests {
     fn drive_at_a_wall(config: SessionConfig) -> (Vec<Reason>, f64) {
         let mut s = session_with(config);
         let k = *s.camera();
-        let (_, v) = s.mount.floor_to_pixel(&k, 0.2, 0.0).unwrap();
-        let wall = mask_from_row(&k, v.ceil() as usize);
-        let blind = mask_from_row(&k, k.height as usize);
-        let bike = Vehicle::Bicycle {
-            wheelbase_m: 0.16,
-            max_steer_rad: 30f64.to_radians(),
-            step_rad: 0.01,
-        };
-        let mut p = PlanPose {
-            x_m: 2.0,
-            y_m: 1.5,
-            heading_rad: 0.0,
-        };
+        let (wall, blind, bike, mut p) = wall_ahead(&s);
         let mut reasons = Vec::new();
         let mut nearest = f64::INFINITY;
         for f in 0..30 {
@@ -1618,6 +1811,59 @@ mod tests {
             "{reasons:?}"
         );
         assert!(nearest > 0.15, "came within {nearest} m of the wall");
+    }
+
+    #[test]
+    fn backing_off_towards_the_aim_turns_the_heading_towards_it_every_period() {
+        let config = SessionConfig {
+            back_off_toward_aim: true,
+            ..SessionConfig::default()
+        };
+        let mut s = session_with(config);
+        let k = *s.camera();
+        let (wall, blind, bike, mut p) = wall_ahead(&s);
+        let a = s.step(&pose(p.x_m, p.y_m, p.heading_rad), &wall, &k);
+        assert_eq!(a.reason, Reason::Reversing, "{a:?}");
+        let aim = s.back_off_aim.expect("the aim is kept");
+        let error =
+            |p: &PlanPose| angle_between((aim[1] - p.y_m).atan2(aim[0] - p.x_m), p.heading_rad);
+        let side = (aim[1] - p.y_m).atan2(aim[0] - p.x_m);
+        assert!(
+            side.abs() > 0.1,
+            "the plan goes round the wall: aim at {side} rad"
+        );
+        // Reversing on the opposite lock turns the heading towards the aim's side.
+        assert!(
+            a.steering_rad * side < 0.0,
+            "{} against {side}",
+            a.steering_rad
+        );
+        let mut answer = a;
+        for period in 0..4 {
+            let before = error(&p);
+            p = bike.step(p, answer.steering_rad, answer.speed_m_s, 0.25);
+            assert!(
+                error(&p) < before,
+                "period {period}: {} -> {}",
+                before,
+                error(&p)
+            );
+            answer = s.step(&pose(p.x_m, p.y_m, p.heading_rad), &blind, &k);
+            if period < 3 {
+                assert_eq!(answer.reason, Reason::Reversing, "{answer:?}");
+            }
+        }
+        assert!(
+            answer.speed_m_s > 0.0,
+            "forwards again after four periods: {answer:?}"
+        );
+    }
+
+    #[test]
+    fn angles_between_wrap_round() {
+        assert!((angle_between(3.0, -3.0) - (std::f64::consts::TAU - 6.0)).abs() < 1e-12);
+        assert!((angle_between(0.5, -0.25) - 0.75).abs() < 1e-12);
+        assert_eq!(angle_between(1.0, 1.0), 0.0);
     }
 
     /// A wall's foot seen 0.2 m ahead once (the car backs off from it), then four frames

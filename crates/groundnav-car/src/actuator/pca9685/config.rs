@@ -31,6 +31,11 @@ pub struct Pca9685Config {
     pub steering: SteeringConfig,
     /// The drive motor.
     pub throttle: ThrottleConfig,
+    /// The camera's pan servo, when the camera sits on one (the SunFounder car's pan/tilt
+    /// mount). With it the hello declares `camera.max_pan_rad` and the server points the
+    /// camera along its plan; without it the camera is taken to look straight ahead.
+    #[serde(default)]
+    pub pan: Option<PanConfig>,
 }
 
 fn default_bus() -> u32 {
@@ -57,6 +62,22 @@ pub struct SteeringConfig {
     pub right_us: f64,
     /// Steering angle of `left_us` / `right_us`, radians; larger commands are clamped.
     pub max_steer_rad: f64,
+}
+
+/// The camera's pan servo: channel and pulses, microseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PanConfig {
+    /// PCA9685 channel, 0..=15.
+    pub channel: u8,
+    /// Pulse for the camera straight ahead, µs.
+    pub centre_us: f64,
+    /// Pulse for the camera turned `max_pan_rad` to the left, µs.
+    pub left_us: f64,
+    /// Pulse for the camera turned `max_pan_rad` to the right, µs.
+    pub right_us: f64,
+    /// Pan angle of `left_us` / `right_us`, radians (0..=1.5); larger commands are clamped.
+    pub max_pan_rad: f64,
 }
 
 /// The drive motor: an ESC driven like a servo, or an H-bridge (PWM duty plus two direction
@@ -137,6 +158,15 @@ impl Pca9685Config {
             return Err(bad("steering.max_steer_rad must be > 0"));
         }
         let mut channels = vec![s.channel];
+        if let Some(p) = &self.pan {
+            check_pulse("pan.centre_us", p.centre_us)?;
+            check_pulse("pan.left_us", p.left_us)?;
+            check_pulse("pan.right_us", p.right_us)?;
+            if !(p.max_pan_rad.is_finite() && p.max_pan_rad > 0.0 && p.max_pan_rad <= 1.5) {
+                return Err(bad("pan.max_pan_rad must be in (0, 1.5] radians"));
+            }
+            channels.push(p.channel);
+        }
         match self.throttle {
             ThrottleConfig::Esc {
                 channel,
@@ -185,7 +215,7 @@ impl Pca9685Config {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     const EXAMPLE: &str = include_str!("../../../car.example.json");
@@ -199,6 +229,38 @@ mod tests {
         assert_eq!(c.steering.channel, 0);
         assert_eq!(c.steering.centre_us, 1500.0);
         assert!(matches!(c.throttle, ThrottleConfig::Esc { channel: 4, .. }));
+        assert!(c.pan.is_none(), "the example's camera is fixed");
+    }
+
+    /// The example with a pan servo on channel 1 (1500 µs centred, 2100 / 900 µs at 1 rad
+    /// left / right).
+    pub(crate) fn with_pan() -> serde_json::Value {
+        let mut v: serde_json::Value = serde_json::from_str(EXAMPLE).unwrap();
+        v["pca9685"]["pan"] = serde_json::json!({
+            "channel": 1, "centre_us": 1500, "left_us": 2100, "right_us": 900, "max_pan_rad": 1.0
+        });
+        v
+    }
+
+    #[test]
+    fn a_pan_servo_parses_and_bad_ones_are_refused_with_the_field_named() {
+        let c = Pca9685Config::parse(&with_pan().to_string()).unwrap();
+        let pan = c.pan.expect("a pan servo");
+        assert_eq!(
+            (pan.channel, pan.centre_us, pan.max_pan_rad),
+            (1, 1500.0, 1.0)
+        );
+        let bad = |field: &str, v: serde_json::Value| {
+            let mut b = with_pan();
+            b["pca9685"]["pan"][field] = v;
+            Pca9685Config::parse(&b.to_string())
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(bad("channel", 0.into()).contains("used twice"));
+        assert!(bad("right_us", 400.into()).contains("pan.right_us"));
+        assert!(bad("max_pan_rad", 2.0.into()).contains("pan.max_pan_rad"));
+        assert!(bad("tilt", 1.into()).contains("unknown field"));
     }
 
     #[test]
@@ -227,5 +289,6 @@ mod tests {
         let c = Pca9685Config::parse(hb).unwrap();
         assert_eq!(c.i2c_bus, 1, "defaults apply");
         assert_eq!(c.address, 0x40);
+        assert!(c.pan.is_none(), "no pan servo unless configured");
     }
 }

@@ -15,7 +15,7 @@ mod config;
 mod linux;
 mod picar;
 
-pub use config::{Pca9685Config, SteeringConfig, ThrottleConfig};
+pub use config::{PanConfig, Pca9685Config, SteeringConfig, ThrottleConfig};
 #[cfg(feature = "pca9685")]
 pub use linux::LinuxI2c;
 pub use picar::PiCarActuator;

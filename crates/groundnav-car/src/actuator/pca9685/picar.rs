@@ -6,15 +6,37 @@ use crate::actuator::{Actuator, ActuatorError, DriveCommand, StopReason};
 /// The servo pulse for a steering angle, µs: linear from `centre_us` to `left_us` for positive
 /// (left) angles and to `right_us` for negative ones, clamped at `max_steer_rad`.
 pub fn steering_pulse_us(cfg: &super::SteeringConfig, steering_rad: f64) -> f64 {
-    let f = if steering_rad.is_finite() {
-        (steering_rad / cfg.max_steer_rad).clamp(-1.0, 1.0)
+    servo_pulse_us(
+        [cfg.right_us, cfg.centre_us, cfg.left_us],
+        steering_rad,
+        cfg.max_steer_rad,
+    )
+}
+
+/// The pan servo's pulse for a pan angle, µs, the same way: `left_us` at `+max_pan_rad`
+/// (camera turned left), `right_us` at `-max_pan_rad`, clamped.
+pub fn pan_pulse_us(cfg: &super::PanConfig, pan_rad: f64) -> f64 {
+    servo_pulse_us(
+        [cfg.right_us, cfg.centre_us, cfg.left_us],
+        pan_rad,
+        cfg.max_pan_rad,
+    )
+}
+
+/// A servo's pulse (µs) for `angle_rad`: linear from the centre pulse to the left one for
+/// positive angles up to `max_rad`, to the right one for negative angles, clamped; centred for
+/// a non-finite angle. `pulses` are right, centre and left, µs.
+fn servo_pulse_us(pulses: [f64; 3], angle_rad: f64, max_rad: f64) -> f64 {
+    let [right, centre, left] = pulses;
+    let f = if angle_rad.is_finite() {
+        (angle_rad / max_rad).clamp(-1.0, 1.0)
     } else {
         0.0
     };
     if f >= 0.0 {
-        cfg.centre_us + f * (cfg.left_us - cfg.centre_us)
+        centre + f * (left - centre)
     } else {
-        cfg.centre_us + (-f) * (cfg.right_us - cfg.centre_us)
+        centre + (-f) * (right - centre)
     }
 }
 
@@ -70,7 +92,8 @@ pub fn throttle_output(cfg: &ThrottleConfig, speed_m_s: f64) -> ThrottleOutput {
     }
 }
 
-/// The PiCar on a PCA9685: steering servo plus ESC or H-bridge.
+/// The PiCar on a PCA9685: steering servo plus ESC or H-bridge, and optionally the camera's
+/// pan servo.
 pub struct PiCarActuator<B: I2cBus> {
     chip: Pca9685<B>,
     cfg: Pca9685Config,
@@ -83,6 +106,7 @@ impl<B: I2cBus> PiCarActuator<B> {
         let chip = Pca9685::init(bus, cfg.pwm_hz)?;
         let mut car = PiCarActuator { chip, cfg };
         car.output(0.0, 0.0)?;
+        car.point_camera(0.0)?;
         Ok(car)
     }
 
@@ -137,6 +161,16 @@ impl<B: I2cBus> Actuator for PiCarActuator<B> {
     fn stop(&mut self, _reason: &StopReason) -> Result<(), ActuatorError> {
         self.output(0.0, 0.0)
     }
+
+    /// Sets the pan servo's pulse (nothing without a pan servo in the config). A stop leaves
+    /// the camera where it points.
+    fn point_camera(&mut self, pan_rad: f64) -> Result<(), ActuatorError> {
+        if let Some(p) = self.cfg.pan {
+            self.chip
+                .set_pulse_us(p.channel, pan_pulse_us(&p, pan_rad))?;
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]
@@ -144,8 +178,9 @@ mod tests {
     use super::super::{RecordingBus, SteeringConfig};
     use super::*;
 
+    /// The example config with a pan servo on channel 1.
     fn cfg() -> Pca9685Config {
-        Pca9685Config::parse(include_str!("../../../car.example.json")).unwrap()
+        Pca9685Config::parse(&super::super::config::tests::with_pan().to_string()).unwrap()
     }
 
     #[test]
@@ -190,11 +225,13 @@ mod tests {
     #[test]
     fn commands_become_the_expected_register_writes() {
         let mut car = PiCarActuator::new(RecordingBus::default(), cfg()).unwrap();
-        // Init (5 writes), then rest: steering 1500 µs = 307, throttle 1500 µs = 307.
+        // Init (5 writes), then rest: steering 1500 µs = 307, throttle 1500 µs = 307, and the
+        // pan servo (channel 1, registers from 0x0A) centred at 1500 µs.
         let w = &car.chip().bus().writes;
-        assert_eq!(w.len(), 7);
+        assert_eq!(w.len(), 8);
         assert_eq!(w[5], vec![0x06, 0, 0, 0x33, 0x01]);
         assert_eq!(w[6], vec![0x16, 0, 0, 0x33, 0x01]);
+        assert_eq!(w[7], vec![0x0A, 0, 0, 0x33, 0x01]);
         car.apply(&DriveCommand {
             seq: 1,
             steering_rad: 0.225, // half of 0.45 left: 1500 + 0.5 * 400 = 1700 µs = 348 counts
@@ -204,10 +241,23 @@ mod tests {
         .unwrap();
         car.stop(&StopReason::Watchdog { deadline_ms: 300 })
             .unwrap();
+        // Half of 1.0 rad to the left: 1500 + 0.5 * 600 = 1800 µs = 369 counts; beyond the
+        // range to the right: clamped at 900 µs = 184 counts.
+        car.point_camera(0.5).unwrap();
+        car.point_camera(-4.0).unwrap();
         let w = &car.chip().bus().writes;
-        assert_eq!(w[7], vec![0x06, 0, 0, 0x5C, 0x01]); // 348 = 0x15C
-        assert_eq!(w[8], vec![0x16, 0, 0, 0x48, 0x01]); // 328 = 0x148
-        assert_eq!(w[9], vec![0x06, 0, 0, 0x33, 0x01]);
-        assert_eq!(w[10], vec![0x16, 0, 0, 0x33, 0x01]);
+        assert_eq!(w[8], vec![0x06, 0, 0, 0x5C, 0x01]); // 348 = 0x15C
+        assert_eq!(w[9], vec![0x16, 0, 0, 0x48, 0x01]); // 328 = 0x148
+        assert_eq!(w[10], vec![0x06, 0, 0, 0x33, 0x01]);
+        assert_eq!(w[11], vec![0x16, 0, 0, 0x33, 0x01]);
+        assert_eq!(w[12], vec![0x0A, 0, 0, 0x71, 0x01]); // 369 = 0x171
+        assert_eq!(w[13], vec![0x0A, 0, 0, 0xB8, 0x00]); // 184 = 0xB8
+        assert_eq!(w.len(), 14);
+        // Without a pan servo in the config, pointing the camera writes nothing.
+        let mut fixed = cfg();
+        fixed.pan = None;
+        let mut car = PiCarActuator::new(RecordingBus::default(), fixed).unwrap();
+        car.point_camera(0.5).unwrap();
+        assert_eq!(car.chip().bus().writes.len(), 7);
     }
 }
