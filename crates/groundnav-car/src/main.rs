@@ -109,18 +109,19 @@ fn open_source(cli: &Cli, hello: &groundnav_protocol::Hello) -> Result<Box<dyn F
 }
 
 /// The hello's pan range made to agree with the car's pan servo (`servo_rad`, from the
-/// PCA9685 config): declared from the servo when the mission file gives none; refused when the
-/// mission file declares a pan the car has no servo for, or more than its servo turns.
+/// PCA9685 config): declared from the servo when the mission file gives none (a mission file's
+/// 0 keeps the camera fixed); refused when the mission file declares a pan the car has no
+/// servo for, or more than its servo turns.
 fn reconcile_pan(hello: &mut groundnav_protocol::Hello, servo_rad: Option<f64>) -> Result<()> {
-    match (hello.camera.max_pan_rad.filter(|&p| p > 0.0), servo_rad) {
+    match (hello.camera.max_pan_rad, servo_rad) {
         (None, servo) => hello.camera.max_pan_rad = servo,
-        (Some(p), None) => bail!(
+        (Some(p), None) if p > 0.0 => bail!(
             "the mission's camera.max_pan_rad is {p} but --config has no pan servo (pca9685.pan)"
         ),
         (Some(p), Some(s)) if p > s => bail!(
             "the mission's camera.max_pan_rad {p} is more than the pan servo's max_pan_rad {s}"
         ),
-        (Some(_), Some(_)) => {}
+        (Some(_), _) => {}
     }
     Ok(())
 }
@@ -227,5 +228,50 @@ fn main() -> ExitCode {
             eprintln!("groundnav-car: {e:#}");
             ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hello(max_pan_rad: Option<f64>) -> groundnav_protocol::Hello {
+        let text = r#"{"camera":{"width":640,"height":480,"fx":532,"fy":532,"cx":320,"cy":240,
+            "height_m":0.1,"pitch_rad":0.1},
+            "mission":{"formula":"<>g1","regions":{"g1":{"min_x_m":1,"min_y_m":1,"max_x_m":1.5,"max_y_m":1.5}},
+            "area":{"min_x_m":0,"min_y_m":0,"max_x_m":4,"max_y_m":3}}}"#;
+        let mut h = mission::hello_from_json(text, Some("c1")).unwrap();
+        h.camera.max_pan_rad = max_pan_rad;
+        h
+    }
+
+    #[test]
+    fn the_hello_declares_the_servo_it_has_and_no_more() {
+        let pan = |declared: Option<f64>, servo: Option<f64>| {
+            let mut h = hello(declared);
+            reconcile_pan(&mut h, servo).map(|()| h.camera.max_pan_rad)
+        };
+        assert_eq!(pan(None, None).unwrap(), None, "no servo: a fixed camera");
+        assert_eq!(
+            pan(None, Some(1.0)).unwrap(),
+            Some(1.0),
+            "declared from the servo"
+        );
+        assert_eq!(
+            pan(Some(0.5), Some(1.0)).unwrap(),
+            Some(0.5),
+            "a smaller range stays"
+        );
+        assert_eq!(
+            pan(Some(0.0), Some(1.0)).unwrap(),
+            Some(0.0),
+            "0 keeps it fixed"
+        );
+        assert_eq!(pan(Some(0.0), None).unwrap(), Some(0.0));
+        assert!(
+            pan(Some(1.2), Some(1.0)).is_err(),
+            "more than the servo turns"
+        );
+        assert!(pan(Some(0.5), None).is_err(), "a pan with no servo");
     }
 }

@@ -116,7 +116,10 @@ pub struct SessionConfig {
     /// forwards then make a three-point turn. Without it (`false`) the back-off steers to end
     /// farthest from every obstacle, which often is the same lock as the forward turn that
     /// follows: reversing on an arc and driving forwards on the same lock retraces the arc,
-    /// into the same wall, in a cycle of eight periods.
+    /// into the same wall, in a cycle of eight periods. Off by default: it breaks that cycle
+    /// but swings the car's back through floor the camera never saw; on the tuning rooms 6–25
+    /// (README.md) 9 of 20 rooms finish cleanly against 13, on rooms 201–220 12 against 11
+    /// with 23 collision events against 16 (11 of them reversing, against 1).
     pub back_off_toward_aim: bool,
     /// When no plan exists even on the collision layer, the obstacles mapped farther than
     /// this from the car are forgotten and the session plans again, metres (`None`: never;
@@ -157,7 +160,9 @@ pub struct SessionConfig {
     /// cleanly against 13 without, with 44 collision events against 10.
     pub partial_plans: bool,
     /// How far along the plan a pan-mounted camera looks, metres ([`pan_toward_path`]; only
-    /// for a hello that declares `camera.max_pan_rad`).
+    /// for a hello that declares `camera.max_pan_rad`). With 0.6 m a simulated pan servo of
+    /// ±60° finished 9 of the tuning rooms 6–25 cleanly and one of ±30° 12, against 13 with a
+    /// fixed camera (README.md), so the simulated car's camera is fixed by default.
     pub pan_lookahead_m: f64,
 }
 
