@@ -24,6 +24,6 @@ mod vehicle;
 pub use noise::SeededNoise;
 pub use tracker::{
     Control, Decision, Gate, Sample, Stepper, TrackError, TrackPlan, TrackProgress, TrackerConfig,
-    Trajectory, track,
+    Trajectory, track, wrap_angle,
 };
 pub use vehicle::{Kinematics, Pose, Vehicle};

@@ -186,7 +186,8 @@ pub struct Trajectory {
     pub forced_collisions: usize,
 }
 
-fn wrap(a: f64) -> f64 {
+/// An angle (radians) wrapped into `[-π, π]`.
+pub fn wrap_angle(a: f64) -> f64 {
     let t = std::f64::consts::TAU;
     let mut x = a % t;
     if x > std::f64::consts::PI {
@@ -387,7 +388,7 @@ impl Stepper {
                 .step(pose, u, kinematics.speed_m_s, kinematics.period_s);
             let (nx, ny, nh) = to_cells(next);
             let d_aim = dist([nx, ny], aim);
-            let heading_err = wrap((aim[1] - ny).atan2(aim[0] - nx) - nh).abs();
+            let heading_err = wrap_angle((aim[1] - ny).atan2(aim[0] - nx) - nh).abs();
             let margin = if world.point_blocked(nx, ny) {
                 self.config.margin_penalty_m / self.mpc
             } else {
@@ -509,7 +510,7 @@ pub fn track(
         if config.heading_noise_rad > 0.0 {
             next.heading_rad += config.heading_noise_rad * noise.normal();
         }
-        next.heading_rad = wrap(next.heading_rad);
+        next.heading_rad = wrap_angle(next.heading_rad);
         let t = period as f64 * kinematics.period_s;
         controls.push(Control {
             t_s: t,

@@ -77,6 +77,7 @@ use groundnav_depth::mapping::{FrameObservation, LogOddsMap, MapOptions, observe
 use groundnav_depth::parallax::{BoundaryTrace, ParallaxOptions, height_factors};
 use groundnav_plan::control::{
     Kinematics, Pose as PlanPose, Stepper, TrackPlan, TrackProgress, TrackerConfig, Vehicle,
+    wrap_angle,
 };
 use groundnav_plan::mission::Mission;
 use groundnav_plan::run::{MissionRun, RunStep};
@@ -615,30 +616,26 @@ impl Session {
         answer.timings.map = map_ms;
         answer.contact_cells_added = self.contact_cells - contacts_before;
         answer.partial_plan = self.partial_plans > partial_before;
-        answer.camera_pan_rad = (self.max_pan_rad > 0.0).then(|| self.pan_for(pose, &answer));
+        answer.camera_pan_rad =
+            (self.max_pan_rad > 0.0).then(|| self.pan_for(&world, pose, &answer));
         answer
     }
 
     /// Where a pan-mounted camera should look after `answer`: along the plan
     /// ([`SessionConfig::pan_lookahead_m`] ahead) while driving forwards on it, straight ahead
     /// otherwise (stopped, backing off, creeping away).
-    fn pan_for(&self, pose: &Pose, answer: &Answer) -> f64 {
+    /// `world` is any planning world of the session (they share the grid frame).
+    fn pan_for(&self, world: &World, pose: &Pose, answer: &Answer) -> f64 {
         let driving = matches!(answer.reason, Reason::Tracking | Reason::Replanned);
         let Some(active) = self.active.as_ref().filter(|_| driving && !answer.stop) else {
             return 0.0;
         };
         let from = active.progress.vertex.min(active.track.points.len());
-        let path: Vec<[f64; 2]> = active.track.points[from..]
+        let path = active.track.points[from..]
             .iter()
-            .map(|p| {
-                [
-                    self.origin_m[0] + p[0] * self.cell_m,
-                    self.origin_m[1] + p[1] * self.cell_m,
-                ]
-            })
-            .collect();
+            .map(|&p| world.to_metres(p));
         pan_toward_path(
-            &path,
+            path,
             [pose.x_m, pose.y_m],
             pose.yaw_rad,
             self.config.pan_lookahead_m,
@@ -1280,7 +1277,7 @@ fn for_disc(col: usize, row: usize, radius: f64, w: usize, h: usize, mut f: impl
 
 /// The absolute difference of two angles, radians in `[0, π]`.
 fn angle_between(a: f64, b: f64) -> f64 {
-    (a - b).sin().atan2((a - b).cos()).abs()
+    wrap_angle(a - b).abs()
 }
 
 fn ms(t: Instant) -> f64 {

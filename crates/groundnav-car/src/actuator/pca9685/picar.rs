@@ -162,8 +162,8 @@ impl<B: I2cBus> Actuator for PiCarActuator<B> {
         self.output(0.0, 0.0)
     }
 
-    /// Sets the pan servo's pulse (nothing without a pan servo in the config). A stop leaves
-    /// the camera where it points.
+    /// Sets the pan servo's pulse (nothing without a pan servo in the config). [`Actuator::stop`]
+    /// leaves the camera where it points (a server's stop command carries its own pan, 0).
     fn point_camera(&mut self, pan_rad: f64) -> Result<(), ActuatorError> {
         if let Some(p) = self.cfg.pan {
             self.chip
