@@ -408,17 +408,17 @@ fn a_bad_overhang_factor_is_refused_before_any_work() {
     }
 }
 
-/// The first line `groundnav serve` logs, with `GROUNDNAV_ONE_CORE_PER_JOB` set to `one_core`
+/// The first line `groundnav serve` logs, with `GROUNDNAV_SPREAD_LONE_JOBS` set to `spread`
 /// (unset when `None`); the server is killed once it has logged it.
-fn serve_startup_line(one_core: Option<&str>) -> String {
+fn serve_startup_line(spread: Option<&str>) -> String {
     use std::io::BufRead;
     let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_groundnav"));
     cmd.args(["serve", "--bind", "127.0.0.1:0"])
-        .env_remove("GROUNDNAV_ONE_CORE_PER_JOB")
+        .env_remove("GROUNDNAV_SPREAD_LONE_JOBS")
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::null());
-    if let Some(v) = one_core {
-        cmd.env("GROUNDNAV_ONE_CORE_PER_JOB", v);
+    if let Some(v) = spread {
+        cmd.env("GROUNDNAV_SPREAD_LONE_JOBS", v);
     }
     let mut child = cmd.spawn().unwrap();
     let mut line = String::new();
@@ -431,15 +431,15 @@ fn serve_startup_line(one_core: Option<&str>) -> String {
 }
 
 #[test]
-fn serve_runs_lone_jobs_on_one_core_when_told_by_its_environment() {
-    let spread = serve_startup_line(None);
-    assert!(spread.contains("lone_jobs=Spread"), "{spread}");
-    // Piped, the log has no colour codes.
-    assert!(!spread.contains('\u{1b}'), "{spread}");
-    let one = serve_startup_line(Some("true"));
+fn serve_spreads_lone_jobs_only_when_told_by_its_environment() {
+    let one = serve_startup_line(None);
     assert!(one.contains("lone_jobs=OneCore"), "{one}");
+    // Piped, the log has no colour codes.
+    assert!(!one.contains('\u{1b}'), "{one}");
+    let spread = serve_startup_line(Some("true"));
+    assert!(spread.contains("lone_jobs=Spread"), "{spread}");
     let off = serve_startup_line(Some("false"));
-    assert!(off.contains("lone_jobs=Spread"), "{off}");
+    assert!(off.contains("lone_jobs=OneCore"), "{off}");
 }
 
 /// The commands that take the map-clearing flags, up to the flags.

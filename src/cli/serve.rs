@@ -23,11 +23,11 @@ pub struct ServeArgs {
     /// CPU jobs that may wait before requests are shed with 503.
     #[arg(long, env = "GROUNDNAV_QUEUE", default_value_t = 2)]
     pub queue: usize,
-    /// Run every CPU job on one core, even when no other runs (by default a lone job spreads
-    /// its stages over every core: faster alone, the same throughput under load; BENCHMARKS.md
-    /// has both).
-    #[arg(long, env = "GROUNDNAV_ONE_CORE_PER_JOB")]
-    pub one_core_per_job: bool,
+    /// A CPU job that starts while no other runs spreads its stages over every core: a lone
+    /// car is answered sooner, but the throughput at concurrency 2 grows less over that of one
+    /// (by default every job keeps to one core; BENCHMARKS.md has both).
+    #[arg(long, env = "GROUNDNAV_SPREAD_LONE_JOBS")]
+    pub spread_lone_jobs: bool,
     /// Largest request body, bytes.
     #[arg(long, env = "GROUNDNAV_MAX_BODY_BYTES", default_value_t = 8 * 1024 * 1024)]
     pub max_body_bytes: usize,
@@ -101,10 +101,10 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
     let mut config = ServerConfig {
         bind: args.bind,
         queue: args.queue,
-        lone_jobs: if args.one_core_per_job {
-            LoneJobs::OneCore
-        } else {
+        lone_jobs: if args.spread_lone_jobs {
             LoneJobs::Spread
+        } else {
+            LoneJobs::OneCore
         },
         max_body_bytes: args.max_body_bytes,
         token: args.token.filter(|t| !t.is_empty()),

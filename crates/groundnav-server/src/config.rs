@@ -15,8 +15,8 @@ pub struct ServerConfig {
     pub workers: usize,
     /// CPU jobs that may wait for a worker before requests are shed with 503.
     pub queue: usize,
-    /// Where a job that starts while no other runs does its parallel stages (every core by
-    /// default).
+    /// Where a job that starts while no other runs does its parallel stages (by default on one
+    /// core, as every other job).
     pub lone_jobs: LoneJobs,
     /// Largest request body, bytes.
     pub max_body_bytes: usize,

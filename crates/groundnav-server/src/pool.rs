@@ -8,14 +8,15 @@
 //! finished, even when the request that asked for it timed out or went away, so no more than
 //! `workers` jobs ever run.
 //!
-//! By default ([`LoneJobs::Spread`]) a job that starts while no other runs is moved onto rayon's
-//! global pool, and the pipeline's parallel stages spread over every core: the lowest latency for
-//! a lone car. A job that starts while others run keeps its stages on one thread of its own (a
-//! one-thread rayon pool per blocking thread): the cores are already busy, and splitting would
-//! only add overhead and make the jobs wait on each other's pieces. With [`LoneJobs::OneCore`]
-//! every job keeps to its own thread, alone or not: a lone job is slower, but its latency is the
-//! same at every load and the throughput grows with the jobs in flight up to `workers`
-//! (BENCHMARKS.md has both, measured).
+//! By default ([`LoneJobs::OneCore`]) every job keeps its parallel stages on one thread of its
+//! own (a one-thread rayon pool per blocking thread), alone or not: a job's latency is the same
+//! at every load, and the throughput grows with the jobs in flight up to `workers`. With
+//! [`LoneJobs::Spread`] a job that starts while no other runs is moved onto rayon's global pool,
+//! and the pipeline's parallel stages spread over every core: a lone car's frames are answered
+//! sooner, but a second car's jobs then find the cores taken, so the throughput at concurrency 2
+//! is only 1.1-1.6x that of one (against 1.6-2.2x). A job that starts while others run keeps to
+//! its own thread in either mode: the cores are already busy, and splitting would only add
+//! overhead and make the jobs wait on each other's pieces (BENCHMARKS.md has both, measured).
 
 use crate::error::ApiError;
 use crate::metrics::Metrics;
@@ -25,11 +26,12 @@ use tokio::sync::Semaphore;
 /// Where a job that starts while no other runs does its parallel stages.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum LoneJobs {
-    /// On rayon's global pool, over every core (the default: the lowest latency alone).
+    /// On one thread of its own, as when others run (the default: the same latency at every
+    /// load, and the throughput grows with the jobs in flight).
     #[default]
-    Spread,
-    /// On one thread of its own, as when others run (the same latency at every load).
     OneCore,
+    /// On rayon's global pool, over every core (the lowest latency for a job alone).
+    Spread,
 }
 
 /// Execution and admission slots.
@@ -53,8 +55,8 @@ thread_local! {
 }
 
 impl CpuPool {
-    /// A pool running `workers` jobs at once with up to `queue` more waiting, lone jobs
-    /// spreading over every core.
+    /// A pool running `workers` jobs at once with up to `queue` more waiting, every job on one
+    /// core.
     pub fn new(workers: usize, queue: usize) -> Self {
         Self::with_lone_jobs(workers, queue, LoneJobs::default())
     }
@@ -232,11 +234,11 @@ mod tests {
         assert!(admitted);
     }
 
-    /// A lone job runs on the global pool's threads; a job that starts while another runs gets a
-    /// pool of one thread to itself.
+    /// With `Spread` a lone job runs on the global pool's threads; a job that starts while
+    /// another runs gets a pool of one thread to itself.
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
     async fn a_lone_job_spreads_and_a_job_with_company_keeps_to_one_thread() {
-        let pool = CpuPool::new(2, 0);
+        let pool = CpuPool::with_lone_jobs(2, 0, LoneJobs::Spread);
         let metrics = Arc::new(Metrics::default());
         let threads = || {
             (
@@ -268,11 +270,11 @@ mod tests {
         assert_eq!(first.await.unwrap().unwrap(), (global, true));
     }
 
-    /// With `OneCore` a lone job gets a pool of one thread too (on a machine with more than
-    /// one core the global pool has more, so the test tells the two apart there).
+    /// By default (`OneCore`) a lone job gets a pool of one thread too (on a machine with more
+    /// than one core the global pool has more, so the test tells the two apart there).
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-    async fn with_one_core_a_lone_job_keeps_to_one_thread() {
-        let pool = CpuPool::with_lone_jobs(2, 0, LoneJobs::OneCore);
+    async fn by_default_a_lone_job_keeps_to_one_thread() {
+        let pool = CpuPool::new(2, 0);
         assert_eq!(pool.lone_jobs(), LoneJobs::OneCore);
         let metrics = Metrics::default();
         let threads = || {
@@ -282,6 +284,7 @@ mod tests {
             )
         };
         assert_eq!(pool.run(&metrics, threads).await.unwrap(), (1, true));
-        assert_eq!(CpuPool::new(2, 0).lone_jobs(), LoneJobs::Spread);
+        let spread = CpuPool::with_lone_jobs(2, 0, LoneJobs::Spread);
+        assert_eq!(spread.lone_jobs(), LoneJobs::Spread);
     }
 }
