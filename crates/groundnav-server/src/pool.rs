@@ -9,8 +9,8 @@
 //! `workers` jobs ever run.
 //!
 //! By default ([`LoneJobs::OneCore`]) every job keeps its parallel stages on one thread of its
-//! own (a one-thread rayon pool per blocking thread), alone or not: a job's latency is the same
-//! at every load, and the throughput grows with the jobs in flight up to `workers`. With
+//! own (a one-thread rayon pool per blocking thread), alone or not: a job takes about as long
+//! alone as beside others, and the throughput grows with the jobs in flight up to `workers`. With
 //! [`LoneJobs::Spread`] a job that starts while no other runs is moved onto rayon's global pool,
 //! and the pipeline's parallel stages spread over every core: a lone car's frames are answered
 //! sooner, but a second car's jobs then find the cores taken, so the throughput at concurrency 2
@@ -26,8 +26,8 @@ use tokio::sync::Semaphore;
 /// Where a job that starts while no other runs does its parallel stages.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum LoneJobs {
-    /// On one thread of its own, as when others run (the default: the same latency at every
-    /// load, and the throughput grows with the jobs in flight).
+    /// On one thread of its own, as when others run (the default: about as long alone as
+    /// beside others, and the throughput grows with the jobs in flight).
     #[default]
     OneCore,
     /// On rayon's global pool, over every core (the lowest latency for a job alone).
