@@ -54,7 +54,9 @@ paths:
         session forgot its far obstacles to find a plan), `groundnav_stream_contact_cells_total`
         (map cells sessions keep occupied because their car came too close),
         `groundnav_stream_partial_plans_total` (plans made for part of a mission because
-        nothing on the session's map satisfied all of it), `groundnav_stream_sessions`.
+        nothing on the session's map satisfied all of it), `groundnav_stream_approach_plans_total`
+        (plans made only to bring a car nearer the goals closed off on its map),
+        `groundnav_stream_sessions`.
       security: [{}]
       responses:
         "200":

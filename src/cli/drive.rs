@@ -63,6 +63,11 @@ pub struct DriveSettings {
     /// car stops, `no_path`).
     #[arg(long, conflicts_with = "server")]
     pub partial_plans: bool,
+    /// The server started in this process drives the car towards the goals it has not
+    /// reached when it still has no plan, to look at what closes them off from nearer
+    /// (`serve --approach-closed-goals`; default: the car stops, `no_path`).
+    #[arg(long, conflicts_with = "server")]
+    pub approach_closed_goals: bool,
     /// The server started in this process makes a car that must back off steer towards its
     /// plan's aim, a three-point turn (`serve --back-off-toward-plan`; default: the back-off
     /// ends farthest from obstacles).
@@ -116,6 +121,7 @@ impl DriveSettings {
         cfg.overhang_min_factor = super::overhang_factor(self.overhang_min_factor)?;
         cfg.remember_contacts = !self.no_contact_memory;
         cfg.partial_plans = self.partial_plans;
+        cfg.approach_closed_goals = self.approach_closed_goals;
         cfg.back_off_toward_aim = self.back_off_toward_plan;
         cfg.token = self.token.clone().filter(|t| !t.is_empty());
         cfg.max_frames = self.max_frames;

@@ -79,6 +79,11 @@ pub struct ServeArgs {
     /// stops (`no_path`; README.md has why).
     #[arg(long, env = "GROUNDNAV_PARTIAL_PLANS")]
     pub partial_plans: bool,
+    /// When a stream session still has no plan (after `--partial-plans`, if given), the car
+    /// drives towards the goals it has not reached, to look at the walls that close them off
+    /// from nearer; by default it stops (`no_path`; README.md has why).
+    #[arg(long, env = "GROUNDNAV_APPROACH_CLOSED_GOALS")]
+    pub approach_closed_goals: bool,
     /// A stream session's car that must back off steers so that its heading turns towards
     /// where its plan aimed (a three-point turn); by default it backs off along the motion
     /// that ends farthest from obstacles (README.md has why).
@@ -132,6 +137,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
     config.overhang_min_factor = super::overhang_factor(args.overhang_min_factor)?;
     config.remember_contacts = !args.no_contact_memory;
     config.partial_plans = args.partial_plans;
+    config.approach_closed_goals = args.approach_closed_goals;
     config.back_off_toward_aim = args.back_off_toward_plan;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

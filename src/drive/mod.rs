@@ -67,6 +67,8 @@ pub struct DriveConfig {
     pub remember_contacts: bool,
     /// `ServerConfig::partial_plans` of the server started in this process.
     pub partial_plans: bool,
+    /// `ServerConfig::approach_closed_goals` of the server started in this process.
+    pub approach_closed_goals: bool,
     /// `ServerConfig::back_off_toward_aim` of the server started in this process.
     pub back_off_toward_aim: bool,
     /// The car.
@@ -108,6 +110,7 @@ impl DriveConfig {
             overhang_min_factor: None,
             remember_contacts: true,
             partial_plans: false,
+            approach_closed_goals: false,
             back_off_toward_aim: false,
             car: CarParams::default(),
             dt_s: 0.25,
@@ -282,6 +285,7 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
                 overhang_min_factor: cfg.overhang_min_factor,
                 remember_contacts: cfg.remember_contacts,
                 partial_plans: cfg.partial_plans,
+                approach_closed_goals: cfg.approach_closed_goals,
                 back_off_toward_aim: cfg.back_off_toward_aim,
                 ..groundnav_server::ServerConfig::default()
             };

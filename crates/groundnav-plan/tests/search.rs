@@ -226,6 +226,51 @@ proptest! {
     }
 
     #[test]
+    fn an_approach_plan_ends_at_the_reachable_cell_nearest_the_target(
+        (world, start) in world_strategy(), gain in prop::sample::select(vec![0.0f64, 1.5, 3.0])) {
+        // Target: region b's cells. "F a" never forbids a move, so every free cell reachable
+        // on the grid is reachable in the product.
+        let mission = Mission::parse("F a").unwrap();
+        let (w, h) = (world.width(), world.height());
+        let start_cell = world.index(start.0, start.1);
+        let target: Vec<bool> = (0..w * h).map(|c| world.region_masks()[c] >> 1 & 1 == 1).collect();
+        // Brute force: octile distances (obstacles ignored) to the nearest target cell,
+        // rounded; the least over reachable cells, then the cheapest path among those.
+        let octile = |c: usize| {
+            (0..w * h).filter(|&t| target[t]).map(|t| {
+                let dc = (c % w).abs_diff(t % w) as f64;
+                let dr = (c / w).abs_diff(t / w) as f64;
+                dc.max(dr) + (2f64.sqrt() - 1.0) * dc.min(dr)
+            }).fold(f64::INFINITY, f64::min).round()
+        };
+        let d = dijkstra(w, h, world.blocked(), &[(start_cell, 0.0)]);
+        let least = (0..w * h).filter(|&c| d[c].is_finite()).map(octile).fold(f64::INFINITY, f64::min);
+        let cheapest = (0..w * h)
+            .filter(|&c| d[c].is_finite() && octile(c) == least)
+            .map(|c| d[c])
+            .fold(f64::INFINITY, f64::min);
+        let gained = octile(start_cell) - least >= gain.max(1.0);
+        let mut planner = Planner::new();
+        match planner.plan_approach(&world, &mission.automaton, start, None, &target, gain) {
+            Ok(plan) => {
+                prop_assert!(gained, "planned though the gain is {} < {gain}", octile(start_cell) - least);
+                let end = plan.prefix.last().unwrap();
+                let end_cell = world.index(end.col, end.row);
+                prop_assert_eq!(octile(end_cell), least);
+                prop_assert!((plan.prefix_cost_cells - cheapest).abs() < 1e-3,
+                    "approach {} vs Dijkstra {}", plan.prefix_cost_cells, cheapest);
+                prop_assert!(plan.cycle.is_empty());
+                prop_assert_eq!((plan.prefix[0].col, plan.prefix[0].row), start);
+                check_moves(&world, &plan);
+            }
+            Err(e) => {
+                prop_assert!(!gained, "{e} but brute force gains {}", octile(start_cell) - least);
+                prop_assert_eq!(e, SearchError::NoLasso);
+            }
+        }
+    }
+
+    #[test]
     fn planned_words_satisfy_the_formula((world, start) in world_strategy(),
         f in prop::sample::select(vec!["G F a && G F b", "F a && G !b", "!a U b", "G (a -> F b) && F a", "F G !a && F b"])) {
         let mission = Mission::parse(f).unwrap();
@@ -407,6 +452,49 @@ fn a_partial_plan_visits_the_side_of_the_wall_it_can_reach() {
         planner.plan_progress(&world, &mission.automaton, (5, 0), None),
         Err(SearchError::StartBlocked { .. })
     ));
+}
+
+#[test]
+fn an_approach_plan_goes_to_the_wall_before_a_closed_off_goal() {
+    // b (column 8, row 2) is behind the wall at column 5: the nearest reachable cells are in
+    // column 4, where (4, 2) is 4 cells from b and (4, 1), (4, 3) 4.41, also 4 when rounded;
+    // from (0, 2) the cheapest of them is (4, 2), four straight steps.
+    let world = open_world();
+    let mission = Mission::parse("F a && F b").unwrap();
+    let b = world.index(8, 2);
+    let target: Vec<bool> = (0..50).map(|c| c == b).collect();
+    let mut planner = Planner::new();
+    let plan = planner
+        .plan_approach(&world, &mission.automaton, (0, 2), None, &target, 3.0)
+        .unwrap();
+    let end = plan.prefix.last().unwrap();
+    assert_eq!((end.col, end.row), (4, 2));
+    assert!((plan.prefix_cost_cells - 4.0).abs() < 1e-5);
+    assert!(plan.cycle.is_empty());
+    // From column 4 there is nothing nearer: no plan, whatever the gain asked.
+    assert_eq!(
+        planner.plan_approach(&world, &mission.automaton, (4, 2), None, &target, 0.0),
+        Err(SearchError::NoLasso)
+    );
+    // From (0, 2), b is 8 cells away: a gain of 4 is reached exactly, 4.5 is not.
+    assert!(
+        planner
+            .plan_approach(&world, &mission.automaton, (0, 2), None, &target, 4.0)
+            .is_ok()
+    );
+    assert_eq!(
+        planner.plan_approach(&world, &mission.automaton, (0, 2), None, &target, 4.5),
+        Err(SearchError::NoLasso)
+    );
+    // No target cell at all, or a target list of the wrong length, gives no plan.
+    assert_eq!(
+        planner.plan_approach(&world, &mission.automaton, (0, 2), None, &[false; 50], 0.0),
+        Err(SearchError::NoLasso)
+    );
+    assert_eq!(
+        planner.plan_approach(&world, &mission.automaton, (0, 2), None, &[], 0.0),
+        Err(SearchError::NoLasso)
+    );
 }
 
 #[test]

@@ -45,6 +45,10 @@ pub struct ServerConfig {
     /// Stream sessions with no plan for the whole mission plan for the part the map allows
     /// (the stream session's `partial_plans`; off by default).
     pub partial_plans: bool,
+    /// Stream sessions with still no plan drive towards the goals not reached, to look at
+    /// what closes them off from nearer (the stream session's `approach_closed_goals`; off by
+    /// default).
+    pub approach_closed_goals: bool,
     /// Stream sessions back off towards their plan's aim: a three-point turn instead of an arc
     /// retraced (the stream session's `back_off_toward_aim`; off by default).
     pub back_off_toward_aim: bool,
@@ -69,6 +73,7 @@ impl Default for ServerConfig {
             overhang_min_factor: None,
             remember_contacts: true,
             partial_plans: false,
+            approach_closed_goals: false,
             back_off_toward_aim: false,
         }
     }

@@ -57,6 +57,7 @@ pub struct Metrics {
     map_clears: AtomicU64,
     contact_cells: AtomicU64,
     partial_plans: AtomicU64,
+    approach_plans: AtomicU64,
     sessions: AtomicI64,
 }
 
@@ -107,6 +108,11 @@ impl Metrics {
     /// A stream session planned for part of its mission: nothing satisfied all of it.
     pub fn count_partial_plan(&self) {
         self.partial_plans.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// A stream session planned only to bring its car nearer the goals it has not reached.
+    pub fn count_approach_plan(&self) {
+        self.approach_plans.fetch_add(1, Ordering::Relaxed);
     }
 
     /// A stream session opened (+1) or closed (-1).
@@ -192,6 +198,12 @@ impl Metrics {
                 "counter",
                 "Plans stream sessions made for part of their mission (nothing satisfied all of it).",
                 self.partial_plans.load(Ordering::Relaxed) as f64,
+            ),
+            (
+                "groundnav_stream_approach_plans_total",
+                "counter",
+                "Plans stream sessions made only to bring their car nearer goals closed off on their map.",
+                self.approach_plans.load(Ordering::Relaxed) as f64,
             ),
             (
                 "groundnav_stream_sessions",

@@ -264,6 +264,7 @@ async fn frames_are_answered_with_commands_and_a_burst_keeps_the_newest() {
     assert_eq!(metric(&text, "groundnav_stream_map_clears_total"), 0.0);
     assert_eq!(metric(&text, "groundnav_stream_contact_cells_total"), 0.0);
     assert_eq!(metric(&text, "groundnav_stream_partial_plans_total"), 0.0);
+    assert_eq!(metric(&text, "groundnav_stream_approach_plans_total"), 0.0);
     for stage in ["decode", "segment", "map", "plan", "control", "frame"] {
         let line = format!("groundnav_stage_duration_seconds_count{{stage=\"stream_{stage}\"}}");
         let n = metric(&text, &line);

@@ -20,6 +20,8 @@
 //! **When no lasso exists** ([`Planner::plan_progress`]): the cheapest path to a reachable node
 //! with the fewest obligations left ([`obligations_left`]), if that is fewer than at the start:
 //! a mission whose goals are partly closed off still visits the ones the map lets it reach.
+//! [`Planner::plan_approach`] instead goes to the reachable cell nearest to cells it cannot
+//! reach (a goal closed off), so that the car looks at what closes them off from nearer.
 //!
 //! **What is optimal.** The prefix is a cheapest path from the start to the chosen accepting
 //! node `p`, and cheapest among paths to any accepting node; the cycle is a cheapest cycle
@@ -348,22 +350,83 @@ impl Planner {
         if nearest == 0 || nearest == u32::MAX {
             return Err(SearchError::NoLasso);
         }
+        self.cheapest_to_least(&product, nearest, |v| distance[v as usize % q_count])
+    }
+
+    /// When no lasso exists, a plan that brings the car nearer cells it cannot reach: the
+    /// cheapest path to the reachable product node whose cell is nearest (in octile distance,
+    /// obstacles ignored, rounded to whole cells) to a cell of `target` (one flag per cell, as
+    /// [`World::index`]), if that is at least `min_gain_cells` (and at least one cell) nearer
+    /// than the start cell.
+    /// Like a plan of [`Planner::plan_progress`], its `cycle` is empty; the start nodes are
+    /// as in [`Planner::plan`] or, with `start_states`, [`Planner::plan_from_states`].
+    /// [`SearchError::NoLasso`] when no reachable node is nearer by that much, or `target`
+    /// has no cell.
+    ///
+    /// A goal closed off by walls mapped from afar (a glossy floor's mirrored boundary is
+    /// mapped nearer than the wall, and recedes as the car comes nearer) is then approached,
+    /// and the car sees from nearer whether the walls are there.
+    pub fn plan_approach(
+        &mut self,
+        world: &World,
+        automaton: &Buchi,
+        start: (usize, usize),
+        start_states: Option<&[usize]>,
+        target: &[bool],
+        min_gain_cells: f64,
+    ) -> Result<Plan, SearchError> {
+        let product = Product::new(world, automaton, start, start_states)?;
+        let cells = world.width() * world.height();
+        let mut field: Vec<f32> = (0..cells)
+            .map(|i| {
+                if target.get(i).copied().unwrap_or(false) {
+                    0.0
+                } else {
+                    f32::INFINITY
+                }
+            })
+            .collect();
+        if field.iter().all(|d| d.is_infinite()) {
+            return Err(SearchError::NoLasso);
+        }
+        octile_transform(&mut field, world.width(), world.height());
+        let distance: Vec<u32> = field.iter().map(|d| d.round() as u32).collect();
+        let at_start = distance[product.start_cell] as f64;
+        // Keys of at most `at_start - gain` qualify, and the start's own cell never does.
+        let threshold = (at_start - min_gain_cells.max(1.0)).floor() + 1.0;
+        if threshold <= 0.0 {
+            return Err(SearchError::NoLasso);
+        }
+        let q_count = product.q_count;
+        self.cheapest_to_least(&product, threshold as u32, |v| {
+            distance[v as usize / q_count]
+        })
+    }
+
+    /// Dijkstra over every node reachable from the product's start nodes: the cheapest path
+    /// to a node of the least `key` below `threshold` (nodes are closed in order of cost, so
+    /// the first one closed at each key is the cheapest of that key), as a plan with an empty
+    /// cycle; [`SearchError::NoLasso`] when no node's key is below `threshold`.
+    fn cheapest_to_least(
+        &mut self,
+        product: &Product<'_>,
+        threshold: u32,
+        key: impl Fn(u32) -> u32,
+    ) -> Result<Plan, SearchError> {
         let pre = &mut self.prefix;
-        pre.reset(product.cells * q_count);
+        pre.reset(product.cells * product.q_count);
         for &q in &product.init_targets {
             let v = product.node(product.start_cell, q as usize);
             pre.relax(v as usize, 0.0, u32::MAX, 0.0);
         }
         let mut expansions = 0usize;
         let mut nb = Vec::with_capacity(64);
-        // Dijkstra over every reachable node: nodes are closed in order of cost, so the first
-        // one closed at each distance is the cheapest of that distance.
         let mut best: Option<(u32, u32, f32)> = None;
         while let Some((v, g)) = pre.pop_closing() {
             expansions += 1;
-            let d = distance[v as usize % q_count];
-            if d < best.map_or(nearest, |b| b.0) {
-                best = Some((d, v, g));
+            let k = key(v);
+            if k < best.map_or(threshold, |b| b.0) {
+                best = Some((k, v, g));
             }
             product.neighbours(v, &mut nb);
             for &(u, cost) in &nb {

@@ -197,6 +197,7 @@ async fn connection(state: AppState, mut socket: WebSocket) {
         overhang_min_factor: state.config.overhang_min_factor,
         remember_contacts: state.config.remember_contacts,
         partial_plans: state.config.partial_plans,
+        approach_closed_goals: state.config.approach_closed_goals,
         back_off_toward_aim: state.config.back_off_toward_aim,
         ..SessionConfig::default()
     };
@@ -454,6 +455,9 @@ async fn process(
                 m.count_contact_cells(answer.contact_cells_added);
                 if answer.partial_plan {
                     m.count_partial_plan();
+                }
+                if answer.approach_plan {
+                    m.count_approach_plan();
                 }
                 if answer.timings.plan > 0.0 {
                     m.record_stage("stream_plan", answer.timings.plan / 1e3);

@@ -46,8 +46,11 @@
 //!    [`SessionConfig::partial_plans`] (off by default) a *partial plan*, the cheapest path
 //!    to where the mission's automaton has the fewest obligations left that the map lets the
 //!    car reach (the goals it can reach; [`Planner::plan_progress`]), margin first; from
-//!    there the whole mission is planned again. No plan at all: a stop with reason
-//!    `no_path`.
+//!    there the whole mission is planned again. Still none: with
+//!    [`SessionConfig::approach_closed_goals`] (off by default) an *approach plan*, the
+//!    cheapest path to the reachable cell nearest the goals not reached yet
+//!    ([`Planner::plan_approach`]), margin first, while the whole mission is planned again
+//!    every frame. No plan at all: a stop with reason `no_path`.
 //! 6. **Control.** The plan tracker's rule for one period of [`SessionConfig::period_s`]
 //!    ([`Stepper`]: pure pursuit over the candidate steering angles of the bicycle model,
 //!    motions into the radius-inflated cells rejected, a way out kept): steering in radians,
@@ -160,6 +163,19 @@ pub struct SessionConfig {
     /// it stands: on the tuning rooms 6–25 (README.md) partial plans finish 12 of 20 rooms
     /// cleanly against 13 without, with 44 collision events against 10.
     pub partial_plans: bool,
+    /// When still no plan exists (after [`SessionConfig::partial_plans`], when on), the car
+    /// drives towards the goals it has not reached: to the reachable cell nearest them
+    /// ([`Planner::plan_approach`]), if that is at least [`APPROACH_MIN_GAIN_M`] nearer than
+    /// where it stands, planning the whole mission again every frame on the way. Walls mapped
+    /// from afar that close a goal off are then looked at from nearer: a glossy floor's
+    /// mirrored boundary, mapped nearer than the wall it mirrors, recedes as the car comes
+    /// nearer, and the floor seen through it clears it. Without it the car stops (`no_path`)
+    /// where it stands and sees the same phantom walls every frame. On the tuning rooms 6–25
+    /// (README.md) it finishes 14 of 20 rooms cleanly against 13, with 7 collision events
+    /// against 10, but on rooms 201–220 it gives the default's totals (11 of 20, 16 events),
+    /// and in held-out room 4 the car then backs off 7 times into a wall it never saw instead
+    /// of standing stuck: off by default.
+    pub approach_closed_goals: bool,
     /// How far along the plan a pan-mounted camera looks, metres ([`pan_toward_path`]; only
     /// for a hello that declares `camera.max_pan_rad`). With 0.6 m a simulated pan servo of
     /// ±60° finished 9 of the tuning rooms 6–25 cleanly and one of ±30° 12, against 13 with a
@@ -170,6 +186,10 @@ pub struct SessionConfig {
 /// How far the camera must have moved since the frame a boundary is compared with for
 /// [`SessionConfig::overhang_min_factor`], metres.
 pub const PARALLAX_BASELINE_M: f64 = 0.12;
+
+/// How much nearer to the goals not yet reached the end of an approach plan must be than the
+/// car ([`SessionConfig::approach_closed_goals`]), metres.
+pub const APPROACH_MIN_GAIN_M: f64 = 0.1;
 
 /// Earlier frames' boundaries kept for [`SessionConfig::overhang_min_factor`].
 const PARALLAX_HISTORY: usize = 8;
@@ -194,6 +214,7 @@ impl Default for SessionConfig {
             overhang_min_factor: None,
             remember_contacts: true,
             partial_plans: false,
+            approach_closed_goals: false,
             pan_lookahead_m: 0.6,
         }
     }
@@ -237,6 +258,9 @@ pub struct Answer {
     /// This frame's plan goes only part of the way: nothing satisfied the whole mission
     /// ([`SessionConfig::partial_plans`]).
     pub partial_plan: bool,
+    /// This frame's plan only brings the car nearer the goals it has not reached: nothing
+    /// satisfied the mission ([`SessionConfig::approach_closed_goals`]).
+    pub approach_plan: bool,
     /// Where the camera should look, radians from the car's heading, positive to the left
     /// ([`pan_toward_path`]); `None` for a fixed camera (the hello declared no pan servo).
     pub camera_pan_rad: Option<f64>,
@@ -247,6 +271,9 @@ struct Active {
     /// Flat cell index of every path vertex.
     cells: Vec<usize>,
     progress: TrackProgress,
+    /// An approach plan ([`SessionConfig::approach_closed_goals`]): the whole mission is
+    /// planned again every frame while it is followed.
+    approach: bool,
 }
 
 /// One car's session state (see the module documentation).
@@ -305,6 +332,11 @@ pub struct Session {
     /// Whether [`Session::replan`] may make a plan for part of the mission: only while the
     /// last fallback of [`Session::step`] decides.
     partial_allowed: bool,
+    /// Approach plans made ([`SessionConfig::approach_closed_goals`]).
+    approach_plans: u64,
+    /// Whether [`Session::replan`] may make an approach plan: only while the last fallback
+    /// of [`Session::step`] decides.
+    approach_allowed: bool,
 }
 
 impl std::fmt::Debug for Session {
@@ -449,6 +481,8 @@ impl Session {
             contact_cells: 0,
             partial_plans: 0,
             partial_allowed: false,
+            approach_plans: 0,
+            approach_allowed: false,
         })
     }
 
@@ -489,6 +523,11 @@ impl Session {
         self.partial_plans
     }
 
+    /// Approach plans made so far ([`SessionConfig::approach_closed_goals`]).
+    pub fn approach_plans(&self) -> u64 {
+        self.approach_plans
+    }
+
     /// Boundary columns mapped nearer as overhangs so far
     /// ([`SessionConfig::overhang_min_factor`]).
     pub fn overhang_columns(&self) -> u64 {
@@ -522,6 +561,7 @@ impl Session {
             map_cleared: false,
             contact_cells_added: 0,
             partial_plan: false,
+            approach_plan: false,
         }
     }
 
@@ -545,6 +585,7 @@ impl Session {
         let t = Instant::now();
         let contacts_before = self.contact_cells;
         let partial_before = self.partial_plans;
+        let approach_before = self.approach_plans;
         let pose2 = Pose2::new(pose.x_m, pose.y_m, pose.yaw_rad);
         let camera_pose = Pose2::new(pose.x_m, pose.y_m, pose.yaw_rad + pan_rad);
         let (mask, camera) = decimate_columns(mask, camera, self.cell_m, self.config.max_range_m);
@@ -596,10 +637,7 @@ impl Session {
                     "no path: far obstacles forgotten"
                 );
                 self.map_clears += 1;
-                answer = self.decide_again(pose, false, answer, &mut map_ms);
-                if answer.reason == Reason::NoPath {
-                    answer = self.decide_again(pose, true, answer, &mut map_ms);
-                }
+                answer = self.decide_margin_first(pose, answer, &mut map_ms);
                 answer.map_cleared = true;
             }
         }
@@ -607,15 +645,20 @@ impl Session {
             // Nothing satisfies the whole mission, with the margin or without: plan for the
             // part of it the map allows, margin first.
             self.partial_allowed = true;
-            answer = self.decide_again(pose, false, answer, &mut map_ms);
-            if answer.reason == Reason::NoPath {
-                answer = self.decide_again(pose, true, answer, &mut map_ms);
-            }
+            answer = self.decide_margin_first(pose, answer, &mut map_ms);
             self.partial_allowed = false;
+        }
+        if answer.reason == Reason::NoPath && self.config.approach_closed_goals {
+            // Still nothing: drive towards the goals not reached, margin first, to look at
+            // what closes them off from nearer.
+            self.approach_allowed = true;
+            answer = self.decide_margin_first(pose, answer, &mut map_ms);
+            self.approach_allowed = false;
         }
         answer.timings.map = map_ms;
         answer.contact_cells_added = self.contact_cells - contacts_before;
         answer.partial_plan = self.partial_plans > partial_before;
+        answer.approach_plan = self.approach_plans > approach_before;
         answer.camera_pan_rad =
             (self.max_pan_rad > 0.0).then(|| self.pan_for(&world, pose, &answer));
         answer
@@ -685,6 +728,15 @@ impl Session {
             },
             ..retry
         }
+    }
+
+    /// [`Session::decide_again`] with the planner's margin, then, still `NoPath`, without it.
+    fn decide_margin_first(&mut self, pose: &Pose, first: Answer, map_ms: &mut f64) -> Answer {
+        let answer = self.decide_again(pose, false, first, map_ms);
+        if answer.reason == Reason::NoPath {
+            return self.decide_again(pose, true, answer, map_ms);
+        }
+        answer
     }
 
     /// Maps the overhangs among this frame's boundary `columns` (seen from `pose` through
@@ -942,7 +994,8 @@ impl Session {
                 .iter()
                 .any(|&c| world.blocked()[c])
         });
-        let mut replan = self.active.is_none() || progressed || blocked_ahead;
+        let approaching = self.active.as_ref().is_some_and(|a| a.approach);
+        let mut replan = self.active.is_none() || progressed || blocked_ahead || approaching;
         let mut replanned = false;
         let mut decision = None;
         for _ in 0..2 {
@@ -1015,6 +1068,7 @@ impl Session {
                     map_cleared: false,
                     contact_cells_added: 0,
                     partial_plan: false,
+                    approach_plan: false,
                     camera_pan_rad: None,
                 };
             }
@@ -1040,6 +1094,7 @@ impl Session {
             map_cleared: false,
             contact_cells_added: 0,
             partial_plan: false,
+            approach_plan: false,
             camera_pan_rad: None,
         }
     }
@@ -1078,7 +1133,22 @@ impl Session {
             return false;
         };
         let states = run.started().then(|| run.states());
-        let result = if self.partial_allowed {
+        let result = if self.approach_allowed {
+            let target = self.unreached_goal_cells(world);
+            let approach = self.planner.plan_approach(
+                world,
+                run.automaton(),
+                start,
+                states,
+                &target,
+                APPROACH_MIN_GAIN_M / self.cell_m,
+            );
+            if approach.is_ok() {
+                self.approach_plans += 1;
+                tracing::debug!("no plan for the mission: an approach plan");
+            }
+            approach
+        } else if self.partial_allowed {
             // Nothing satisfies the whole mission on this map (a goal closed off, perhaps by
             // a wall seen from afar that is not there): go as far as the map allows.
             let partial = self
@@ -1110,6 +1180,7 @@ impl Session {
                     track,
                     cells,
                     progress: TrackProgress::default(),
+                    approach: self.approach_allowed,
                 });
                 self.plan_version += 1;
                 true
@@ -1120,6 +1191,30 @@ impl Session {
                 false
             }
         }
+    }
+
+    /// The cells of the mission's regions not reached yet (of all of them once every one has
+    /// been), one flag per cell of `world`.
+    fn unreached_goal_cells(&self, world: &World) -> Vec<bool> {
+        let bits = |all: bool| -> u64 {
+            world
+                .regions()
+                .iter()
+                .enumerate()
+                .filter(|(_, r)| {
+                    self.positive.contains(&r.name) && (all || !self.seen.contains(&r.name))
+                })
+                .fold(0, |m, (k, _)| m | 1u64 << k)
+        };
+        let wanted = match bits(false) {
+            0 => bits(true),
+            some => some,
+        };
+        world
+            .region_masks()
+            .iter()
+            .map(|m| m & wanted != 0)
+            .collect()
     }
 
     /// One period of backing off at the cruise speed, when a reversing motion stays
@@ -1143,6 +1238,7 @@ impl Session {
             map_cleared: false,
             contact_cells_added: 0,
             partial_plan: false,
+            approach_plan: false,
             camera_pan_rad: None,
         })
     }
@@ -1628,6 +1724,67 @@ mod tests {
         for _ in 0..2 {
             s.map.integrate(&seen, &Pose2::new(0.0, 0.0, 0.0));
         }
+    }
+
+    #[test]
+    fn a_closed_off_goal_is_approached_until_the_walls_before_it_clear() {
+        let approach = SessionConfig {
+            approach_closed_goals: true,
+            ..SessionConfig::default()
+        };
+        let west = pose(0.4, 0.4, std::f64::consts::PI);
+        // Walls mapped (not declared) round g1; the extra obstacle cell is out of the way.
+        let mut off = session();
+        let k = *off.camera();
+        let blind = mask_from_row(&k, k.height as usize);
+        map_walls_around_g1(&mut off, [0.05, 2.95]);
+        let a = off.step(&west, &blind, &k);
+        assert_eq!((a.stop, a.reason), (true, Reason::NoPath), "{a:?}");
+        // With approach plans the car drives instead, towards a goal it has not reached.
+        let mut s = session_with(approach);
+        map_walls_around_g1(&mut s, [0.05, 2.95]);
+        let a = s.step(&west, &blind, &k);
+        assert!(!a.stop, "{a:?}");
+        assert_eq!(
+            (a.reason, s.approach_plans()),
+            (Reason::Replanned, 1),
+            "{a:?}"
+        );
+        assert!(a.approach_plan && !a.partial_plan, "{a:?}");
+        // Before the west wall and facing it, the car sees floor through it. Every frame
+        // plans the whole mission first and, while the wall stands, approaches again; once
+        // the floor seen has cleared the wall, the mission's plan takes over.
+        let east = pose(2.4, 0.4, 0.0);
+        let floor = mask_from_row(&k, 0);
+        let mut approaches = vec![s.approach_plans()];
+        let mut cleared = None;
+        for frame in 0..12 {
+            let a = s.step(&east, &floor, &k);
+            assert!(!a.stop, "frame {frame}: {a:?}");
+            approaches.push(s.approach_plans());
+            assert_eq!(a.approach_plan, approaches[frame + 1] > approaches[frame]);
+            if approaches[frame + 1] == approaches[frame] {
+                cleared = Some(frame);
+                break;
+            }
+        }
+        let cleared = cleared.unwrap_or_else(|| panic!("never cleared: {approaches:?}"));
+        assert!(
+            cleared >= 1,
+            "the wall cleared in one frame: {approaches:?}"
+        );
+        // The wall's cells are no longer taken for occupied (three frames of floor).
+        assert_eq!(approaches, [1, 2, 3, 4, 4]);
+        for y in [0.1, 0.4, 0.7] {
+            assert!(s.log_odds_at(2.85, y).unwrap() < s.map_opts.decision_threshold);
+        }
+        let active = s.active.as_ref().unwrap();
+        assert!(!active.approach);
+        // The mission's plan goes through where the wall was, to g1.
+        assert!(active.cells.iter().any(|&c| {
+            let [x, y] = s.map.to_grid().cell_centre(c % s.width, c / s.width);
+            (3.2..3.6).contains(&x) && (0.2..0.6).contains(&y)
+        }));
     }
 
     #[test]
