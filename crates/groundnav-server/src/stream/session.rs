@@ -173,8 +173,8 @@ pub struct SessionConfig {
     /// where it stands and sees the same phantom walls every frame. On the tuning rooms 6–25
     /// (README.md) it finishes 14 of 20 rooms cleanly against 13, with 7 collision events
     /// against 10, but on rooms 201–220 it gives the default's totals (11 of 20, 16 events),
-    /// and in held-out room 4 the car then backs off 7 times into a wall it never saw instead
-    /// of standing stuck: off by default.
+    /// and in held-out room 4 the car then backs off 7 times into a wall its map holds as free
+    /// instead of standing stuck: off by default.
     pub approach_closed_goals: bool,
     /// How far along the plan a pan-mounted camera looks, metres ([`pan_toward_path`]; only
     /// for a hello that declares `camera.max_pan_rad`). With 0.6 m a simulated pan servo of
