@@ -329,14 +329,22 @@ pub struct Session {
     contact_cells: u64,
     /// Plans made for part of the mission ([`SessionConfig::partial_plans`]).
     partial_plans: u64,
-    /// Whether [`Session::replan`] may make a plan for part of the mission: only while the
-    /// last fallback of [`Session::step`] decides.
-    partial_allowed: bool,
     /// Approach plans made ([`SessionConfig::approach_closed_goals`]).
     approach_plans: u64,
-    /// Whether [`Session::replan`] may make an approach plan: only while the last fallback
-    /// of [`Session::step`] decides.
-    approach_allowed: bool,
+    /// What [`Session::replan`] plans for: the whole mission, except while one of the last
+    /// fallbacks of [`Session::step`] decides.
+    plan_for: PlanFor,
+}
+
+/// What [`Session::replan`] plans for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum PlanFor {
+    /// The whole mission.
+    Mission,
+    /// The part of the mission the map allows ([`SessionConfig::partial_plans`]).
+    Part,
+    /// The reachable cell nearest the goals not reached ([`SessionConfig::approach_closed_goals`]).
+    Approach,
 }
 
 impl std::fmt::Debug for Session {
@@ -480,9 +488,8 @@ impl Session {
             contacts: vec![false; width * height],
             contact_cells: 0,
             partial_plans: 0,
-            partial_allowed: false,
             approach_plans: 0,
-            approach_allowed: false,
+            plan_for: PlanFor::Mission,
         })
     }
 
@@ -644,16 +651,16 @@ impl Session {
         if answer.reason == Reason::NoPath && self.config.partial_plans {
             // Nothing satisfies the whole mission, with the margin or without: plan for the
             // part of it the map allows, margin first.
-            self.partial_allowed = true;
+            self.plan_for = PlanFor::Part;
             answer = self.decide_margin_first(pose, answer, &mut map_ms);
-            self.partial_allowed = false;
+            self.plan_for = PlanFor::Mission;
         }
         if answer.reason == Reason::NoPath && self.config.approach_closed_goals {
             // Still nothing: drive towards the goals not reached, margin first, to look at
             // what closes them off from nearer.
-            self.approach_allowed = true;
+            self.plan_for = PlanFor::Approach;
             answer = self.decide_margin_first(pose, answer, &mut map_ms);
-            self.approach_allowed = false;
+            self.plan_for = PlanFor::Mission;
         }
         answer.timings.map = map_ms;
         answer.contact_cells_added = self.contact_cells - contacts_before;
@@ -1133,40 +1140,42 @@ impl Session {
             return false;
         };
         let states = run.started().then(|| run.states());
-        let result = if self.approach_allowed {
-            let target = self.unreached_goal_cells(world);
-            let approach = self.planner.plan_approach(
-                world,
-                run.automaton(),
-                start,
-                states,
-                &target,
-                APPROACH_MIN_GAIN_M / self.cell_m,
-            );
-            if approach.is_ok() {
-                self.approach_plans += 1;
-                tracing::debug!("no plan for the mission: an approach plan");
+        let result = match self.plan_for {
+            PlanFor::Approach => {
+                let target = self.unreached_goal_cells(world);
+                let approach = self.planner.plan_approach(
+                    world,
+                    run.automaton(),
+                    start,
+                    states,
+                    &target,
+                    APPROACH_MIN_GAIN_M / self.cell_m,
+                );
+                if approach.is_ok() {
+                    self.approach_plans += 1;
+                    tracing::debug!("no plan for the mission: an approach plan");
+                }
+                approach
             }
-            approach
-        } else if self.partial_allowed {
-            // Nothing satisfies the whole mission on this map (a goal closed off, perhaps by
-            // a wall seen from afar that is not there): go as far as the map allows.
-            let partial = self
-                .planner
-                .plan_progress(world, run.automaton(), start, states);
-            if partial.is_ok() {
-                self.partial_plans += 1;
-                tracing::debug!("no plan for the whole mission: a partial plan");
+            PlanFor::Part => {
+                // Nothing satisfies the whole mission on this map (a goal closed off, perhaps by
+                // a wall seen from afar that is not there): go as far as the map allows.
+                let partial = self
+                    .planner
+                    .plan_progress(world, run.automaton(), start, states);
+                if partial.is_ok() {
+                    self.partial_plans += 1;
+                    tracing::debug!("no plan for the whole mission: a partial plan");
+                }
+                partial
             }
-            partial
-        } else {
-            match states {
+            PlanFor::Mission => match states {
                 Some(states) => {
                     self.planner
                         .plan_from_states(world, run.automaton(), start, states)
                 }
                 None => self.planner.plan(world, run.automaton(), start),
-            }
+            },
         };
         match result {
             Ok(plan) => {
@@ -1180,7 +1189,7 @@ impl Session {
                     track,
                     cells,
                     progress: TrackProgress::default(),
-                    approach: self.approach_allowed,
+                    approach: self.plan_for == PlanFor::Approach,
                 });
                 self.plan_version += 1;
                 true
@@ -1773,7 +1782,7 @@ mod tests {
             cleared >= 1,
             "the wall cleared in one frame: {approaches:?}"
         );
-        // The wall's cells are no longer taken for occupied (three frames of floor).
+        // The wall's cells are no longer taken for occupied (on the fourth frame of floor).
         assert_eq!(approaches, [1, 2, 3, 4, 4]);
         for y in [0.1, 0.4, 0.7] {
             assert!(s.log_odds_at(2.85, y).unwrap() < s.map_opts.decision_threshold);
