@@ -170,7 +170,8 @@ pub enum Reason {
     Replanned,
     /// Backing off an obstacle that no forward motion clears (negative speed).
     Reversing,
-    /// Pinned in: the reversing motion that ends farthest from every obstacle.
+    /// Pinned in and no reversing motion keeps clear: creeping off forwards at half speed,
+    /// along the motion that ends farthest from every obstacle.
     Escaping,
     /// The mission is accomplished where the car stands: stop.
     Done,

@@ -58,7 +58,9 @@
 //!    motion comes within the car's radius of a mapped obstacle (one seen late, beside the
 //!    car), the car backs off at the cruise speed for [`SessionConfig::reverse_periods`]
 //!    periods (reason `reversing`: negative speed), along the reversing motion that ends
-//!    farthest from every occupied cell without coming closer to one, then plans again; the
+//!    farthest from every occupied cell while keeping the planner's layer (the radius, the
+//!    margin and half a cell from every occupied cell's centre; when it starts within that,
+//!    without coming closer to any occupied cell), then plans again; the
 //!    occupied cells it was too close to stay occupied for the rest of the session
 //!    ([`SessionConfig::remember_contacts`]), whatever later frames see there. When
 //!    it cannot reverse, it drives off forwards at half speed along the motion that ends
@@ -170,11 +172,12 @@ pub struct SessionConfig {
     /// from afar that close a goal off are then looked at from nearer: a glossy floor's
     /// mirrored boundary, mapped nearer than the wall it mirrors, recedes as the car comes
     /// nearer, and the floor seen through it clears it. Without it the car stops (`no_path`)
-    /// where it stands and sees the same phantom walls every frame. On the tuning rooms 6–25
-    /// (README.md) it finishes 14 of 20 rooms cleanly against 13, with 7 collision events
-    /// against 10, but on rooms 201–220 it gives the default's totals (11 of 20, 16 events),
-    /// and in held-out room 4 the car then backs off 7 times into a wall its map holds as free
-    /// instead of standing stuck: off by default.
+    /// where it stands and sees the same phantom walls every frame. Off by default: with the
+    /// back-off that keeps the planner's layer, on the tuning rooms 6–25 (README.md) it
+    /// finishes 13 of 20 rooms cleanly with 16 collision events, against 13 with 4 without it.
+    /// (With the back-off of before, 14 with 7 against 13 with 10, but on rooms 201–220 the
+    /// same totals as without it, and in held-out room 4 the car backed off 7 times into the
+    /// wall behind it.)
     pub approach_closed_goals: bool,
     /// How far along the plan a pan-mounted camera looks, metres ([`pan_toward_path`]; only
     /// for a hello that declares `camera.max_pan_rad`). With 0.6 m a simulated pan servo of
@@ -1254,7 +1257,9 @@ impl Session {
 
     /// The steering angle whose motion over one period at `speed_factor` times the cruise
     /// speed (negative: reversing) ends farthest from every occupied cell, among the motions
-    /// that stay at least 1.5 cells from all of them. With `toward` (room metres), the motion
+    /// that stay at least 1.5 cells from all of them forwards, and when reversing at least
+    /// the planner's layer (radius, margin and half a cell) or, when the car already stands
+    /// within it, as far as it stands now. With `toward` (room metres), the motion
     /// among those that ends with the car's heading closest to the bearing of `toward`, the
     /// farthest from obstacles among equals.
     fn escape(
@@ -1285,10 +1290,13 @@ impl Session {
             best
         };
         let k = self.stepper.kinematics();
-        // Clearances are in cells. Backing off may start closer than 1.5 cells; it must not
-        // get closer still.
+        // Clearances are in cells (centre to cell centre). Backing off keeps the planner's
+        // layer, the radius, the margin and half a cell (an obstacle may reach its cell's
+        // edge): the camera does not see behind the car, and the map there is as far off as
+        // the odometry has drifted since it was seen. It may start nearer than that; it must
+        // not get nearer still.
         let least = if speed_factor < 0.0 {
-            clearance(pose).min(1.5)
+            clearance(pose).min((self.radius_m + self.config.margin_m) / self.cell_m + 0.5)
         } else {
             1.5
         };
@@ -1979,6 +1987,53 @@ mod tests {
             "{reasons:?}"
         );
         assert!(nearest > 0.15, "came within {nearest} m of the wall");
+    }
+
+    #[test]
+    fn backing_off_keeps_the_planners_layer_from_a_wall_mapped_behind() {
+        let mut s = session();
+        let k = *s.camera();
+        let (wall, blind, bike, mut p) = wall_ahead(&s);
+        // Looking back first: the floor ends 0.35 m behind the car.
+        let (_, v) = s.mount.floor_to_pixel(&k, 0.35, 0.0).unwrap();
+        let back = mask_from_row(&k, v.ceil() as usize);
+        s.step(&pose(p.x_m, p.y_m, std::f64::consts::PI), &back, &k);
+        let grid = s.map_grid();
+        let behind: Vec<[f64; 2]> = (0..grid.height())
+            .flat_map(|r| (0..grid.width()).map(move |c| (c, r)))
+            .filter(|&(c, r)| grid.get(c, r) == Some(Cell::Occupied))
+            .map(|(c, r)| grid.cell_centre(c, r))
+            .filter(|c| c[0] < p.x_m)
+            .collect();
+        assert!(!behind.is_empty(), "the wall behind is mapped");
+        let nearest = |p: &PlanPose| {
+            (behind.iter())
+                .map(|c| (c[0] - p.x_m).hypot(c[1] - p.y_m))
+                .fold(f64::INFINITY, f64::min)
+        };
+        // The hello's car has a radius of 0.15 m; the margin is 0.05 m, half a cell 0.025 m.
+        let layer = 0.15 + 0.05 + 0.025;
+        let start = nearest(&p);
+        assert!(start > layer + 0.1, "{start} m behind at the start");
+        // Then the wall 0.2 m ahead: too close to drive on, the car backs off towards the
+        // wall behind, but stops reversing before the planner's layer round it (four periods
+        // at 0.25 m/s would take it 0.25 m back, to within 0.14 m).
+        let mut a = s.step(&pose(p.x_m, p.y_m, p.heading_rad), &wall, &k);
+        let mut periods = 0;
+        while a.reason == Reason::Reversing {
+            periods += 1;
+            p = bike.step(p, a.steering_rad, a.speed_m_s, 0.25);
+            assert!(
+                nearest(&p) >= layer - 1e-9,
+                "period {periods}: {} m from the wall behind",
+                nearest(&p)
+            );
+            a = s.step(&pose(p.x_m, p.y_m, p.heading_rad), &blind, &k);
+        }
+        assert!(
+            (1..4).contains(&periods),
+            "{periods} periods backing off, then {a:?}"
+        );
     }
 
     #[test]
