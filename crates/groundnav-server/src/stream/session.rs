@@ -835,7 +835,7 @@ impl Session {
         if let Some((cc, cr)) = car {
             for_disc(cc, cr, 0.5, w, h, |i| occupied[i] &= self.fixed[i]);
         }
-        let margin_cells = (self.radius_m + self.config.margin_m) / self.cell_m + 0.5;
+        let margin_cells = self.planner_layer_cells();
         let mut hard = inflate(&occupied, w, h, r_cells);
         let mut soft = if tight {
             hard.clone()
@@ -1296,7 +1296,7 @@ impl Session {
         // the odometry has drifted since it was seen. It may start nearer than that; it must
         // not get nearer still.
         let least = if speed_factor < 0.0 {
-            clearance(pose).min((self.radius_m + self.config.margin_m) / self.cell_m + 0.5)
+            clearance(pose).min(self.planner_layer_cells())
         } else {
             1.5
         };
@@ -1323,6 +1323,12 @@ impl Session {
             }
         }
         best.map(|(_, u)| u)
+    }
+
+    /// The planner's layer round an occupied cell, in cells between cell centres: the car's
+    /// radius, the margin, and half a cell (an obstacle may reach its cell's edge).
+    fn planner_layer_cells(&self) -> f64 {
+        (self.radius_m + self.config.margin_m) / self.cell_m + 0.5
     }
 
     /// The first mission region among the gates still ahead on the plan.
@@ -2017,7 +2023,7 @@ mod tests {
         assert!(start > layer + 0.1, "{start} m behind at the start");
         // Then the wall 0.2 m ahead: too close to drive on, the car backs off towards the
         // wall behind, but stops reversing before the planner's layer round it (four periods
-        // at 0.25 m/s would take it 0.25 m back, to within 0.14 m).
+        // at 0.25 m/s would take it 0.25 m back, past the layer).
         let mut a = s.step(&pose(p.x_m, p.y_m, p.heading_rad), &wall, &k);
         let mut periods = 0;
         while a.reason == Reason::Reversing {
