@@ -63,16 +63,22 @@ pub struct DriveSettings {
     /// car stops, `no_path`).
     #[arg(long, conflicts_with = "server")]
     pub partial_plans: bool,
-    /// The server started in this process drives the car towards the goals it has not
-    /// reached when it still has no plan, to look at what closes them off from nearer
-    /// (`serve --approach-closed-goals`; default: the car stops, `no_path`).
+    /// The server started in this process stops the car (`no_path`) when it still has no
+    /// plan, instead of driving it towards the goals it has not reached (`serve
+    /// --no-approach-closed-goals`; default: it approaches them).
     #[arg(long, conflicts_with = "server")]
-    pub approach_closed_goals: bool,
+    pub no_approach_closed_goals: bool,
     /// The server started in this process makes a car that must back off steer towards its
     /// plan's aim, a three-point turn (`serve --back-off-toward-plan`; default: the back-off
     /// ends farthest from obstacles).
     #[arg(long, conflicts_with = "server")]
     pub back_off_toward_plan: bool,
+    /// The server started in this process makes every back-off end farthest from obstacles,
+    /// also one that starts where a recent one started (`serve
+    /// --no-turn-on-repeated-back-off`; default: such a back-off turns towards the plan's
+    /// aim, over floor the map has seen).
+    #[arg(long, conflicts_with = "server")]
+    pub no_turn_on_repeated_back_off: bool,
     /// The simulated car's camera sits on a pan servo that turns this far either way,
     /// degrees (0..=85; the hello declares it, and the server points the camera along its
     /// plan). Default 0: a fixed camera looking straight ahead.
@@ -121,8 +127,9 @@ impl DriveSettings {
         cfg.overhang_min_factor = super::overhang_factor(self.overhang_min_factor)?;
         cfg.remember_contacts = !self.no_contact_memory;
         cfg.partial_plans = self.partial_plans;
-        cfg.approach_closed_goals = self.approach_closed_goals;
+        cfg.approach_closed_goals = !self.no_approach_closed_goals;
         cfg.back_off_toward_aim = self.back_off_toward_plan;
+        cfg.turn_on_repeated_back_off = !self.no_turn_on_repeated_back_off;
         cfg.token = self.token.clone().filter(|t| !t.is_empty());
         cfg.max_frames = self.max_frames;
         cfg.dt_s = 1.0 / self.fps;

@@ -80,15 +80,22 @@ pub struct ServeArgs {
     #[arg(long, env = "GROUNDNAV_PARTIAL_PLANS")]
     pub partial_plans: bool,
     /// When a stream session still has no plan (after `--partial-plans`, if given), the car
-    /// drives towards the goals it has not reached, to look at the walls that close them off
-    /// from nearer; by default it stops (`no_path`; README.md has why).
-    #[arg(long, env = "GROUNDNAV_APPROACH_CLOSED_GOALS")]
-    pub approach_closed_goals: bool,
+    /// stops (`no_path`); by default it drives towards the goals it has not reached, to look
+    /// at the walls that close them off from nearer (README.md has why).
+    #[arg(long, env = "GROUNDNAV_NO_APPROACH_CLOSED_GOALS")]
+    pub no_approach_closed_goals: bool,
     /// A stream session's car that must back off steers so that its heading turns towards
     /// where its plan aimed (a three-point turn); by default it backs off along the motion
     /// that ends farthest from obstacles (README.md has why).
     #[arg(long, env = "GROUNDNAV_BACK_OFF_TOWARD_PLAN")]
     pub back_off_toward_plan: bool,
+    /// A stream session's car backs off along the motion that ends farthest from obstacles
+    /// every time; by default a back-off that starts within 10 cm and 30° of where one of its
+    /// last eight started steers towards where its plan aimed, over floor its map has seen
+    /// (a three-point turn out of a cycle of backing off and driving the same arc into the
+    /// same spot; README.md has why).
+    #[arg(long, env = "GROUNDNAV_NO_TURN_ON_REPEATED_BACK_OFF")]
+    pub no_turn_on_repeated_back_off: bool,
 }
 
 /// Runs the server until Ctrl-C or SIGTERM, then drains.
@@ -137,8 +144,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
     config.overhang_min_factor = super::overhang_factor(args.overhang_min_factor)?;
     config.remember_contacts = !args.no_contact_memory;
     config.partial_plans = args.partial_plans;
-    config.approach_closed_goals = args.approach_closed_goals;
+    config.approach_closed_goals = !args.no_approach_closed_goals;
     config.back_off_toward_aim = args.back_off_toward_plan;
+    config.turn_on_repeated_back_off = !args.no_turn_on_repeated_back_off;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

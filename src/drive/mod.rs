@@ -71,6 +71,8 @@ pub struct DriveConfig {
     pub approach_closed_goals: bool,
     /// `ServerConfig::back_off_toward_aim` of the server started in this process.
     pub back_off_toward_aim: bool,
+    /// `ServerConfig::turn_on_repeated_back_off` of the server started in this process.
+    pub turn_on_repeated_back_off: bool,
     /// The car.
     pub car: CarParams,
     /// Simulated seconds per frame.
@@ -110,8 +112,9 @@ impl DriveConfig {
             overhang_min_factor: None,
             remember_contacts: true,
             partial_plans: false,
-            approach_closed_goals: false,
+            approach_closed_goals: true,
             back_off_toward_aim: false,
+            turn_on_repeated_back_off: true,
             car: CarParams::default(),
             dt_s: 0.25,
             max_frames: 600,
@@ -287,6 +290,7 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
                 partial_plans: cfg.partial_plans,
                 approach_closed_goals: cfg.approach_closed_goals,
                 back_off_toward_aim: cfg.back_off_toward_aim,
+                turn_on_repeated_back_off: cfg.turn_on_repeated_back_off,
                 ..groundnav_server::ServerConfig::default()
             };
             Some(server::LocalServer::start_with(

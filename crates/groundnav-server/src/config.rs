@@ -46,12 +46,15 @@ pub struct ServerConfig {
     /// (the stream session's `partial_plans`; off by default).
     pub partial_plans: bool,
     /// Stream sessions with still no plan drive towards the goals not reached, to look at
-    /// what closes them off from nearer (the stream session's `approach_closed_goals`; off by
+    /// what closes them off from nearer (the stream session's `approach_closed_goals`; on by
     /// default).
     pub approach_closed_goals: bool,
     /// Stream sessions back off towards their plan's aim: a three-point turn instead of an arc
     /// retraced (the stream session's `back_off_toward_aim`; off by default).
     pub back_off_toward_aim: bool,
+    /// Stream sessions turn a back-off towards the plan's aim when it starts where a recent
+    /// one started (the stream session's `turn_on_repeated_back_off`; on by default).
+    pub turn_on_repeated_back_off: bool,
 }
 
 impl Default for ServerConfig {
@@ -73,8 +76,9 @@ impl Default for ServerConfig {
             overhang_min_factor: None,
             remember_contacts: true,
             partial_plans: false,
-            approach_closed_goals: false,
+            approach_closed_goals: true,
             back_off_toward_aim: false,
+            turn_on_repeated_back_off: true,
         }
     }
 }

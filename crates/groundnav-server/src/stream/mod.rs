@@ -195,6 +195,7 @@ async fn connection(state: AppState, mut socket: WebSocket) {
         clear_beyond_m: state.config.map_clear_beyond_m,
         clear_keep_seen_within_m: state.config.map_clear_keep_seen_within_m,
         overhang_min_factor: state.config.overhang_min_factor,
+        turn_on_repeated_back_off: state.config.turn_on_repeated_back_off,
         remember_contacts: state.config.remember_contacts,
         partial_plans: state.config.partial_plans,
         approach_closed_goals: state.config.approach_closed_goals,

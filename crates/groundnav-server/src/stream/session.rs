@@ -47,7 +47,7 @@
 //!    to where the mission's automaton has the fewest obligations left that the map lets the
 //!    car reach (the goals it can reach; [`Planner::plan_progress`]), margin first; from
 //!    there the whole mission is planned again. Still none: with
-//!    [`SessionConfig::approach_closed_goals`] (off by default) an *approach plan*, the
+//!    [`SessionConfig::approach_closed_goals`] (on by default) an *approach plan*, the
 //!    cheapest path to the reachable cell nearest the goals not reached yet
 //!    ([`Planner::plan_approach`]), margin first, while the whole mission is planned again
 //!    every frame. No plan at all: a stop with reason `no_path`.
@@ -67,7 +67,10 @@
 //!    farthest from every occupied cell (reason `escaping`), among those that stay 1.5 cells
 //!    from all of them; when there is none the answer is a stop with reason `blocked`.
 //!    ([`SessionConfig::back_off_toward_aim`], off by default, backs off towards the plan's
-//!    aim instead: a three-point turn.)
+//!    aim instead: a three-point turn; [`SessionConfig::turn_on_repeated_back_off`], on by
+//!    default, does so only for a back-off that starts where a recent one started. A turning
+//!    back-off keeps the car's footprint over floor the map has seen, or where the car stands;
+//!    when no turning motion does, it reverses as usual.)
 //! 7. **Camera.** When the hello declared a pan servo, the answer says where to point the
 //!    camera: at the plan [`SessionConfig::pan_lookahead_m`] ahead while driving forwards on
 //!    it, straight ahead otherwise ([`pan_toward_path`]).
@@ -122,8 +125,10 @@ pub struct SessionConfig {
     /// forwards then make a three-point turn. Without it (`false`) the back-off steers to end
     /// farthest from every obstacle, which often is the same lock as the forward turn that
     /// follows: reversing on an arc and driving forwards on the same lock retraces the arc,
-    /// into the same wall, in a cycle of eight periods. Off by default: it breaks that cycle
-    /// but swings the car's back through floor the camera never saw; on the tuning rooms 6–25
+    /// into the same wall, in a cycle of eight periods. A turning back-off keeps the car's
+    /// footprint over floor the map has seen (or where the car stands); when no turning
+    /// motion does, it reverses as usual. Off by default: it breaks that cycle but swings the
+    /// car's back through floor the camera never saw (measured before the footprint rule); on the tuning rooms 6–25
     /// (README.md) 9 of 20 rooms finish cleanly against 13, on rooms 201–220 12 against 11
     /// with 23 collision events against 16 (11 of them reversing, against 1).
     pub back_off_toward_aim: bool,
@@ -172,19 +177,39 @@ pub struct SessionConfig {
     /// from afar that close a goal off are then looked at from nearer: a glossy floor's
     /// mirrored boundary, mapped nearer than the wall it mirrors, recedes as the car comes
     /// nearer, and the floor seen through it clears it. Without it the car stops (`no_path`)
-    /// where it stands and sees the same phantom walls every frame. Off by default: with the
-    /// back-off that keeps the planner's layer, on the tuning rooms 6–25 (README.md) it
-    /// finishes 13 of 20 rooms cleanly with 16 collision events, against 13 with 4 without it.
-    /// (With the back-off of before, 14 with 7 against 13 with 10, but on rooms 201–220 the
-    /// same totals as without it, and in held-out room 4 the car backed off 7 times into the
-    /// wall behind it.)
+    /// where it stands and sees the same phantom walls every frame. On by default, with
+    /// [`SessionConfig::turn_on_repeated_back_off`]: the two together finish 14 of the tuning
+    /// rooms 6–25 cleanly against 13 with neither, 12 of rooms 201–220 against 10 and 5 of
+    /// rooms 101–120 against 4 (README.md). Alone (turns off), 13 of 20 with 16 collision
+    /// events against 13 with 4.
     pub approach_closed_goals: bool,
     /// How far along the plan a pan-mounted camera looks, metres ([`pan_toward_path`]; only
     /// for a hello that declares `camera.max_pan_rad`). With 0.6 m a simulated pan servo of
     /// ±60° finished 9 of the tuning rooms 6–25 cleanly and one of ±30° 12, against 13 with a
     /// fixed camera (README.md), so the simulated car's camera is fixed by default.
     pub pan_lookahead_m: f64,
+    /// A back-off that starts within [`REPEAT_BACK_OFF_M`] and [`REPEAT_BACK_OFF_RAD`] of
+    /// where one of the last [`BACK_OFF_HISTORY`] started steers, among the same safe
+    /// reversing motions, to turn the car's heading towards the plan's aim (as
+    /// [`SessionConfig::back_off_toward_aim`] does for every back-off): a three-point turn
+    /// instead of reversing along the arc it came on and driving the same arc forwards into
+    /// the same spot again (among the motions that keep the car's footprint over floor the
+    /// map has seen; when none does, it reverses as usual). On by default, with
+    /// [`SessionConfig::approach_closed_goals`] (README.md has the measurements); alone, 13 of
+    /// the tuning rooms 6–25 finish cleanly, as with neither, with 6 collision events against 4.
+    pub turn_on_repeated_back_off: bool,
 }
+
+/// How near the start of an earlier back-off a new one must start to be a repeat
+/// ([`SessionConfig::turn_on_repeated_back_off`]), metres.
+pub const REPEAT_BACK_OFF_M: f64 = 0.1;
+
+/// How near in heading to an earlier back-off's start a new one must start to be a repeat
+/// ([`SessionConfig::turn_on_repeated_back_off`]), radians (30°).
+pub const REPEAT_BACK_OFF_RAD: f64 = std::f64::consts::PI / 6.0;
+
+/// The back-off starts remembered for [`SessionConfig::turn_on_repeated_back_off`].
+pub const BACK_OFF_HISTORY: usize = 8;
 
 /// How far the camera must have moved since the frame a boundary is compared with for
 /// [`SessionConfig::overhang_min_factor`], metres.
@@ -217,8 +242,9 @@ impl Default for SessionConfig {
             overhang_min_factor: None,
             remember_contacts: true,
             partial_plans: false,
-            approach_closed_goals: false,
+            approach_closed_goals: true,
             pan_lookahead_m: 0.6,
+            turn_on_repeated_back_off: true,
         }
     }
 }
@@ -316,6 +342,12 @@ pub struct Session {
     /// Where the plan aimed when the car last had to back off, room metres
     /// ([`SessionConfig::back_off_toward_aim`]).
     back_off_aim: Option<[f64; 2]>,
+    /// Whether the back-off under way turns towards [`Session::back_off_aim`]: always with
+    /// [`SessionConfig::back_off_toward_aim`], else when it starts where an earlier one did
+    /// ([`SessionConfig::turn_on_repeated_back_off`]).
+    back_off_turning: bool,
+    /// Where the last back-offs started (car poses, room metres and radians), newest last.
+    back_off_starts: Vec<PlanPose>,
     /// Times far obstacles were forgotten ([`SessionConfig::clear_beyond_m`]).
     map_clears: u64,
     /// Map cells seen occupied from within [`SessionConfig::clear_keep_seen_within_m`],
@@ -484,6 +516,8 @@ impl Session {
             seen: BTreeSet::new(),
             reversing_left: 0,
             back_off_aim: None,
+            back_off_turning: false,
+            back_off_starts: Vec::new(),
             map_clears: 0,
             seen_near,
             traces: VecDeque::new(),
@@ -1059,6 +1093,16 @@ impl Session {
                 self.remember_contacts(pose);
             }
             self.back_off_aim = Some(world.to_metres(d.aim));
+            let repeated = self.back_off_starts.iter().any(|p| {
+                (p.x_m - plan_pose.x_m).hypot(p.y_m - plan_pose.y_m) <= REPEAT_BACK_OFF_M
+                    && angle_between(p.heading_rad, plan_pose.heading_rad) <= REPEAT_BACK_OFF_RAD
+            });
+            self.back_off_turning = self.config.back_off_toward_aim
+                || (self.config.turn_on_repeated_back_off && repeated);
+            if self.back_off_starts.len() == BACK_OFF_HISTORY {
+                self.back_off_starts.remove(0);
+            }
+            self.back_off_starts.push(plan_pose);
             if self.config.reverse_periods > 0
                 && let Some(answer) = self.back_off(world, plan_pose, timings)
             {
@@ -1233,10 +1277,12 @@ impl Session {
     /// clear ([`Session::escape`]); the plan is dropped so that the car plans again from
     /// where it stops reversing.
     fn back_off(&mut self, world: &World, pose: PlanPose, timings: StageMs) -> Option<Answer> {
-        let toward = self
-            .back_off_aim
-            .filter(|_| self.config.back_off_toward_aim);
-        let u = self.escape(world, pose, -1.0, toward)?;
+        let toward = self.back_off_aim.filter(|_| self.back_off_turning);
+        // A turning back-off swings the car's back off the trail it came on: only over floor
+        // the map has seen; when no turning motion keeps to it, the car reverses as usual.
+        let u = self
+            .escape(world, pose, -1.0, toward)
+            .or_else(|| toward.and_then(|_| self.escape(world, pose, -1.0, None)))?;
         self.active = None;
         Some(Answer {
             steering_rad: u,
@@ -1301,10 +1347,38 @@ impl Session {
             1.5
         };
         let substeps = 6;
+        // Turning towards `toward`: every cell under the car's footprint must have been seen,
+        // or lie under its footprint where it stands now (the car is there, so it is floor).
+        let grid = toward.map(|_| self.map.to_grid());
+        let footprint_m = self.radius_m;
+        let over_seen_floor = |p: PlanPose| {
+            let Some(grid) = grid.as_ref() else {
+                return true;
+            };
+            let Some((c, r)) = grid.cell_at(p.x_m, p.y_m) else {
+                return false;
+            };
+            let mut seen = true;
+            for_disc(
+                c,
+                r,
+                footprint_m / self.cell_m,
+                grid.width(),
+                grid.height(),
+                |i| {
+                    if grid.cells()[i] == Cell::Unknown {
+                        let [x, y] = grid.cell_centre(i % grid.width(), i / grid.width());
+                        seen &= (x - pose.x_m).hypot(y - pose.y_m) <= footprint_m;
+                    }
+                },
+            );
+            seen
+        };
         // Ranked by (heading error to `toward`, radians, 0 without it; minus the clearance).
         let mut best: Option<((f64, f64), f64)> = None;
         for u in k.vehicle.candidates() {
             let (mut worst, mut end, mut last) = (f64::INFINITY, 0.0, pose);
+            let mut seen = true;
             for s in 1..=substeps {
                 let t = s as f64 / substeps as f64;
                 last = k
@@ -1312,6 +1386,10 @@ impl Session {
                     .step(pose, u, speed_factor * k.speed_m_s, k.period_s * t);
                 end = clearance(last);
                 worst = worst.min(end);
+                seen &= over_seen_floor(last);
+            }
+            if !seen {
+                continue;
             }
             let error = toward.map_or(0.0, |[x, y]| {
                 let bearing = (y - last.y_m).atan2(x - last.x_m);
@@ -1422,6 +1500,14 @@ mod tests {
     fn partial() -> SessionConfig {
         SessionConfig {
             partial_plans: true,
+            ..stopping()
+        }
+    }
+
+    /// The default configuration without approach plans: a car with no plan stops.
+    fn stopping() -> SessionConfig {
+        SessionConfig {
+            approach_closed_goals: false,
             ..SessionConfig::default()
         }
     }
@@ -1689,7 +1775,7 @@ mod tests {
 
     #[test]
     fn a_walled_off_goal_answers_no_path_or_a_partial_plan_to_the_others() {
-        let mut s = session();
+        let mut s = session_with(stopping());
         let k = *s.camera();
         // A wall from (2.8, 0) up to (2.8, 1.0) and along to (4.0, 1.0): g1 (3.2..3.6,
         // 0.2..0.6) is enclosed by it and the area's edges.
@@ -1751,13 +1837,10 @@ mod tests {
 
     #[test]
     fn a_closed_off_goal_is_approached_until_the_walls_before_it_clear() {
-        let approach = SessionConfig {
-            approach_closed_goals: true,
-            ..SessionConfig::default()
-        };
+        let approach = SessionConfig::default();
         let west = pose(0.4, 0.4, std::f64::consts::PI);
         // Walls mapped (not declared) round g1; the extra obstacle cell is out of the way.
-        let mut off = session();
+        let mut off = session_with(stopping());
         let k = *off.camera();
         let blind = mask_from_row(&k, k.height as usize);
         map_walls_around_g1(&mut off, [0.05, 2.95]);
@@ -1820,7 +1903,7 @@ mod tests {
         let off = SessionConfig {
             clear_beyond_m: None,
             partial_plans: false,
-            ..SessionConfig::default()
+            ..stopping()
         };
         let mut s = session_with(off);
         let k = *s.camera();
@@ -1837,7 +1920,7 @@ mod tests {
         let on = SessionConfig {
             clear_beyond_m: Some(1.0),
             partial_plans: false,
-            ..SessionConfig::default()
+            ..stopping()
         };
         let mut s = session_with(on.clone());
         map_walls_around_g1(&mut s, near);
@@ -1918,7 +2001,7 @@ mod tests {
         wall_off_g1(&mut s, 0.35..0.65);
         let a = s.step(&p, &mask_from_row(&k, 0), &k);
         assert!(!a.stop && a.partial_plan, "{a:?}");
-        let mut s = session();
+        let mut s = session_with(stopping());
         wall_off_g1(&mut s, 0.35..0.65);
         let a = s.step(&p, &mask_from_row(&k, 0), &k);
         assert_eq!((a.stop, a.reason), (true, Reason::NoPath));
@@ -2042,6 +2125,22 @@ mod tests {
         );
     }
 
+    /// Frames of floor only: from 0.8 m north and south of `start` and 0.4 m west of it,
+    /// facing south and north, and from `start` facing back, so that the floor west of the
+    /// car and beside it has been seen, but not the wall of [`wall_ahead`] (x >= 2.2 m).
+    fn look_around_from(s: &mut Session, start: &PlanPose) {
+        let k = *s.camera();
+        let floor = mask_from_row(&k, 0);
+        let half_pi = 0.5 * std::f64::consts::PI;
+        for (x, y, yaw) in [
+            (start.x_m - 0.4, start.y_m + 0.8, -half_pi),
+            (start.x_m - 0.4, start.y_m - 0.8, half_pi),
+            (start.x_m, start.y_m, std::f64::consts::PI),
+        ] {
+            s.step(&pose(x, y, yaw), &floor, &k);
+        }
+    }
+
     #[test]
     fn backing_off_towards_the_aim_turns_the_heading_towards_it_every_period() {
         let config = SessionConfig {
@@ -2051,6 +2150,8 @@ mod tests {
         let mut s = session_with(config);
         let k = *s.camera();
         let (wall, blind, bike, mut p) = wall_ahead(&s);
+        // The floor behind and beside the car has been seen (a turning back-off keeps to it).
+        look_around_from(&mut s, &p);
         let a = s.step(&pose(p.x_m, p.y_m, p.heading_rad), &wall, &k);
         assert_eq!(a.reason, Reason::Reversing, "{a:?}");
         let aim = s.back_off_aim.expect("the aim is kept");
@@ -2086,6 +2187,74 @@ mod tests {
             answer.speed_m_s > 0.0,
             "forwards again after four periods: {answer:?}"
         );
+    }
+
+    /// Backs off the wall ahead of [`wall_ahead`] twice from the same pose (the car put back
+    /// where it first had to, as if it had driven the same arc forwards again): the first
+    /// reversing answer of each, and the aim's bearing from the start, radians.
+    /// With `look_around`, the car first looks back and to both sides from the start, seeing
+    /// floor everywhere there (frames of floor only).
+    fn back_off_twice(config: SessionConfig, look_around: bool) -> (Answer, Answer, f64) {
+        let mut s = session_with(config);
+        let k = *s.camera();
+        let (wall, blind, bike, start) = wall_ahead(&s);
+        let at = |p: &PlanPose| pose(p.x_m, p.y_m, p.heading_rad);
+        if look_around {
+            look_around_from(&mut s, &start);
+        }
+        let first = s.step(&at(&start), &wall, &k);
+        let aim = s
+            .back_off_aim
+            .unwrap_or_else(|| panic!("the aim is kept: {first:?}"));
+        let mut p = start;
+        let mut answer = first.clone();
+        for _ in 0..4 {
+            assert_eq!(answer.reason, Reason::Reversing, "{answer:?}");
+            p = bike.step(p, answer.steering_rad, answer.speed_m_s, 0.25);
+            answer = s.step(&at(&p), &blind, &k);
+        }
+        let second = s.step(&at(&start), &wall, &k);
+        assert_eq!(second.reason, Reason::Reversing, "{second:?}");
+        (
+            first,
+            second,
+            (aim[1] - start.y_m).atan2(aim[0] - start.x_m),
+        )
+    }
+
+    #[test]
+    fn a_back_off_repeated_from_the_same_spot_turns_towards_the_aim() {
+        // Without the rule the second back-off reverses along the first one's motion, the arc
+        // the car will drive forwards again.
+        let retracing = SessionConfig {
+            turn_on_repeated_back_off: false,
+            ..SessionConfig::default()
+        };
+        let (first, second, side) = back_off_twice(retracing, true);
+        assert!(
+            side.abs() > 0.1,
+            "the plan goes round the wall: aim at {side} rad"
+        );
+        assert_eq!(second.steering_rad, first.steering_rad);
+        assert!(
+            first.steering_rad * side >= 0.0,
+            "the first back-off does not turn towards the aim: {} against {side}",
+            first.steering_rad
+        );
+        // With the rule (the default), the first is the same, the repeat reverses on the
+        // opposite lock, turning the heading towards the aim's side: a three-point turn.
+        let turning = SessionConfig::default();
+        let (first_t, second_t, _) = back_off_twice(turning.clone(), true);
+        assert_eq!(first_t.steering_rad, first.steering_rad);
+        assert!(
+            second_t.steering_rad * side < 0.0,
+            "{} against {side}",
+            second_t.steering_rad
+        );
+        // A car that has not seen the floor behind and beside it does not swing its back
+        // through it: the repeat reverses as the first did.
+        let (blind_first, blind_second, _) = back_off_twice(turning, false);
+        assert_eq!(blind_second.steering_rad, blind_first.steering_rad);
     }
 
     #[test]
