@@ -128,9 +128,11 @@ pub struct SessionConfig {
     /// into the same wall, in a cycle of eight periods. A turning back-off keeps the car's
     /// footprint over floor the map has seen (or where the car stands); when no turning
     /// motion does, it reverses as usual. Off by default: it breaks that cycle but swings the
-    /// car's back through floor the camera never saw (measured before the footprint rule); on the tuning rooms 6–25
-    /// (README.md) 9 of 20 rooms finish cleanly against 13, on rooms 201–220 12 against 11
-    /// with 23 collision events against 16 (11 of them reversing, against 1).
+    /// car's back through floor the camera never saw. Before the footprint rule, on the
+    /// tuning rooms 6–25 (README.md) 9 of 20 rooms finished cleanly against 13, on rooms
+    /// 201–220 12 against 11 with 23 collision events against 16 (11 of them reversing,
+    /// against 1); with it, 10 of rooms 6–25 with 14 collision events against 13 with 4 (both
+    /// without approach plans).
     pub back_off_toward_aim: bool,
     /// When no plan exists even on the collision layer, the obstacles mapped farther than
     /// this from the car are forgotten and the session plans again, metres (`None`: never;
