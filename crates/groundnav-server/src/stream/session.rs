@@ -349,7 +349,7 @@ pub struct Session {
     /// ([`SessionConfig::turn_on_repeated_back_off`]).
     back_off_turning: bool,
     /// Where the last back-offs started (car poses, room metres and radians), newest last.
-    back_off_starts: Vec<PlanPose>,
+    back_off_starts: VecDeque<PlanPose>,
     /// Times far obstacles were forgotten ([`SessionConfig::clear_beyond_m`]).
     map_clears: u64,
     /// Map cells seen occupied from within [`SessionConfig::clear_keep_seen_within_m`],
@@ -519,7 +519,7 @@ impl Session {
             reversing_left: 0,
             back_off_aim: None,
             back_off_turning: false,
-            back_off_starts: Vec::new(),
+            back_off_starts: VecDeque::with_capacity(BACK_OFF_HISTORY),
             map_clears: 0,
             seen_near,
             traces: VecDeque::new(),
@@ -1102,9 +1102,9 @@ impl Session {
             self.back_off_turning = self.config.back_off_toward_aim
                 || (self.config.turn_on_repeated_back_off && repeated);
             if self.back_off_starts.len() == BACK_OFF_HISTORY {
-                self.back_off_starts.remove(0);
+                self.back_off_starts.pop_front();
             }
-            self.back_off_starts.push(plan_pose);
+            self.back_off_starts.push_back(plan_pose);
             if self.config.reverse_periods > 0
                 && let Some(answer) = self.back_off(world, plan_pose, timings)
             {
