@@ -2,11 +2,13 @@
 //! grazes a region still takes the car inside it), repeatable noise, and the bicycle's turning
 //! radius.
 
-use groundnav_plan::control::{Kinematics, Pose, TrackPlan, TrackerConfig, Vehicle, track};
+use groundnav_plan::control::{
+    Kinematics, Pose, Stepper, TrackPlan, TrackProgress, TrackerConfig, Vehicle, track,
+};
 use groundnav_plan::mission::Mission;
 use groundnav_plan::report::regions_visited;
 use groundnav_plan::search::Planner;
-use groundnav_plan::world::{Region, RegionShape, World};
+use groundnav_plan::world::{Clearance, Region, RegionShape, World, inflate};
 
 fn open_world(regions: Vec<Region>) -> World {
     World::new(60, 30, 0.1, [0.0, 0.0], vec![false; 1800], regions, 0.0).unwrap()
@@ -219,4 +221,92 @@ fn a_car_that_cannot_stop_keeps_a_way_out_in_a_small_room() {
         );
     }
     assert_eq!(regions_visited(&world, &t), vec!["a", "b", "a", "b"]);
+}
+
+/// Distance (cells) from grid-frame point `p` to the square of the cell centred at `o`.
+fn to_square(p: [f64; 2], o: [f64; 2]) -> f64 {
+    let dx = ((p[0] - o[0]).abs() - 0.5).max(0.0);
+    let dy = ((p[1] - o[1]).abs() - 0.5).max(0.0);
+    dx.hypot(dy)
+}
+
+/// Unforced decisions, over a sweep of poses near a one-cell pole, whose motion comes nearer
+/// than `radius` cells to the pole's square at one of the tracker's own check points.
+fn motions_within_radius_of_a_pole(world: &World, pole: [f64; 2], radius: f64) -> usize {
+    let kin = Kinematics {
+        speed_m_s: 0.25,
+        period_s: 0.25,
+        vehicle: Vehicle::Bicycle {
+            wheelbase_m: 0.14,
+            max_steer_rad: 0.5,
+            step_rad: 0.05,
+        },
+    };
+    let mpc = world.metres_per_cell();
+    let stepper = Stepper::new(mpc, &kin, &TrackerConfig::default()).unwrap();
+    let mut within = 0;
+    for xi in 0..24 {
+        for yi in 0..16 {
+            for hi in 0..7 {
+                let (x, y) = (12.0 + 0.31 * xi as f64, 10.0 + 0.29 * yi as f64);
+                if to_square([x, y], pole) < radius + 0.25 {
+                    continue;
+                }
+                let pose = Pose {
+                    x_m: x * mpc,
+                    y_m: y * mpc,
+                    heading_rad: -0.6 + 0.2 * hi as f64,
+                };
+                let plan = TrackPlan {
+                    points: (0..world.width()).map(|i| [i as f64, y]).collect(),
+                    gates: vec![],
+                };
+                let mut progress = TrackProgress::default();
+                let d = stepper.decide(world, &plan, &mut progress, pose);
+                if d.forced || d.completed {
+                    continue;
+                }
+                let substeps = 5; // the stepper's: 6.25 cm a period, checked every 1/4 cell
+                let close = (1..=substeps).any(|s| {
+                    let t = s as f64 / substeps as f64;
+                    let p = kin
+                        .vehicle
+                        .step(pose, d.input_rad, kin.speed_m_s, kin.period_s * t);
+                    to_square([p.x_m / mpc, p.y_m / mpc], pole) < radius
+                });
+                within += close as usize;
+            }
+        }
+    }
+    within
+}
+
+#[test]
+fn with_a_clearance_the_tracker_keeps_the_radius_from_an_obstacle_square() {
+    // 5 cm cells, a 10 cm car (2 cells), one obstacle cell: a thin pole at grid (20, 10).
+    let (w, h) = (40, 24);
+    let pole = [20.0, 10.0];
+    let mut obstacle = vec![false; w * h];
+    obstacle[(h - 1 - 10) * w + 20] = true;
+    let radius = 2.0;
+    // The stream session's layers: the radius and half a cell between cell centres for the
+    // tracker, a margin more for the planner.
+    let hard = inflate(&obstacle, w, h, radius + 0.5);
+    let soft = inflate(&obstacle, w, h, radius + 1.5);
+    let layered = World::with_layers(w, h, 0.05, [0.0; 2], hard, soft, vec![]).unwrap();
+    let exact = layered
+        .clone()
+        .with_clearance(Clearance::new(w, h, obstacle, radius).unwrap())
+        .unwrap();
+    // A cell-quantised check lets some motions pass diagonally within the radius (the car's
+    // point is up to half a cell's diagonal from its cell's centre); the clearance lets none.
+    let by_layer = motions_within_radius_of_a_pole(&layered, pole, radius);
+    assert!(
+        by_layer > 0,
+        "the layer alone should admit some: {by_layer}"
+    );
+    assert_eq!(motions_within_radius_of_a_pole(&exact, pole, radius), 0);
+    // A clearance of another size is refused.
+    let small = Clearance::new(3, 3, vec![false; 9], 1.0).unwrap();
+    assert!(layered.with_clearance(small).is_err());
 }

@@ -6,10 +6,12 @@
 //! (north), so cell centres sit on integer points and the scenario file's `(i, j)` is `(x, y)`;
 //! room metres are `origin_m + metres_per_cell * (x, y)`.
 
+mod clearance;
 mod inflate;
 mod region;
 mod scenario;
 
+pub use clearance::Clearance;
 pub use inflate::inflate;
 pub use region::{Region, RegionShape, point_in_polygon};
 pub use scenario::{
@@ -55,6 +57,8 @@ pub struct World {
     region_masks: Vec<u64>,
     classes: Vec<u32>,
     class_masks: Vec<u64>,
+    impassable_regions: u64,
+    clearance: Option<Clearance>,
 }
 
 impl World {
@@ -163,6 +167,11 @@ impl World {
             }
         }
         let mut region_masks = vec![0u64; width * height];
+        let impassable_regions = regions
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.impassable)
+            .fold(0u64, |m, (k, _)| m | 1 << k);
         for (k, r) in regions.iter().enumerate() {
             r.shape.for_each_cell(width, height, |c, row| {
                 region_masks[row * width + c] |= 1 << k;
@@ -207,7 +216,31 @@ impl World {
             region_masks,
             classes,
             class_masks,
+            impassable_regions,
+            clearance: None,
         })
+    }
+
+    /// This world with point collision checks ([`World::point_impassable`]) measured from the
+    /// point itself to obstacle cells' squares rather than looked up in the impassable layer
+    /// of the point's cell (the layer, cell to cell, may let a point come half a cell's
+    /// diagonal nearer than its radius on each side). Impassable regions stay impassable
+    /// where they are, without a radius. The planner's layers are unchanged.
+    pub fn with_clearance(mut self, clearance: Clearance) -> Result<Self, WorldError> {
+        if (clearance.width(), clearance.height()) != (self.width, self.height) {
+            return Err(WorldError::Invalid {
+                field: "clearance",
+                reason: format!(
+                    "{} x {} cells for a {} x {} world",
+                    clearance.width(),
+                    clearance.height(),
+                    self.width,
+                    self.height
+                ),
+            });
+        }
+        self.clearance = Some(clearance);
+        Ok(self)
     }
 
     /// A world on an occupancy grid: occupied and unknown cells are impassable (the planner
@@ -329,11 +362,21 @@ impl World {
         ]
     }
 
-    /// Whether the grid-frame point lies in an impassable cell or outside the grid.
+    /// Whether the grid-frame point lies in an impassable cell or outside the grid; with a
+    /// [`Clearance`] ([`World::with_clearance`]), whether it lies outside the grid, in an
+    /// impassable region, or nearer than the clearance's radius to an obstacle cell.
     #[inline]
     pub fn point_impassable(&self, x: f64, y: f64) -> bool {
-        self.cell_of(x, y)
-            .is_none_or(|(c, r)| self.impassable[self.index(c, r)])
+        let Some((c, r)) = self.cell_of(x, y) else {
+            return true;
+        };
+        let i = self.index(c, r);
+        match &self.clearance {
+            None => self.impassable[i],
+            Some(clearance) => {
+                self.region_masks[i] & self.impassable_regions != 0 || clearance.blocks(x, y)
+            }
+        }
     }
 
     /// Whether the grid-frame point lies in a blocked (inflated) cell or outside the grid.

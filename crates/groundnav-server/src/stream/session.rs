@@ -90,7 +90,7 @@ use groundnav_plan::control::{
 use groundnav_plan::mission::Mission;
 use groundnav_plan::run::{MissionRun, RunStep};
 use groundnav_plan::search::Planner;
-use groundnav_plan::world::{Region, RegionShape, World, inflate};
+use groundnav_plan::world::{Clearance, Region, RegionShape, World, inflate};
 use groundnav_protocol::{Pose, Reason, Rect};
 use std::collections::{BTreeSet, VecDeque};
 use std::time::Instant;
@@ -920,7 +920,14 @@ impl Session {
                     .collect(),
             );
         }
-        World::with_layers(w, h, self.cell_m, self.origin_m, hard, soft, regions)
+        let world = World::with_layers(w, h, self.cell_m, self.origin_m, hard, soft, regions)?;
+        let car_point = [
+            (pose.x_m - self.origin_m[0]) / self.cell_m,
+            (pose.y_m - self.origin_m[1]) / self.cell_m,
+        ];
+        let clearance = Clearance::new(w, h, occupied, self.radius_m / self.cell_m)?
+            .relieved_around(car_point, margin_cells.ceil() + 2.0);
+        world.with_clearance(clearance)
     }
 
     fn obs_bit(&self) -> u64 {
@@ -1558,6 +1565,53 @@ mod tests {
     }
 
     /// A session whose hello declares a pan servo of `max_pan_rad`.
+    #[test]
+    fn the_tracker_checks_a_point_against_the_radius_from_each_obstacle_cells_square() {
+        // A wall mapped ahead; the planning world's point checks (which the tracker makes for
+        // each motion) must say whether the point itself comes nearer than the car's radius
+        // to an occupied cell's square, not whether its cell is in the inflated layer.
+        let mut s = session();
+        let k = *s.camera();
+        let at = pose(1.0, 1.5, 0.0);
+        s.step(&at, &mask_from_row(&k, 200), &k);
+        let world = s.world(&at, false).unwrap();
+        let grid = s.map.to_grid();
+        let occupied: Vec<[f64; 2]> = (0..grid.cells().len())
+            .filter(|&i| grid.cells()[i] == Cell::Occupied)
+            .map(|i| world.centre(i % grid.width(), i / grid.width()))
+            .collect();
+        assert!(occupied.len() > 5, "{} occupied cells", occupied.len());
+        let radius = s.radius_m / s.cell_m;
+        let (mut checked, mut unlike_layer) = (0, 0);
+        for &[ox, oy] in &occupied {
+            for a in 0..24 {
+                for b in 0..24 {
+                    let (x, y) = (ox - 3.0 + 0.26 * a as f64, oy - 3.0 + 0.26 * b as f64);
+                    let d = occupied
+                        .iter()
+                        .map(|&[cx, cy]| {
+                            let dx = ((cx - x).abs() - 0.5).max(0.0);
+                            let dy = ((cy - y).abs() - 0.5).max(0.0);
+                            dx.hypot(dy)
+                        })
+                        .fold(f64::INFINITY, f64::min);
+                    if (d - radius).abs() < 1e-6 {
+                        continue;
+                    }
+                    assert_eq!(world.point_impassable(x, y), d < radius, "({x}, {y}) d {d}");
+                    checked += 1;
+                    let (c, r) = world.cell_of(x, y).unwrap();
+                    unlike_layer +=
+                        (world.impassable()[world.index(c, r)] != (d < radius)) as usize;
+                }
+            }
+        }
+        assert!(
+            checked > 1000 && unlike_layer > 0,
+            "{checked} {unlike_layer}"
+        );
+    }
+
     fn panned_session(max_pan_rad: f64) -> Session {
         let mut h = hello();
         h.camera.max_pan_rad = Some(max_pan_rad);
