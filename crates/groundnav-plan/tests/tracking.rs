@@ -236,11 +236,7 @@ fn motions_within_radius_of_a_pole(world: &World, pole: [f64; 2], radius: f64) -
     let kin = Kinematics {
         speed_m_s: 0.25,
         period_s: 0.25,
-        vehicle: Vehicle::Bicycle {
-            wheelbase_m: 0.14,
-            max_steer_rad: 0.5,
-            step_rad: 0.05,
-        },
+        vehicle: Vehicle::real_car(),
     };
     let mpc = world.metres_per_cell();
     let stepper = Stepper::new(mpc, &kin, &TrackerConfig::default()).unwrap();
