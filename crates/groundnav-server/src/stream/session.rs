@@ -852,7 +852,9 @@ impl Session {
     }
 
     /// The planning world of the current map, shaped around the car at `pose`; `tight`
-    /// drops the planner's margin (its layer is the car's radius, as the tracker's).
+    /// drops the planner's margin (its layer is the car's radius and half a cell). Its point
+    /// checks, which the tracker makes, measure the car's radius from the point to each
+    /// occupied cell's square ([`Clearance`]), relieved near a car that already stands nearer.
     fn world(&self, pose: &Pose, tight: bool) -> Result<World, groundnav_plan::world::WorldError> {
         let (w, h) = (self.width, self.height);
         let grid = self.map.to_grid();
@@ -1564,7 +1566,6 @@ mod tests {
         assert_eq!(s.log_odds_at(1.0, 1.5 + edge).unwrap(), 0.85);
     }
 
-    /// A session whose hello declares a pan servo of `max_pan_rad`.
     #[test]
     fn the_tracker_checks_a_point_against_the_radius_from_each_obstacle_cells_square() {
         // A wall mapped ahead; the planning world's point checks (which the tracker makes for
@@ -1612,6 +1613,7 @@ mod tests {
         );
     }
 
+    /// A session whose hello declares a pan servo of `max_pan_rad`.
     fn panned_session(max_pan_rad: f64) -> Session {
         let mut h = hello();
         h.camera.max_pan_rad = Some(max_pan_rad);
