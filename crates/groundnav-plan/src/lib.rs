@@ -23,7 +23,8 @@
 //! - [`world`]: the grid (from an [`groundnav_core::grid::OccupancyGrid`], whose occupied and
 //!   unknown cells are impassable, or from a scenario file like `shared/scenarios/seed-map.json`),
 //!   named regions (rectangles, polygons, cell lists, PNG masks), obstacle inflation by a safety
-//!   margin (Euclidean, cells), and per-cell region bitmasks.
+//!   margin (Euclidean, cells), per-cell region bitmasks, and an optional exact clearance for
+//!   point checks (the distance from a point to each obstacle cell's square, in cells).
 //! - [`search`]: the product of the 8-connected grid (Euclidean step costs, no corner cutting)
 //!   with the automaton, searched by A* for a lasso.
 //! - [`mission`]: a parsed mission and the diagnosis of failures (unknown region with its
