@@ -2,9 +2,11 @@
 //!
 //! An inflated layer answers "is this point's *cell* within the radius of an obstacle cell,
 //! centre to centre?". A pose is not at its cell's centre, and an obstacle may reach its cell's
-//! edge, so that layer lets a point come up to half a cell's diagonal nearer than the radius on
-//! either side (for 5 cm cells and a 10 cm car, the car may overlap an obstacle by 4 cm at a
-//! diagonal). [`Clearance`] measures from the point itself to each obstacle cell's square.
+//! edge, so that layer lets a point come nearer than the radius at a diagonal: with the radius
+//! and half a cell (2.5 cells for a 10 cm car on 5 cm cells) the cell 2 east and 2 north of an
+//! obstacle cell (2.83 cells away) is clear, and its corner nearest the obstacle is 1.41 cells
+//! from the obstacle's square, so the car may overlap it by 2.9 cm. [`Clearance`] measures from
+//! the point itself to each obstacle cell's square.
 
 use super::WorldError;
 

@@ -17,7 +17,7 @@
 //!    obstacle the car grazes).
 //! 2. **World.** Occupied cells (the map's, the remembered contacts, and a hello region named
 //!    `obs`) are inflated by the car's radius plus half a cell (an obstacle may reach its
-//!    cell's edge; cells the car's centre may never enter: the tracker's collision layer) and
+//!    cell's edge: the collision layer a plan made without the margin keeps off) and
 //!    by that plus [`SessionConfig::margin_m`] (cells the planner avoids). Unknown cells are
 //!    free: the car explores optimistically and replans when it sees more. When the car is
 //!    already within the margin of an obstacle, the cells around it that are at least as far
@@ -53,7 +53,8 @@
 //!    every frame. No plan at all: a stop with reason `no_path`.
 //! 6. **Control.** The plan tracker's rule for one period of [`SessionConfig::period_s`]
 //!    ([`Stepper`]: pure pursuit over the candidate steering angles of the bicycle model,
-//!    motions into the radius-inflated cells rejected, a way out kept): steering in radians,
+//!    motions rejected at any point nearer than the car's radius to an occupied cell's square,
+//!    [`Clearance`], a way out kept): steering in radians,
 //!    positive turns left (towards +yaw), at the vehicle's cruise speed. When every candidate
 //!    motion comes within the car's radius of a mapped obstacle (one seen late, beside the
 //!    car), the car backs off at the cruise speed for [`SessionConfig::reverse_periods`]
@@ -874,6 +875,9 @@ impl Session {
             for_disc(cc, cr, 0.5, w, h, |i| occupied[i] &= self.fixed[i]);
         }
         let margin_cells = self.planner_layer_cells();
+        // Near a car that already stands within an obstacle's layer, within this many cells of
+        // it, the cells (and points) at least as clear as the car are allowed.
+        let relief_window = margin_cells.ceil() + 2.0;
         let mut hard = inflate(&occupied, w, h, r_cells);
         let mut soft = if tight {
             hard.clone()
@@ -884,7 +888,7 @@ impl Session {
             && soft[cr * w + cc]
         {
             // Free the cells near the car that are at least as clear of obstacles as the car.
-            let win = margin_cells.ceil() as isize + 2;
+            let win = relief_window as isize;
             let reach = win + margin_cells.ceil() as isize + 1;
             let (c0, r0) = (cc as isize, cr as isize);
             let mut near = Vec::new();
@@ -928,7 +932,7 @@ impl Session {
             (pose.y_m - self.origin_m[1]) / self.cell_m,
         ];
         let clearance = Clearance::new(w, h, occupied, self.radius_m / self.cell_m)?
-            .relieved_around(car_point, margin_cells.ceil() + 2.0);
+            .relieved_around(car_point, relief_window);
         world.with_clearance(clearance)
     }
 
