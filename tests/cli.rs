@@ -408,6 +408,21 @@ fn a_bad_overhang_factor_is_refused_before_any_work() {
     }
 }
 
+#[test]
+fn no_overhangs_and_an_overhang_factor_are_refused_together() {
+    let (code, err) = failure(groundnav().args([
+        "sim",
+        "drive",
+        "--room",
+        "1",
+        "--no-overhangs",
+        "--overhang-min-factor",
+        "2",
+    ]));
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("cannot be used with"), "{err}");
+}
+
 /// The first line `groundnav serve` logs, with `GROUNDNAV_SPREAD_LONE_JOBS` set to `spread`
 /// (unset when `None`); the server is killed once it has logged it.
 fn serve_startup_line(spread: Option<&str>) -> String {

@@ -51,9 +51,14 @@ pub struct DriveSettings {
     #[arg(long, conflicts_with = "server", requires = "map_clear_beyond_m")]
     pub map_clear_keep_seen_within_m: Option<f64>,
     /// The server started in this process maps overhangs seen by motion parallax at their
-    /// true distance (`serve --overhang-min-factor`; default: never).
-    #[arg(long, conflicts_with = "server")]
+    /// true distance when their height factor is at least this (`serve
+    /// --overhang-min-factor`) [default: 1.6].
+    #[arg(long, conflicts_with_all = ["server", "no_overhangs"])]
     pub overhang_min_factor: Option<f64>,
+    /// The server started in this process maps every floor boundary by flat-floor geometry,
+    /// overhangs too (`serve --no-overhangs`; default: overhangs are mapped at their distance).
+    #[arg(long, conflicts_with = "server")]
+    pub no_overhangs: bool,
     /// The server started in this process forgets, as later frames see them, the obstacles
     /// the car came too close to (`serve --no-contact-memory`; default: they are kept).
     #[arg(long, conflicts_with = "server")]
@@ -124,7 +129,8 @@ impl DriveSettings {
         cfg.models = self.models.clone();
         (cfg.map_clear_beyond_m, cfg.map_clear_keep_seen_within_m) =
             super::map_clearing(self.map_clear_beyond_m, self.map_clear_keep_seen_within_m)?;
-        cfg.overhang_min_factor = super::overhang_factor(self.overhang_min_factor)?;
+        cfg.overhang_min_factor =
+            super::overhang_factor(self.overhang_min_factor, self.no_overhangs)?;
         cfg.remember_contacts = !self.no_contact_memory;
         cfg.partial_plans = self.partial_plans;
         cfg.approach_closed_goals = !self.no_approach_closed_goals;

@@ -101,14 +101,34 @@ fn map_clearing(
     Ok((beyond_m, keep_seen_within_m))
 }
 
-/// `--overhang-min-factor` (`serve`, `sim drive`) checked: a finite factor above 1 (a point
-/// above the floor; 1 is the floor itself).
-fn overhang_factor(k: Option<f64>) -> anyhow::Result<Option<f64>> {
-    if let Some(k) = k {
-        anyhow::ensure!(
-            k.is_finite() && k > 1.0,
-            "--overhang-min-factor must be a factor above 1"
-        );
+/// `--overhang-min-factor` and `--no-overhangs` (`serve`, `sim drive`) checked: a finite
+/// factor above 1 (a point above the floor; 1 is the floor itself), the default when not
+/// given, `None` with `--no-overhangs`.
+fn overhang_factor(k: Option<f64>, no_overhangs: bool) -> anyhow::Result<Option<f64>> {
+    if no_overhangs {
+        return Ok(None);
     }
-    Ok(k)
+    let k = k.unwrap_or(groundnav_server::stream::session::DEFAULT_OVERHANG_MIN_FACTOR);
+    anyhow::ensure!(
+        k.is_finite() && k > 1.0,
+        "--overhang-min-factor must be a factor above 1"
+    );
+    Ok(Some(k))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::overhang_factor;
+    use groundnav_server::stream::session::DEFAULT_OVERHANG_MIN_FACTOR;
+
+    #[test]
+    fn the_overhang_flags_give_the_default_a_factor_or_none() {
+        assert_eq!(
+            overhang_factor(None, false).unwrap(),
+            Some(DEFAULT_OVERHANG_MIN_FACTOR)
+        );
+        assert_eq!(overhang_factor(Some(2.5), false).unwrap(), Some(2.5));
+        assert_eq!(overhang_factor(None, true).unwrap(), None);
+        assert!(overhang_factor(Some(1.0), false).is_err());
+    }
 }

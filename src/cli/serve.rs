@@ -66,9 +66,17 @@ pub struct ServeArgs {
     pub map_clear_keep_seen_within_m: Option<f64>,
     /// Stream sessions map a floor boundary at its true distance when its motion parallax
     /// between frames says it is above the floor by a height factor of at least this (an
-    /// overhang; off by default: README.md has what it does).
-    #[arg(long, env = "GROUNDNAV_OVERHANG_MIN_FACTOR")]
+    /// overhang, such as a sofa on short feet: README.md has what it does) [default: 1.6].
+    #[arg(
+        long,
+        env = "GROUNDNAV_OVERHANG_MIN_FACTOR",
+        conflicts_with = "no_overhangs"
+    )]
     pub overhang_min_factor: Option<f64>,
+    /// Stream sessions map every floor boundary by flat-floor geometry, overhangs too (by
+    /// default overhangs seen by motion parallax are mapped at their distance).
+    #[arg(long, env = "GROUNDNAV_NO_OVERHANGS")]
+    pub no_overhangs: bool,
     /// Stream sessions forget, as later frames see them, the obstacles a car came too close
     /// to (every motion within its radius, so it backed off); by default those are kept
     /// occupied for good (README.md has why).
@@ -141,7 +149,8 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
         config.map_clear_beyond_m,
         config.map_clear_keep_seen_within_m,
     ) = super::map_clearing(args.map_clear_beyond_m, args.map_clear_keep_seen_within_m)?;
-    config.overhang_min_factor = super::overhang_factor(args.overhang_min_factor)?;
+    config.overhang_min_factor =
+        super::overhang_factor(args.overhang_min_factor, args.no_overhangs)?;
     config.remember_contacts = !args.no_contact_memory;
     config.partial_plans = args.partial_plans;
     config.approach_closed_goals = !args.no_approach_closed_goals;

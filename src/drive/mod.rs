@@ -109,7 +109,9 @@ impl DriveConfig {
             token: None,
             map_clear_beyond_m: None,
             map_clear_keep_seen_within_m: None,
-            overhang_min_factor: None,
+            overhang_min_factor: Some(
+                groundnav_server::stream::session::DEFAULT_OVERHANG_MIN_FACTOR,
+            ),
             remember_contacts: true,
             partial_plans: false,
             approach_closed_goals: true,

@@ -249,7 +249,9 @@ proptest! {
             .filter(|&c| d[c].is_finite() && octile(c) == least)
             .map(|c| d[c])
             .fold(f64::INFINITY, f64::min);
-        let gained = octile(start_cell) - least >= gain.max(1.0);
+        // A reachable target cell is worth any gain; the start's own cell never is.
+        let gained = octile(start_cell) - least >= gain.max(1.0)
+            || (least == 0.0 && octile(start_cell) >= 1.0);
         let mut planner = Planner::new();
         match planner.plan_approach(&world, &mission.automaton, start, None, &target, gain) {
             Ok(plan) => {
@@ -484,6 +486,29 @@ fn an_approach_plan_goes_to_the_wall_before_a_closed_off_goal() {
     );
     assert_eq!(
         planner.plan_approach(&world, &mission.automaton, (0, 2), None, &target, 4.5),
+        Err(SearchError::NoLasso)
+    );
+    // A target cell one step away is entered whatever the gain asked (room 4 of 2026-12-24
+    // stopped `no_path` one cell from g1, which it could enter, for want of a 0.1 m gain).
+    let near = world.index(3, 2);
+    let next_to: Vec<bool> = (0..50).map(|c| c == near).collect();
+    let plan = planner
+        .plan_approach(&world, &mission.automaton, (2, 2), None, &next_to, 3.0)
+        .unwrap();
+    let end = plan.prefix.last().unwrap();
+    assert_eq!((end.col, end.row), (3, 2));
+    assert!((plan.prefix_cost_cells - 1.0).abs() < 1e-5);
+    // Standing in it, there is nothing to approach.
+    assert_eq!(
+        planner.plan_approach(&world, &mission.automaton, (3, 2), None, &next_to, 0.0),
+        Err(SearchError::NoLasso)
+    );
+    // Two cells short of a target cell it cannot enter (behind the wall), a gain of 3 is not
+    // met: the exception is for target cells the car can reach.
+    let walled = world.index(5, 2);
+    let behind: Vec<bool> = (0..50).map(|c| c == walled).collect();
+    assert_eq!(
+        planner.plan_approach(&world, &mission.automaton, (3, 2), None, &behind, 3.0),
         Err(SearchError::NoLasso)
     );
     // No target cell at all, or a target list of the wrong length, gives no plan.

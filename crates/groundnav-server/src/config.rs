@@ -37,7 +37,7 @@ pub struct ServerConfig {
     pub map_clear_keep_seen_within_m: Option<f64>,
     /// Stream sessions map a floor boundary whose motion parallax gives a height factor of
     /// at least this at its true distance (`None`: never; the stream session's
-    /// `overhang_min_factor`).
+    /// `overhang_min_factor`, 1.6 by default).
     pub overhang_min_factor: Option<f64>,
     /// Stream sessions keep the obstacles a car came too close to occupied for good (the
     /// stream session's `remember_contacts`; on by default).
@@ -73,7 +73,7 @@ impl Default for ServerConfig {
             decode_limits: DecodeLimits::default(),
             map_clear_beyond_m: None,
             map_clear_keep_seen_within_m: None,
-            overhang_min_factor: None,
+            overhang_min_factor: Some(crate::stream::session::DEFAULT_OVERHANG_MIN_FACTOR),
             remember_contacts: true,
             partial_plans: false,
             approach_closed_goals: true,

@@ -357,7 +357,7 @@ impl Planner {
     /// cheapest path to the reachable product node whose cell is nearest (in octile distance,
     /// obstacles ignored, rounded to whole cells) to a cell of `target` (one flag per cell, as
     /// [`World::index`]), if that is at least `min_gain_cells` (and at least one cell) nearer
-    /// than the start cell.
+    /// than the start cell, or is a cell of `target` itself (however near; not the start's).
     /// Like a plan of [`Planner::plan_progress`], its `cycle` is empty; the start nodes are
     /// as in [`Planner::plan`] or, with `start_states`, [`Planner::plan_from_states`].
     /// [`SearchError::NoLasso`] when no reachable node is nearer by that much, or `target`
@@ -392,8 +392,16 @@ impl Planner {
         octile_transform(&mut field, world.width(), world.height());
         let distance: Vec<u32> = field.iter().map(|d| d.round() as u32).collect();
         let at_start = distance[product.start_cell] as f64;
-        // Keys of at most `at_start - gain` qualify, and the start's own cell never does.
+        // Keys of at most `at_start - gain` qualify, and the start's own cell never does; a
+        // reachable target cell itself (key 0) always does, however near: entering it is the
+        // progress the approach is for (a car one cell from a goal it can enter must not stop
+        // there for want of the gain).
         let threshold = (at_start - min_gain_cells.max(1.0)).floor() + 1.0;
+        let threshold = if at_start >= 1.0 {
+            threshold.max(1.0)
+        } else {
+            threshold
+        };
         if threshold <= 0.0 {
             return Err(SearchError::NoLasso);
         }

@@ -8,7 +8,10 @@
 //!    because a far boundary's few rows of error are tens of centimetres). A non-floor pixel
 //!    ends the run only when most of the pixels above it are not floor either
 //!    ([`SessionConfig::solid`]): isolated non-floor pixels on the floor are the
-//!    segmentation's speckle, not an obstacle. The observation is
+//!    segmentation's speckle, not an obstacle. A boundary whose motion parallax against an
+//!    earlier frame says it is an overhang's lower edge (a sofa on short feet, under which the
+//!    camera sees the floor) is mapped at its true distance, and the floor seen beyond it is
+//!    not mapped free ([`SessionConfig::overhang_min_factor`]). The observation is
 //!    fused at the frame's pose (turned by the camera's pan, [`Session::step_looking`]) into
 //!    the session's bounded log-odds map ([`LogOddsMap`], one
 //!    cell = `mission.cell_m`; one frame's obstacle blocks its cell, later frames that see
@@ -108,10 +111,12 @@ pub struct SessionConfig {
     pub period_s: f64,
     /// Pure-pursuit lookahead, metres.
     pub lookahead_m: f64,
-    /// Floor farther than this from the camera is not mapped, metres.
+    /// Floor farther than this from the camera is not mapped, metres. 1.5 m by default (2.5 m
+    /// until 2026-12-24): from farther, a camera 10 cm up sees the floor under a cabinet on
+    /// 5 cm feet all the way to the wall behind it, with no parallax to tell (README.md).
     pub max_range_m: f64,
     /// The floor's end (an obstacle's foot) is mapped only this near the camera, metres
-    /// ([`MapOptions::obstacle_range_m`]).
+    /// ([`MapOptions::obstacle_range_m`]; 1.5 m by default, 2.0 m until 2026-12-24).
     pub obstacle_range_m: f64,
     /// Distance from the path beyond which the session replans, metres.
     pub replan_off_path_m: f64,
@@ -156,7 +161,9 @@ pub struct SessionConfig {
     /// floor boundary, compared with an earlier frame's at least [`PARALLAX_BASELINE_M`]
     /// away, has a height factor `k = h / (h − g)` of at least this (a point `g` above the
     /// floor seen from a camera `h` above it), it is mapped at `1 / k` of its flat-floor
-    /// range (`None`: never).
+    /// range (`None`: never); the floor seen beyond it (under the overhang) is not mapped
+    /// free. [`DEFAULT_OVERHANG_MIN_FACTOR`] by default, with [`SessionConfig::max_range_m`]
+    /// 1.5 m (off until 2026-12-24; README.md has the measurements).
     pub overhang_min_factor: Option<f64>,
     /// Obstacles the car came too close to are remembered: when every motion comes within the
     /// car's radius of a mapped obstacle (the car backs off, below), the occupied cells within
@@ -222,6 +229,10 @@ pub const PARALLAX_BASELINE_M: f64 = 0.12;
 /// car ([`SessionConfig::approach_closed_goals`]), metres.
 pub const APPROACH_MIN_GAIN_M: f64 = 0.1;
 
+/// The default of [`SessionConfig::overhang_min_factor`]: a lower edge at least 37.5 % of the
+/// camera's height above the floor (3.75 cm for a camera 10 cm up).
+pub const DEFAULT_OVERHANG_MIN_FACTOR: f64 = 1.6;
+
 /// Earlier frames' boundaries kept for [`SessionConfig::overhang_min_factor`].
 const PARALLAX_HISTORY: usize = 8;
 
@@ -231,8 +242,8 @@ impl Default for SessionConfig {
             margin_m: 0.05,
             period_s: 0.25,
             lookahead_m: 0.3,
-            max_range_m: 2.5,
-            obstacle_range_m: 2.0,
+            max_range_m: 1.5,
+            obstacle_range_m: 1.5,
             replan_off_path_m: 0.3,
             solid: SolidRule {
                 window_px: 8,
@@ -242,7 +253,7 @@ impl Default for SessionConfig {
             back_off_toward_aim: false,
             clear_beyond_m: None,
             clear_keep_seen_within_m: None,
-            overhang_min_factor: None,
+            overhang_min_factor: Some(DEFAULT_OVERHANG_MIN_FACTOR),
             remember_contacts: true,
             partial_plans: false,
             approach_closed_goals: true,
@@ -1732,35 +1743,79 @@ mod tests {
 
     #[test]
     fn an_overhang_is_mapped_where_it_is_once_the_car_has_moved() {
-        let on = SessionConfig {
+        let off = SessionConfig {
+            overhang_min_factor: None,
+            ..SessionConfig::default()
+        };
+        let low = SessionConfig {
             overhang_min_factor: Some(1.25),
             ..SessionConfig::default()
         };
         // A wall standing on the floor, its face 0.45 m ahead of the last frame: the map marks
         // the cells a few centimetres either side of it, with or without the parallax.
-        let (wall, _) = drive_at_an_edge(SessionConfig::default(), 0.0);
+        let (wall, _) = drive_at_an_edge(off.clone(), 0.0);
         assert!(
             !wall.is_empty() && wall.iter().all(|&f| (f - 0.45).abs() <= 0.045),
             "{wall:?}"
         );
-        assert_eq!(drive_at_an_edge(on.clone(), 0.0), (wall, 0));
+        assert_eq!(drive_at_an_edge(low.clone(), 0.0), (wall.clone(), 0));
+        assert_eq!(drive_at_an_edge(SessionConfig::default(), 0.0), (wall, 0));
         // An edge 4.5 cm up (factor 1.8) is mapped at 0.81 m and beyond by flat-floor
         // geometry alone, and at the face by its parallax once the car has moved 15 cm (the
         // cells beyond it, marked from the first two frames, lie under the cabinet).
-        let (plain, _) = drive_at_an_edge(SessionConfig::default(), 0.045);
+        let (plain, _) = drive_at_an_edge(off, 0.045);
         assert!(plain.iter().all(|&f| f > 0.75), "{plain:?}");
-        let (seen, columns) = drive_at_an_edge(on, 0.045);
         // Every column of the last frame (the first two had moved less than the baseline).
         let s = session();
         let k = *s.camera();
         let (narrow, _) =
             decimate_columns(&mask_from_row(&k, 300), &k, s.cell_m, s.config.max_range_m);
-        assert_eq!(columns, narrow.width() as u64);
-        let near: Vec<f64> = seen.iter().copied().filter(|&f| f < 0.75).collect();
-        assert!(
-            !near.is_empty() && near.iter().all(|&f| (f - 0.45).abs() <= 0.045),
-            "{seen:?}"
-        );
+        for config in [low, SessionConfig::default()] {
+            let (seen, columns) = drive_at_an_edge(config, 0.045);
+            assert_eq!(columns, narrow.width() as u64);
+            let near: Vec<f64> = seen.iter().copied().filter(|&f| f < 0.75).collect();
+            assert!(
+                !near.is_empty() && near.iter().all(|&f| (f - 0.45).abs() <= 0.045),
+                "{seen:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn floor_and_its_end_are_mapped_within_one_and_a_half_metres_by_default() {
+        // The floor ends along the image row of a point 2.2 m straight ahead: the default
+        // session maps the floor free up to 1.5 m and not beyond, and the end not at all; with
+        // the ranges of before (2.5 m and 2.0 m) the floor is free up to the end and the end is
+        // still not an obstacle (beyond 2.0 m).
+        let scan = |config: SessionConfig| {
+            let mut s = session_with(config);
+            let k = *s.camera();
+            let mount = s.mount;
+            let (_, v) = mount.floor_to_pixel(&k, 2.2, 0.0).unwrap();
+            s.step(
+                &pose(1.0, 1.5, 0.0),
+                &mask_from_row(&k, v.ceil() as usize),
+                &k,
+            );
+            let at = |f: f64| s.log_odds_at(1.0 + f, 1.5).unwrap_or(0.0);
+            let free_to = (30..250)
+                .map(|j| 0.01 * j as f64)
+                .take_while(|&f| at(f) < 0.0)
+                .last()
+                .unwrap_or(0.0);
+            let occupied = (30..250).filter(|&j| at(0.01 * j as f64) > 0.0).count();
+            (free_to, occupied)
+        };
+        let (free_to, occupied) = scan(SessionConfig::default());
+        assert!((1.4..=1.5).contains(&free_to), "free to {free_to} m");
+        assert_eq!(occupied, 0);
+        let (free_to, occupied) = scan(SessionConfig {
+            max_range_m: 2.5,
+            obstacle_range_m: 2.0,
+            ..SessionConfig::default()
+        });
+        assert!((2.1..=2.2).contains(&free_to), "free to {free_to} m");
+        assert_eq!(occupied, 0);
     }
 
     #[test]
