@@ -112,8 +112,8 @@ pub struct SessionConfig {
     /// Pure-pursuit lookahead, metres.
     pub lookahead_m: f64,
     /// Floor farther than this from the camera is not mapped, metres. 1.5 m by default (2.5 m
-    /// until 2026-12-24): from farther, a camera 10 cm up sees the floor under a cabinet on
-    /// 5 cm feet all the way to the wall behind it, with no parallax to tell (README.md).
+    /// until 2026-12-24): from farther, a camera 10 cm up sees the floor under a sofa on 5 cm
+    /// feet all the way to the wall behind it, with no parallax to tell (README.md).
     pub max_range_m: f64,
     /// The floor's end (an obstacle's foot) is mapped only this near the camera, metres
     /// ([`MapOptions::obstacle_range_m`]; 1.5 m by default, 2.0 m until 2026-12-24).
