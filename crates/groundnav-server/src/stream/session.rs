@@ -938,10 +938,7 @@ impl Session {
             );
         }
         let world = World::with_layers(w, h, self.cell_m, self.origin_m, hard, soft, regions)?;
-        let car_point = [
-            (pose.x_m - self.origin_m[0]) / self.cell_m,
-            (pose.y_m - self.origin_m[1]) / self.cell_m,
-        ];
+        let car_point = world.from_metres([pose.x_m, pose.y_m]);
         let clearance = Clearance::new(w, h, occupied, self.radius_m / self.cell_m)?
             .relieved_around(car_point, relief_window);
         world.with_clearance(clearance)
