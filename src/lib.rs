@@ -5,12 +5,11 @@
 //! - [`core`]: camera model, occupancy grids, the dataset format, safe image decoding;
 //! - [`sim`]: the indoor scene simulator with exact ground truth.
 //!
-//! [`drive`] is the closed-loop simulated drive: a simulated car, the car client's session,
-//! a real server.
+//! The closed-loop simulated drive behind `sim drive` and `eval-drive` is the
+//! `groundnav-drive` crate.
 #![warn(missing_docs)]
 
 pub mod cli;
-pub mod drive;
 
 pub use groundnav_core as core;
 pub use groundnav_sim as sim;

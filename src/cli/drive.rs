@@ -1,8 +1,9 @@
 //! `groundnav sim drive`: the closed-loop simulated drive.
 
-use crate::drive::{self, DriveConfig};
+use super::session_args::SessionArgs;
 use anyhow::Context;
 use clap::Args;
+use groundnav_drive::{self as drive, DriveConfig};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -41,49 +42,10 @@ pub struct DriveSettings {
     /// embedded in the binary); to compare models on the same drive.
     #[arg(long, conflicts_with = "server")]
     pub models: Option<PathBuf>,
-    /// The server started in this process forgets the obstacles mapped farther than this from
-    /// the car when it finds no plan, metres (`serve --map-clear-beyond-m`; default: never).
-    #[arg(long, conflicts_with = "server")]
-    pub map_clear_beyond_m: Option<f64>,
-    /// With --map-clear-beyond-m, the obstacles the car saw from within this range of its
-    /// camera are kept when the far ones are forgotten, metres (`serve
-    /// --map-clear-keep-seen-within-m`; default: none is kept).
-    #[arg(long, conflicts_with = "server", requires = "map_clear_beyond_m")]
-    pub map_clear_keep_seen_within_m: Option<f64>,
-    /// The server started in this process maps overhangs seen by motion parallax at their
-    /// true distance when their height factor is at least this (`serve
-    /// --overhang-min-factor`) [default: 1.6].
-    #[arg(long, conflicts_with_all = ["server", "no_overhangs"])]
-    pub overhang_min_factor: Option<f64>,
-    /// The server started in this process maps every floor boundary by flat-floor geometry,
-    /// overhangs too (`serve --no-overhangs`; default: overhangs are mapped at their distance).
-    #[arg(long, conflicts_with = "server")]
-    pub no_overhangs: bool,
-    /// The server started in this process forgets, as later frames see them, the obstacles
-    /// the car came too close to (`serve --no-contact-memory`; default: they are kept).
-    #[arg(long, conflicts_with = "server")]
-    pub no_contact_memory: bool,
-    /// The server started in this process drives the car to the goals it can reach when
-    /// nothing satisfies the whole mission on its map (`serve --partial-plans`; default: the
-    /// car stops, `no_path`).
-    #[arg(long, conflicts_with = "server")]
-    pub partial_plans: bool,
-    /// The server started in this process stops the car (`no_path`) when it still has no
-    /// plan, instead of driving it towards the goals it has not reached (`serve
-    /// --no-approach-closed-goals`; default: it approaches them).
-    #[arg(long, conflicts_with = "server")]
-    pub no_approach_closed_goals: bool,
-    /// The server started in this process makes a car that must back off steer towards its
-    /// plan's aim, a three-point turn (`serve --back-off-toward-plan`; default: the back-off
-    /// ends farthest from obstacles).
-    #[arg(long, conflicts_with = "server")]
-    pub back_off_toward_plan: bool,
-    /// The server started in this process makes every back-off end farthest from obstacles,
-    /// also one that starts where a recent one started (`serve
-    /// --no-turn-on-repeated-back-off`; default: such a back-off turns towards the plan's
-    /// aim, over floor the map has seen).
-    #[arg(long, conflicts_with = "server")]
-    pub no_turn_on_repeated_back_off: bool,
+    /// How the sessions of the server started in this process map, plan and steer (not
+    /// with --server, whose own flags decide).
+    #[command(flatten)]
+    pub session: SessionArgs,
     /// The simulated car's camera sits on a pan servo that turns this far either way,
     /// degrees (0..=85; the hello declares it, and the server points the camera along its
     /// plan). Default 0: a fixed camera looking straight ahead.
@@ -127,15 +89,11 @@ impl DriveSettings {
         cfg.formula = self.mission.clone();
         cfg.server = self.server.clone();
         cfg.models = self.models.clone();
-        (cfg.map_clear_beyond_m, cfg.map_clear_keep_seen_within_m) =
-            super::map_clearing(self.map_clear_beyond_m, self.map_clear_keep_seen_within_m)?;
-        cfg.overhang_min_factor =
-            super::overhang_factor(self.overhang_min_factor, self.no_overhangs)?;
-        cfg.remember_contacts = !self.no_contact_memory;
-        cfg.partial_plans = self.partial_plans;
-        cfg.approach_closed_goals = !self.no_approach_closed_goals;
-        cfg.back_off_toward_aim = self.back_off_toward_plan;
-        cfg.turn_on_repeated_back_off = !self.no_turn_on_repeated_back_off;
+        anyhow::ensure!(
+            self.server.is_none() || self.session == SessionArgs::default(),
+            "the session flags are for the server started in this process, not for --server"
+        );
+        cfg.session = self.session.config()?;
         cfg.token = self.token.clone().filter(|t| !t.is_empty());
         cfg.max_frames = self.max_frames;
         cfg.dt_s = 1.0 / self.fps;

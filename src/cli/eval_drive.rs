@@ -1,10 +1,10 @@
 //! `groundnav eval-drive`: closed-loop drives through many simulated rooms, and their tally.
 
 use super::drive::{DriveSettings, quiet_logs};
-use crate::drive::rooms::{self, RoomResult, Tally};
-use crate::drive::{self, DriveConfig};
 use anyhow::Context;
 use clap::Args;
+use groundnav_drive::rooms::{self, RoomResult, Tally};
+use groundnav_drive::{self as drive, DriveConfig};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -1,7 +1,7 @@
 //! `groundnav healthcheck`: one HTTP GET for container health checks, so the image needs no
 //! curl. Exit 0 on a 200, else 1 with a one-line reason (Docker's HEALTHCHECK reserves 2).
 
-use super::http1::{self, HttpError, Target};
+use super::http::{Connection, Prepared, Target};
 use clap::Args;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -50,19 +50,19 @@ pub fn run(args: HealthcheckArgs) -> anyhow::Result<ExitCode> {
 async fn check(url: &str) -> Result<String, String> {
     let target = Target::parse(url).map_err(|e| e.to_string())?;
     let addrs = target.resolve().await.map_err(|e| e.to_string())?;
-    let mut conn = http1::Connection::connect(&addrs)
+    let mut conn = Connection::connect(&addrs)
         .await
         .map_err(|e| e.to_string())?;
-    let request = http1::encode_request(
-        "GET",
-        &target,
-        &[("Accept", "*/*"), ("Connection", "close")],
-        b"",
-    );
-    let resp = conn
-        .exchange(&request, 200, false)
-        .await
-        .map_err(|e: HttpError| e.to_string())?;
+    let request = Prepared {
+        method: hyper::Method::GET,
+        target,
+        headers: vec![
+            ("Accept".into(), "*/*".into()),
+            ("Connection".into(), "close".into()),
+        ],
+        body: bytes::Bytes::new(),
+    };
+    let resp = conn.send(&request).await.map_err(|e| e.to_string())?;
     let status = format!("{} {}", resp.status, resp.reason);
     if resp.status == 200 {
         Ok(status)

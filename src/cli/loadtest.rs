@@ -5,7 +5,7 @@
 //! level runs for a warm-up, then a measured window bounded both in time (`--duration-s`) and in
 //! count (`--max-requests`). Traffic goes only to loopback addresses.
 
-use super::http1::{self, Connection, HttpError, Target};
+use super::http::{Connection, HttpError, Prepared, Target};
 use anyhow::Context;
 use clap::Args;
 use serde::Serialize;
@@ -127,7 +127,7 @@ struct Sample {
 #[derive(Debug)]
 struct Plan {
     addrs: Vec<SocketAddr>,
-    request: Vec<u8>,
+    request: Prepared,
     timeout: Duration,
     shed_pause: Duration,
 }
@@ -159,20 +159,24 @@ pub fn run(args: LoadtestArgs) -> anyhow::Result<ExitCode> {
         }
         None => Vec::new(),
     };
-    let method = if args.body.is_some() { "POST" } else { "GET" };
-    let auth = args
-        .token
-        .as_deref()
-        .filter(|t| !t.is_empty())
-        .map(|t| format!("Bearer {t}"));
-    let mut headers: Vec<(&str, &str)> = vec![("Accept", "*/*")];
+    let method = if args.body.is_some() {
+        hyper::Method::POST
+    } else {
+        hyper::Method::GET
+    };
+    let mut headers = vec![("Accept".to_string(), "*/*".to_string())];
     if args.body.is_some() {
-        headers.push(("Content-Type", args.content_type.as_str()));
+        headers.push(("Content-Type".into(), args.content_type.clone()));
     }
-    if let Some(a) = &auth {
-        headers.push(("Authorization", a.as_str()));
+    if let Some(t) = args.token.as_deref().filter(|t| !t.is_empty()) {
+        headers.push(("Authorization".into(), format!("Bearer {t}")));
     }
-    let request = http1::encode_request(method, &target, &headers, &body);
+    let request = Prepared {
+        method,
+        target: target.clone(),
+        headers,
+        body: body.into(),
+    };
 
     // One thread: the client should take as little CPU from the server as it can.
     let runtime = tokio::runtime::Builder::new_current_thread()
@@ -311,33 +315,17 @@ async fn worker(
 
 /// Sends the request on the open connection (opening one if needed) and reads the answer.
 async fn exchange(plan: &Plan, conn: &mut Option<Connection>) -> Result<u16, HttpError> {
-    if conn.is_none() {
+    if conn.as_ref().is_none_or(|c| !c.is_open()) {
         *conn = Some(Connection::connect(&plan.addrs).await?);
     }
-    let c = conn.as_mut().ok_or(HttpError::Closed)?;
-    let resp = c.exchange(&plan.request, 0, false).await?;
-    if resp.close {
-        *conn = None;
-    }
-    Ok(resp.status)
+    let Some(c) = conn.as_mut() else {
+        unreachable!("a connection was just opened");
+    };
+    Ok(c.send(&plan.request).await?.status)
 }
 
 fn error_kind(e: &HttpError) -> &'static str {
-    match e {
-        HttpError::Io(io) if io.kind() == std::io::ErrorKind::ConnectionRefused => "refused",
-        HttpError::Io(io)
-            if matches!(
-                io.kind(),
-                std::io::ErrorKind::ConnectionReset | std::io::ErrorKind::BrokenPipe
-            ) =>
-        {
-            "reset"
-        }
-        HttpError::Io(_) => "io",
-        HttpError::Closed => "closed",
-        HttpError::Malformed(_) => "malformed",
-        HttpError::BadUrl { .. } | HttpError::Resolve(_) => "resolve",
-    }
+    e.kind()
 }
 
 /// The nearest-rank percentile `p` (0 < p <= 100) of `sorted` (ascending): the smallest value

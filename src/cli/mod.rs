@@ -7,12 +7,13 @@ mod eval;
 mod eval_depth;
 mod eval_drive;
 mod healthcheck;
-mod http1;
+mod http;
 mod loadtest;
 mod map;
 mod plan;
 pub(crate) mod segment;
 mod serve;
+mod session_args;
 mod sim;
 mod train;
 
@@ -78,57 +79,5 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Eval(args) => eval::run(args),
         Command::Healthcheck(args) => healthcheck::run(args),
         Command::Loadtest(args) => loadtest::run(args),
-    }
-}
-
-/// `--map-clear-beyond-m` and `--map-clear-keep-seen-within-m` (`serve`, `sim drive`)
-/// checked: each a finite distance of 0 metres or more.
-fn map_clearing(
-    beyond_m: Option<f64>,
-    keep_seen_within_m: Option<f64>,
-) -> anyhow::Result<(Option<f64>, Option<f64>)> {
-    for (flag, m) in [
-        ("--map-clear-beyond-m", beyond_m),
-        ("--map-clear-keep-seen-within-m", keep_seen_within_m),
-    ] {
-        if let Some(m) = m {
-            anyhow::ensure!(
-                m.is_finite() && m >= 0.0,
-                "{flag} must be a distance of 0 metres or more"
-            );
-        }
-    }
-    Ok((beyond_m, keep_seen_within_m))
-}
-
-/// `--overhang-min-factor` and `--no-overhangs` (`serve`, `sim drive`) checked: a finite
-/// factor above 1 (a point above the floor; 1 is the floor itself), the default when not
-/// given, `None` with `--no-overhangs`.
-fn overhang_factor(k: Option<f64>, no_overhangs: bool) -> anyhow::Result<Option<f64>> {
-    if no_overhangs {
-        return Ok(None);
-    }
-    let k = k.unwrap_or(groundnav_server::stream::session::DEFAULT_OVERHANG_MIN_FACTOR);
-    anyhow::ensure!(
-        k.is_finite() && k > 1.0,
-        "--overhang-min-factor must be a factor above 1"
-    );
-    Ok(Some(k))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::overhang_factor;
-    use groundnav_server::stream::session::DEFAULT_OVERHANG_MIN_FACTOR;
-
-    #[test]
-    fn the_overhang_flags_give_the_default_a_factor_or_none() {
-        assert_eq!(
-            overhang_factor(None, false).unwrap(),
-            Some(DEFAULT_OVERHANG_MIN_FACTOR)
-        );
-        assert_eq!(overhang_factor(Some(2.5), false).unwrap(), Some(2.5));
-        assert_eq!(overhang_factor(None, true).unwrap(), None);
-        assert!(overhang_factor(Some(1.0), false).is_err());
     }
 }

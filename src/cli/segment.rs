@@ -110,17 +110,15 @@ impl From<FusionArg> for FusionSource {
     }
 }
 
-/// The default models, trained on simulator scenes (see models/README.md) and embedded here.
-pub const DEFAULT_MODELS_JSON: &str = include_str!("../../models/segment-models.json");
-
 /// Reads a model file with a readable error, or the embedded default models.
 pub fn load_models(path: Option<&Path>) -> anyhow::Result<Models> {
     match path {
         Some(path) => {
             Models::load(path).with_context(|| format!("loading models from {}", path.display()))
         }
-        None => Models::from_json(DEFAULT_MODELS_JSON)
-            .context("the embedded default models are invalid"),
+        None => {
+            groundnav_segment::default_models().context("the embedded default models are invalid")
+        }
     }
 }
 

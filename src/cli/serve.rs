@@ -1,5 +1,6 @@
 //! `groundnav serve`: the perception and planning server.
 
+use super::session_args::SessionArgs;
 use anyhow::Context;
 use clap::Args;
 use groundnav_server::pool::LoneJobs;
@@ -25,7 +26,7 @@ pub struct ServeArgs {
     pub queue: usize,
     /// A CPU job that starts while no other runs spreads its stages over every core: a lone
     /// car is answered sooner, but the throughput at concurrency 2 grows less over that of one
-    /// (by default every job keeps to one core; BENCHMARKS.md has both).
+    /// (by default every job keeps to one core; docs/benchmarks.md has both).
     #[arg(long, env = "GROUNDNAV_SPREAD_LONE_JOBS")]
     pub spread_lone_jobs: bool,
     /// Largest request body, bytes.
@@ -51,59 +52,9 @@ pub struct ServeArgs {
     /// Largest accepted image side, pixels (larger images are refused before decoding).
     #[arg(long, env = "GROUNDNAV_MAX_IMAGE_SIDE", default_value_t = 4096)]
     pub max_image_side: u32,
-    /// Stream sessions that find no plan forget the obstacles mapped farther than this from
-    /// the car, metres, and plan again (off by default: README.md has what it does).
-    #[arg(long, env = "GROUNDNAV_MAP_CLEAR_BEYOND_M")]
-    pub map_clear_beyond_m: Option<f64>,
-    /// With --map-clear-beyond-m: the obstacles a car saw at least once from within this
-    /// range of its camera are kept when the far ones are forgotten, metres (off by default:
-    /// README.md has what it does).
-    #[arg(
-        long,
-        env = "GROUNDNAV_MAP_CLEAR_KEEP_SEEN_WITHIN_M",
-        requires = "map_clear_beyond_m"
-    )]
-    pub map_clear_keep_seen_within_m: Option<f64>,
-    /// Stream sessions map a floor boundary at its true distance when its motion parallax
-    /// between frames says it is above the floor by a height factor of at least this (an
-    /// overhang, such as a sofa on short feet: README.md has what it does) [default: 1.6].
-    #[arg(
-        long,
-        env = "GROUNDNAV_OVERHANG_MIN_FACTOR",
-        conflicts_with = "no_overhangs"
-    )]
-    pub overhang_min_factor: Option<f64>,
-    /// Stream sessions map every floor boundary by flat-floor geometry, overhangs too (by
-    /// default overhangs seen by motion parallax are mapped at their distance).
-    #[arg(long, env = "GROUNDNAV_NO_OVERHANGS")]
-    pub no_overhangs: bool,
-    /// Stream sessions forget, as later frames see them, the obstacles a car came too close
-    /// to (every motion within its radius, so it backed off); by default those are kept
-    /// occupied for good (README.md has why).
-    #[arg(long, env = "GROUNDNAV_NO_CONTACT_MEMORY")]
-    pub no_contact_memory: bool,
-    /// When nothing satisfies the whole mission on a stream session's map, the car drives to
-    /// the goals it can reach and plans the whole mission again from there; by default it
-    /// stops (`no_path`; README.md has why).
-    #[arg(long, env = "GROUNDNAV_PARTIAL_PLANS")]
-    pub partial_plans: bool,
-    /// When a stream session still has no plan (after `--partial-plans`, if given), the car
-    /// stops (`no_path`); by default it drives towards the goals it has not reached, to look
-    /// at the walls that close them off from nearer (README.md has why).
-    #[arg(long, env = "GROUNDNAV_NO_APPROACH_CLOSED_GOALS")]
-    pub no_approach_closed_goals: bool,
-    /// A stream session's car that must back off steers so that its heading turns towards
-    /// where its plan aimed (a three-point turn); by default it backs off along the motion
-    /// that ends farthest from obstacles (README.md has why).
-    #[arg(long, env = "GROUNDNAV_BACK_OFF_TOWARD_PLAN")]
-    pub back_off_toward_plan: bool,
-    /// A stream session's car backs off along the motion that ends farthest from obstacles
-    /// every time; by default a back-off that starts within 10 cm and 30° of where one of its
-    /// last eight started steers towards where its plan aimed, over floor its map has seen
-    /// (a three-point turn out of a cycle of backing off and driving the same arc into the
-    /// same spot; README.md has why).
-    #[arg(long, env = "GROUNDNAV_NO_TURN_ON_REPEATED_BACK_OFF")]
-    pub no_turn_on_repeated_back_off: bool,
+    /// How stream sessions map, plan and steer.
+    #[command(flatten)]
+    pub session: SessionArgs,
 }
 
 /// Runs the server until Ctrl-C or SIGTERM, then drains.
@@ -145,17 +96,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
         "--timeout-s must be a positive number of seconds"
     );
     config.request_timeout = Duration::from_secs_f64(args.timeout_s);
-    (
-        config.map_clear_beyond_m,
-        config.map_clear_keep_seen_within_m,
-    ) = super::map_clearing(args.map_clear_beyond_m, args.map_clear_keep_seen_within_m)?;
-    config.overhang_min_factor =
-        super::overhang_factor(args.overhang_min_factor, args.no_overhangs)?;
-    config.remember_contacts = !args.no_contact_memory;
-    config.partial_plans = args.partial_plans;
-    config.approach_closed_goals = !args.no_approach_closed_goals;
-    config.back_off_toward_aim = args.back_off_toward_plan;
-    config.turn_on_repeated_back_off = !args.no_turn_on_repeated_back_off;
+    config.session = args.session.config()?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
@@ -176,7 +117,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
         println!("groundnav listening on http://{local}");
         let source = match &models {
             Some(path) => ModelSource::File(path.clone()),
-            None => ModelSource::Embedded(super::segment::DEFAULT_MODELS_JSON),
+            None => ModelSource::Embedded(groundnav_segment::DEFAULT_MODELS_JSON),
         };
         let store = ModelStore::load(source).context("loading the segmentation models")?;
         tracing::info!(version = %store.current().info().version, source = %store.current().info().source, "models loaded");

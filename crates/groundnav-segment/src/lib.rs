@@ -37,6 +37,7 @@
 pub mod blur;
 pub mod color;
 pub mod cues;
+mod default_models;
 pub mod edges;
 pub mod error;
 pub mod evaluation;
@@ -57,4 +58,5 @@ pub mod superpixels;
 pub mod threshold;
 pub mod training;
 
+pub use default_models::{DEFAULT_MODELS_JSON, default_models};
 pub use error::{Result, SegmentError};

@@ -11,10 +11,11 @@
 
 use groundnav_core::camera::Intrinsics;
 use groundnav_depth::floor_geometry::FloorMask;
+use groundnav_nav::{
+    HelloLimits, Session, SessionConfig, default_vehicle, validate_hello as validate,
+};
 use groundnav_plan::control::{Pose as PlanPose, Vehicle};
 use groundnav_protocol::{CameraSpec, Hello, MissionSpec, PROTOCOL_VERSION, Pose, Rect};
-use groundnav_server::stream::hello::{HelloLimits, default_vehicle, validate};
-use groundnav_server::stream::session::{Session, SessionConfig};
 use groundnav_sim::scene::{is_clear, place_camera};
 use groundnav_sim::{RenderOptions, Simulator};
 use std::collections::BTreeMap;

@@ -3,6 +3,7 @@
 
 use crate::pool::LoneJobs;
 use groundnav_core::image_io::DecodeLimits;
+use groundnav_nav::SessionConfig;
 use std::net::SocketAddr;
 use std::time::Duration;
 
@@ -28,33 +29,8 @@ pub struct ServerConfig {
     pub cors_origins: Vec<String>,
     /// Largest accepted image, pixels per side, and the decoder's allocation cap.
     pub decode_limits: DecodeLimits,
-    /// Stream sessions with no plan forget the obstacles mapped farther than this from the
-    /// car and plan again, metres (`None`: never; the stream session's `clear_beyond_m`).
-    pub map_clear_beyond_m: Option<f64>,
-    /// With `map_clear_beyond_m`: obstacles seen at least once from within this range of the
-    /// camera are kept when far obstacles are forgotten, metres (`None`: none is kept; the
-    /// stream session's `clear_keep_seen_within_m`).
-    pub map_clear_keep_seen_within_m: Option<f64>,
-    /// Stream sessions map a floor boundary whose motion parallax gives a height factor of
-    /// at least this at its true distance (`None`: never; the stream session's
-    /// `overhang_min_factor`, 1.6 by default).
-    pub overhang_min_factor: Option<f64>,
-    /// Stream sessions keep the obstacles a car came too close to occupied for good (the
-    /// stream session's `remember_contacts`; on by default).
-    pub remember_contacts: bool,
-    /// Stream sessions with no plan for the whole mission plan for the part the map allows
-    /// (the stream session's `partial_plans`; off by default).
-    pub partial_plans: bool,
-    /// Stream sessions with still no plan drive towards the goals not reached, to look at
-    /// what closes them off from nearer (the stream session's `approach_closed_goals`; on by
-    /// default).
-    pub approach_closed_goals: bool,
-    /// Stream sessions back off towards their plan's aim: a three-point turn instead of an arc
-    /// retraced (the stream session's `back_off_toward_aim`; off by default).
-    pub back_off_toward_aim: bool,
-    /// Stream sessions turn a back-off towards the plan's aim when it starts where a recent
-    /// one started (the stream session's `turn_on_repeated_back_off`; on by default).
-    pub turn_on_repeated_back_off: bool,
+    /// How stream sessions map, plan and steer.
+    pub session: SessionConfig,
 }
 
 impl Default for ServerConfig {
@@ -71,14 +47,7 @@ impl Default for ServerConfig {
             token: None,
             cors_origins: Vec::new(),
             decode_limits: DecodeLimits::default(),
-            map_clear_beyond_m: None,
-            map_clear_keep_seen_within_m: None,
-            overhang_min_factor: Some(crate::stream::session::DEFAULT_OVERHANG_MIN_FACTOR),
-            remember_contacts: true,
-            partial_plans: false,
-            approach_closed_goals: true,
-            back_off_toward_aim: false,
-            turn_on_repeated_back_off: true,
+            session: SessionConfig::default(),
         }
     }
 }

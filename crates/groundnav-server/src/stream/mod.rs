@@ -5,7 +5,7 @@
 //! 1. The upgrade request passes the `/v1` token check (`Authorization: Bearer TOKEN` when the
 //!    server has a token); messages may be as large as the body limit (`max_body_bytes`).
 //! 2. The first message must be a text `hello` within [`HELLO_TIMEOUT`]. It is checked
-//!    ([`hello::validate`]): protocol version (`unsupported_protocol`), the formula with the
+//!    ([`groundnav_nav::validate_hello`]): protocol version (`unsupported_protocol`), the formula with the
 //!    codes of `/v1/plan` (`invalid_formula`, `unsatisfiable_mission`, `unknown_region`),
 //!    regions inside the area and holding at least one cell, a sane camera and vehicle, an area
 //!    of at most 250 000 cells (`bad_hello` for the rest; `hello_timeout` when none comes). A
@@ -23,7 +23,7 @@
 //!    never older than one processing time plus one frame.
 //! 5. A processing task takes the newest frame and runs the CPU work on the server's shared
 //!    bounded pool, like the HTTP routes: decode (the server's decode limits), segmentation
-//!    with the models in service at that moment, then the [`session::Session`] step (map, mission
+//!    with the models in service at that moment, then the [`Session`] step (map, mission
 //!    run, replanning, control). The answer is a `command` tagged with the frame's `seq`; an
 //!    image that does not decode is answered with `error bad_frame` with its `seq`. When the pool
 //!    sheds the job (full), the task retries every 20 ms for up to 100 ms, switching to a newer
@@ -39,11 +39,8 @@
 //!    watches `draining` (every [`DRAIN_POLL`]) and closes with 1001 "going away" itself.
 //!
 //! What the session does with a frame and when it stops the car is documented in
-//! [`session`].
+//! [`groundnav_nav`].
 
-pub mod hello;
-pub mod pan;
-pub mod session;
 pub mod slot;
 
 use crate::AppState;
@@ -52,11 +49,10 @@ use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
 use axum::response::Response;
 use groundnav_core::image_io::{DecodeLimits, decode};
 use groundnav_depth::floor_geometry::FloorMask;
+use groundnav_nav::{Answer, HelloError, HelloLimits, Session, Setup};
 use groundnav_protocol::{
     ClientMessage, Command, FrameHeader, PROTOCOL_VERSION, Reason, ServerMessage, decode_frame,
 };
-use hello::{HelloError, HelloLimits};
-use session::{Answer, Session, SessionConfig};
 use slot::FrameSlot;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -134,7 +130,7 @@ fn error(code: &str, message: impl Into<String>, seq: Option<u64>) -> ServerMess
 }
 
 /// Reads and checks the hello.
-async fn read_hello(state: &AppState, socket: &mut WebSocket) -> Result<hello::Setup, HelloError> {
+async fn read_hello(state: &AppState, socket: &mut WebSocket) -> Result<Setup, HelloError> {
     let deadline = tokio::time::Instant::now() + HELLO_TIMEOUT;
     loop {
         let msg = match tokio::time::timeout_at(deadline, socket.recv()).await {
@@ -161,7 +157,7 @@ async fn read_hello(state: &AppState, socket: &mut WebSocket) -> Result<hello::S
                                 .max(state.config.decode_limits.max_height),
                             ..HelloLimits::default()
                         };
-                        hello::validate(&h, &limits)
+                        groundnav_nav::validate_hello(&h, &limits)
                     }
                     Ok(ClientMessage::Bye) => Err(HelloError::bad("bye before hello")),
                     Err(e) => Err(HelloError::bad(format!(
@@ -191,17 +187,7 @@ async fn connection(state: AppState, mut socket: WebSocket) {
         }
     };
     let car_id_formula = setup.mission.text.clone();
-    let config = SessionConfig {
-        clear_beyond_m: state.config.map_clear_beyond_m,
-        clear_keep_seen_within_m: state.config.map_clear_keep_seen_within_m,
-        overhang_min_factor: state.config.overhang_min_factor,
-        turn_on_repeated_back_off: state.config.turn_on_repeated_back_off,
-        remember_contacts: state.config.remember_contacts,
-        partial_plans: state.config.partial_plans,
-        approach_closed_goals: state.config.approach_closed_goals,
-        back_off_toward_aim: state.config.back_off_toward_aim,
-        ..SessionConfig::default()
-    };
+    let config = state.config.session.clone();
     let max_pan_rad = setup.max_pan_rad;
     let session = match Session::new(setup, config) {
         Ok(s) => s,

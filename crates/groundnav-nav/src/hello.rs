@@ -1,4 +1,4 @@
-//! Checking a session's `hello`: the protocol version, the camera, the mission (formula,
+//! Checking a session's `hello` ([`validate`]): the protocol version, the camera, the mission (formula,
 //! regions, area) and the vehicle, with the error codes of `/v1/plan` for formulas.
 
 use groundnav_core::camera::{CameraMount, Intrinsics};

@@ -2,7 +2,7 @@
 //! the trajectory it wrote, and a server killed mid-drive stops the car, which drives on once
 //! the server is back.
 
-use groundnav::drive::{self, DriveConfig, link::Progress, server::LocalServer};
+use groundnav_drive::{self as drive, DriveConfig, link::Progress, server::LocalServer};
 use serde_json::Value;
 use std::sync::Arc;
 use std::time::Duration;

@@ -25,9 +25,10 @@ pub mod summary;
 pub mod world;
 
 use car::{CarParams, SimCar};
-use groundnav_car::SessionConfig;
+use groundnav_car::SessionConfig as CarSessionConfig;
 use groundnav_core::camera::Intrinsics;
 use groundnav_core::grid::OccupancyGrid;
+use groundnav_nav::SessionConfig;
 use groundnav_protocol::{
     CameraSpec, Hello, MapSnapshot, MissionSpec, PROTOCOL_VERSION, Rect, VehicleSpec,
 };
@@ -55,24 +56,9 @@ pub struct DriveConfig {
     pub models: Option<std::path::PathBuf>,
     /// Bearer token for the server.
     pub token: Option<String>,
-    /// `ServerConfig::map_clear_beyond_m` of the server started in this process, metres.
-    /// Not used with `server`.
-    pub map_clear_beyond_m: Option<f64>,
-    /// `ServerConfig::map_clear_keep_seen_within_m` of the server started in this process,
-    /// metres. Not used with `server`.
-    pub map_clear_keep_seen_within_m: Option<f64>,
-    /// `ServerConfig::overhang_min_factor` of the server started in this process.
-    pub overhang_min_factor: Option<f64>,
-    /// `ServerConfig::remember_contacts` of the server started in this process.
-    pub remember_contacts: bool,
-    /// `ServerConfig::partial_plans` of the server started in this process.
-    pub partial_plans: bool,
-    /// `ServerConfig::approach_closed_goals` of the server started in this process.
-    pub approach_closed_goals: bool,
-    /// `ServerConfig::back_off_toward_aim` of the server started in this process.
-    pub back_off_toward_aim: bool,
-    /// `ServerConfig::turn_on_repeated_back_off` of the server started in this process.
-    pub turn_on_repeated_back_off: bool,
+    /// How the sessions of the server started in this process map, plan and steer. Not
+    /// used with `server`.
+    pub session: SessionConfig,
     /// The car.
     pub car: CarParams,
     /// Simulated seconds per frame.
@@ -107,16 +93,7 @@ impl DriveConfig {
             server: None,
             models: None,
             token: None,
-            map_clear_beyond_m: None,
-            map_clear_keep_seen_within_m: None,
-            overhang_min_factor: Some(
-                groundnav_server::stream::session::DEFAULT_OVERHANG_MIN_FACTOR,
-            ),
-            remember_contacts: true,
-            partial_plans: false,
-            approach_closed_goals: true,
-            back_off_toward_aim: false,
-            turn_on_repeated_back_off: true,
+            session: SessionConfig::default(),
             car: CarParams::default(),
             dt_s: 0.25,
             max_frames: 600,
@@ -285,14 +262,7 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
                     groundnav_server::ModelSource::File(f.clone())
                 });
             let config = groundnav_server::ServerConfig {
-                map_clear_beyond_m: cfg.map_clear_beyond_m,
-                map_clear_keep_seen_within_m: cfg.map_clear_keep_seen_within_m,
-                overhang_min_factor: cfg.overhang_min_factor,
-                remember_contacts: cfg.remember_contacts,
-                partial_plans: cfg.partial_plans,
-                approach_closed_goals: cfg.approach_closed_goals,
-                back_off_toward_aim: cfg.back_off_toward_aim,
-                turn_on_repeated_back_off: cfg.turn_on_repeated_back_off,
+                session: cfg.session.clone(),
                 ..groundnav_server::ServerConfig::default()
             };
             Some(server::LocalServer::start_with(
@@ -328,7 +298,7 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
     }
     let source = SimSource::new(world.clone(), car, settings, shared.clone());
     let actuator = SimActuator::new(shared.clone());
-    let mut session = SessionConfig::new(url);
+    let mut session = CarSessionConfig::new(url);
     session.token = cfg.token.clone();
     session.deadline = cfg.deadline;
     session.frame_interval = Duration::from_millis(5);

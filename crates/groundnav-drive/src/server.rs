@@ -35,7 +35,7 @@ impl LocalServer {
 
     /// The models embedded in the binary.
     pub fn default_models() -> ModelSource {
-        ModelSource::Embedded(crate::cli::segment::DEFAULT_MODELS_JSON)
+        ModelSource::Embedded(groundnav_segment::DEFAULT_MODELS_JSON)
     }
 
     /// Starts the server with the segmentation models of `models` on `bind`, configured as
