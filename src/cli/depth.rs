@@ -46,7 +46,7 @@ pub struct DepthArgs {
     /// Keep the pixels whose flow the prior decides rather than the frames. By default the
     /// forward flow is found again from a prior with the walls a fifth nearer; pixels whose two
     /// flows stay apart (each at its own prior) are invalid unless they stand within 0.175 of
-    /// the image width of a column whose floor boundary the measured pixels confirm (README.md
+    /// the image width of a column whose floor boundary the measured pixels confirm (docs/experiments/depth.md
     /// has what it does on each set).
     #[arg(long)]
     pub no_prior_check: bool,

@@ -35,13 +35,13 @@ pub struct EvalDepthArgs {
     #[arg(long, value_enum, default_value = "mask")]
     pub prior: PriorArg,
     /// Also mark pixels invalid whose warped photometric residual (7x7 mean) exceeds 10 grey
-    /// levels (off by default: README.md has what it does on each set).
+    /// levels (off by default: docs/experiments/depth.md has what it does on each set).
     #[arg(long)]
     pub photometric_check: bool,
     /// Keep the pixels whose flow the prior decides rather than the frames. By default the
     /// forward flow is found again from a prior with the walls a fifth nearer; pixels whose two
     /// flows stay apart (each at its own prior) are invalid unless they stand within 0.175 of
-    /// the image width of a column whose floor boundary the measured pixels confirm (README.md
+    /// the image width of a column whose floor boundary the measured pixels confirm (docs/experiments/depth.md
     /// has what it does on each set).
     #[arg(long)]
     pub no_prior_check: bool,

@@ -5,7 +5,7 @@ use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use groundnav_plan::control::Vehicle;
 use groundnav_plan::render::{auto_scale, render};
-use groundnav_plan::report::{RunOptions, run_scenario};
+use groundnav_plan::report::{RunParams, run_scenario};
 use groundnav_plan::search::Planner;
 use groundnav_plan::world::{Scenario, ScenarioSpec, StartSpec};
 use std::path::PathBuf;
@@ -110,9 +110,9 @@ pub fn run(args: PlanArgs) -> anyhow::Result<ExitCode> {
         spec.start = Some(parse_start(s)?);
     }
     let scenario = Scenario::from_spec(&spec, map.as_ref(), base.as_deref())?;
-    let mut options = RunOptions {
+    let mut options = RunParams {
         cycles: args.cycles.max(1),
-        ..RunOptions::default()
+        ..RunParams::default()
     };
     options.vehicle = args.vehicle.map(|v| match v {
         VehicleArg::Turn => Vehicle::report_turn_model(),

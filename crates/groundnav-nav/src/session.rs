@@ -15,7 +15,7 @@ use crate::recovery::Recovery;
 use groundnav_core::camera::{CameraMount, Intrinsics, Pose2};
 use groundnav_core::grid::OccupancyGrid;
 use groundnav_depth::floor_geometry::FloorMask;
-use groundnav_plan::control::{Kinematics, Stepper, TrackerConfig, Vehicle};
+use groundnav_plan::control::{Kinematics, Stepper, TrackerParams, Vehicle};
 use groundnav_plan::world::World;
 use groundnav_protocol::{Pose, Reason};
 use std::time::Instant;
@@ -82,9 +82,9 @@ impl Session {
                 step_rad: (v.max_steer_rad / 15.0).max(1e-3),
             },
         };
-        let tracker = TrackerConfig {
+        let tracker = TrackerParams {
             lookahead_m: config.lookahead_m,
-            ..TrackerConfig::default()
+            ..TrackerParams::default()
         };
         let stepper = Stepper::new(cell_m, &kinematics, &tracker)
             .map_err(|e| HelloError::bad(format!("vehicle: {e}")))?;

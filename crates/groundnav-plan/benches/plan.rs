@@ -12,10 +12,10 @@
 
 use groundnav_plan::buchi::translate;
 use groundnav_plan::control::{
-    Kinematics, Pose, SeededNoise, Stepper, TrackPlan, TrackProgress, TrackerConfig, Vehicle,
+    Kinematics, Pose, SeededNoise, Stepper, TrackPlan, TrackProgress, TrackerParams, Vehicle,
 };
 use groundnav_plan::ltl::parse;
-use groundnav_plan::report::{RunOptions, run_scenario};
+use groundnav_plan::report::{RunParams, run_scenario};
 use groundnav_plan::search::Planner;
 use groundnav_plan::world::{Clearance, Scenario, ScenarioSpec, World, inflate};
 
@@ -68,7 +68,7 @@ fn main() {
 fn seed_scenario(bencher: divan::Bencher) {
     let s = Scenario::from_spec(&ScenarioSpec::from_json(SEED).unwrap(), None, None).unwrap();
     let mut planner = Planner::new();
-    let opts = RunOptions::default();
+    let opts = RunParams::default();
     bencher.bench_local(|| run_scenario(&s, &opts, &mut planner).unwrap());
 }
 
@@ -77,7 +77,7 @@ fn seed_scenario_1000x1000(bencher: divan::Bencher) {
     let spec = ScenarioSpec::from_json(SEED).unwrap().scaled(10);
     let s = Scenario::from_spec(&spec, None, None).unwrap();
     let mut planner = Planner::new();
-    let opts = RunOptions::default();
+    let opts = RunParams::default();
     bencher.bench_local(|| run_scenario(&s, &opts, &mut planner).unwrap());
 }
 
@@ -125,7 +125,7 @@ fn tracker_decision(bencher: divan::Bencher, check: &str) {
             step_rad: 0.5 / 15.0, // the stream session's: 31 candidates
         },
     };
-    let stepper = Stepper::new(0.05, &kin, &TrackerConfig::default()).unwrap();
+    let stepper = Stepper::new(0.05, &kin, &TrackerParams::default()).unwrap();
     let plan = TrackPlan {
         points: (5..95).map(|i| [i as f64, 40.0]).collect(),
         gates: vec![],

@@ -90,3 +90,12 @@ pub mod report;
 pub mod run;
 pub mod search;
 pub mod world;
+
+pub use control::{
+    Kinematics, Pose, Stepper, TrackPlan, TrackProgress, TrackerParams, Vehicle, wrap_angle,
+};
+pub use mission::{Mission, MissionError};
+pub use report::{RunParams, ScenarioReport, StageTimings, run_scenario};
+pub use run::{MissionRun, RunStep};
+pub use search::{Plan, PlanStep, Planner, SearchError};
+pub use world::{Clearance, Region, RegionShape, Scenario, World, WorldError, inflate};

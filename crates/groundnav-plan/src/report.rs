@@ -1,7 +1,7 @@
 //! Running a whole scenario: translate the mission, search the product, track the plan, and
 //! measure what the *trajectory* did.
 
-use crate::control::{Pose, TrackError, TrackPlan, TrackerConfig, Trajectory, Vehicle, track};
+use crate::control::{Pose, TrackError, TrackPlan, TrackerParams, Trajectory, Vehicle, track};
 use crate::mission::{Mission, MissionError};
 use crate::search::{Plan, Planner, SearchError};
 use crate::world::{Scenario, World};
@@ -22,20 +22,20 @@ pub enum RunError {
 
 /// Options of [`run_scenario`].
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct RunOptions {
+pub struct RunParams {
     /// How many times the cycle is tracked after the prefix (at least 1).
     pub cycles: usize,
     /// Tracker settings.
-    pub tracker: TrackerConfig,
+    pub tracker: TrackerParams,
     /// A vehicle model replacing the scenario's.
     pub vehicle: Option<Vehicle>,
 }
 
-impl Default for RunOptions {
+impl Default for RunParams {
     fn default() -> Self {
         Self {
             cycles: 1,
-            tracker: TrackerConfig::default(),
+            tracker: TrackerParams::default(),
             vehicle: None,
         }
     }
@@ -43,7 +43,7 @@ impl Default for RunOptions {
 
 /// Wall-clock time of each stage, milliseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
-pub struct Timings {
+pub struct StageTimings {
     /// Parsing and translation to a Büchi automaton.
     pub translate_ms: f64,
     /// Product search (prefix and cycle).
@@ -92,7 +92,7 @@ pub struct ScenarioReport {
     /// Trajectory samples within the safety margin (blocked for planning, not impassable).
     pub samples_in_margin: usize,
     /// Stage timings.
-    pub timings: Timings,
+    pub timings: StageTimings,
 }
 
 /// Everything a scenario run produced.
@@ -113,7 +113,7 @@ pub struct ScenarioRun {
 /// Runs `scenario` (translate, search, track) and measures the trajectory.
 pub fn run_scenario(
     scenario: &Scenario,
-    options: &RunOptions,
+    options: &RunParams,
     planner: &mut Planner,
 ) -> Result<ScenarioRun, RunError> {
     let t0 = Instant::now();
@@ -145,7 +145,7 @@ pub fn run_scenario(
     let trajectory = track(world, &track_plan, start, &kinematics, &options.tracker)?;
     let t3 = Instant::now();
     let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
-    let timings = Timings {
+    let timings = StageTimings {
         translate_ms: ms(t0, t1),
         search_ms: ms(t1, t2),
         track_ms: ms(t2, t3),
@@ -188,7 +188,7 @@ fn measure(
     plan: &Plan,
     track_plan: &TrackPlan,
     trajectory: &Trajectory,
-    timings: Timings,
+    timings: StageTimings,
     cycles: usize,
 ) -> ScenarioReport {
     let world = &scenario.world;

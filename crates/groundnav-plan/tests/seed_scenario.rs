@@ -4,7 +4,7 @@
 
 use groundnav_plan::control::Vehicle;
 use groundnav_plan::render::{auto_scale, render};
-use groundnav_plan::report::{RunOptions, ScenarioRun, run_scenario};
+use groundnav_plan::report::{RunParams, ScenarioRun, run_scenario};
 use groundnav_plan::search::Planner;
 use groundnav_plan::world::{Scenario, ScenarioSpec};
 
@@ -16,9 +16,9 @@ fn seed() -> Scenario {
 
 fn run(vehicle: Option<Vehicle>) -> (Scenario, ScenarioRun) {
     let s = seed();
-    let opts = RunOptions {
+    let opts = RunParams {
         vehicle,
-        ..RunOptions::default()
+        ..RunParams::default()
     };
     let r = run_scenario(&s, &opts, &mut Planner::new()).unwrap();
     (s, r)
@@ -89,7 +89,7 @@ fn bicycle_trajectory_meets_the_bar() {
 fn the_seed_scaled_to_1000x1000_also_meets_the_bar() {
     let spec = ScenarioSpec::from_json(SEED).unwrap().scaled(10);
     let s = Scenario::from_spec(&spec, None, None).unwrap();
-    let r = run_scenario(&s, &RunOptions::default(), &mut Planner::new()).unwrap();
+    let r = run_scenario(&s, &RunParams::default(), &mut Planner::new()).unwrap();
     check_bar(&s, &r, "/tmp/groundnav-plan-seed-x10.png");
     // The same room, regions and margin in metres, rasterised ten times finer: the plan's
     // length agrees with the 100 x 100 plan to within the discretisation (finer cells allow

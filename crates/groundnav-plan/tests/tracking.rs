@@ -3,7 +3,7 @@
 //! radius.
 
 use groundnav_plan::control::{
-    Kinematics, Pose, Stepper, TrackPlan, TrackProgress, TrackerConfig, Vehicle, track,
+    Kinematics, Pose, Stepper, TrackPlan, TrackProgress, TrackerParams, Vehicle, track,
 };
 use groundnav_plan::mission::Mission;
 use groundnav_plan::report::regions_visited;
@@ -31,7 +31,7 @@ fn a_straight_path_is_followed_on_the_line() {
             vehicle: vehicle.clone(),
             ..Kinematics::report()
         };
-        let t = track(&world, &plan, start, &kin, &TrackerConfig::default()).unwrap();
+        let t = track(&world, &plan, start, &kin, &TrackerParams::default()).unwrap();
         assert!(t.completed);
         // The report's candidates (-45, -43, ..., 45 degrees) have no zero turn: the car
         // alternates +-1 degree and stays within 0.15 m * sin(1 deg) = 2.6 mm of the line. The
@@ -92,7 +92,7 @@ fn a_path_grazing_a_region_still_takes_the_car_inside() {
             vehicle,
             ..Kinematics::report()
         };
-        let t = track(&world, &tp, start, &kin, &TrackerConfig::default()).unwrap();
+        let t = track(&world, &tp, start, &kin, &TrackerParams::default()).unwrap();
         assert!(t.completed);
         assert_eq!(t.gates_passed, 1);
         assert_eq!(regions_visited(&world, &t), vec!["a".to_string()]);
@@ -112,7 +112,7 @@ fn noise_is_repeatable_by_seed() {
         heading_rad: 0.0,
     };
     let kin = Kinematics::report();
-    let cfg = |seed| TrackerConfig {
+    let cfg = |seed| TrackerParams {
         position_noise_m: 0.01,
         heading_noise_rad: 0.02,
         seed,
@@ -152,7 +152,7 @@ fn full_lock_bicycle_turns_on_its_minimum_radius() {
         speed_m_s: 0.2,
         period_s: 0.1,
     };
-    let cfg = TrackerConfig {
+    let cfg = TrackerParams {
         max_periods: 5,
         ..Default::default()
     };
@@ -210,7 +210,7 @@ fn a_car_that_cannot_stop_keeps_a_way_out_in_a_small_room() {
         y_m: 0.75,
         heading_rad: 0.0,
     };
-    let t = track(&world, &tp, start, &kin, &TrackerConfig::default()).unwrap();
+    let t = track(&world, &tp, start, &kin, &TrackerParams::default()).unwrap();
     assert!(t.completed);
     assert_eq!(t.forced_collisions, 0);
     for s in &t.samples {
@@ -239,7 +239,7 @@ fn motions_within_radius_of_a_pole(world: &World, pole: [f64; 2], radius: f64) -
         vehicle: Vehicle::real_car(),
     };
     let mpc = world.metres_per_cell();
-    let stepper = Stepper::new(mpc, &kin, &TrackerConfig::default()).unwrap();
+    let stepper = Stepper::new(mpc, &kin, &TrackerParams::default()).unwrap();
     let mut within = 0;
     for xi in 0..24 {
         for yi in 0..16 {

@@ -16,7 +16,7 @@
 //! sooner, but a second car's jobs then find the cores taken, so the throughput at concurrency 2
 //! is only 1.1-1.6x that of one (against 1.6-2.2x). A job that starts while others run keeps to
 //! its own thread in either mode: the cores are already busy, and splitting would only add
-//! overhead and make the jobs wait on each other's pieces (BENCHMARKS.md has both, measured).
+//! overhead and make the jobs wait on each other's pieces (docs/benchmarks.md has both, measured).
 
 use crate::error::ApiError;
 use crate::metrics::Metrics;

@@ -23,7 +23,7 @@ mod vehicle;
 
 pub use noise::SeededNoise;
 pub use tracker::{
-    Control, Decision, Gate, Sample, Stepper, TrackError, TrackPlan, TrackProgress, TrackerConfig,
+    Control, Decision, Gate, Sample, Stepper, TrackError, TrackPlan, TrackProgress, TrackerParams,
     Trajectory, track, wrap_angle,
 };
 pub use vehicle::{Kinematics, Pose, Vehicle};

@@ -123,7 +123,7 @@ fn aim_point(world: &World, col: usize, row: usize, mask: u64) -> [f64; 2] {
 
 /// Tracker settings.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct TrackerConfig {
+pub struct TrackerParams {
     /// Pure-pursuit lookahead, metres.
     pub lookahead_m: f64,
     /// Penalty (metres of aim distance) for ending a period within the safety margin.
@@ -138,7 +138,7 @@ pub struct TrackerConfig {
     pub seed: u64,
 }
 
-impl Default for TrackerConfig {
+impl Default for TrackerParams {
     fn default() -> Self {
         Self {
             lookahead_m: 0.3,
@@ -230,7 +230,7 @@ pub struct Decision {
 #[derive(Debug, Clone)]
 pub struct Stepper {
     kinematics: Kinematics,
-    config: TrackerConfig,
+    config: TrackerParams,
     candidates: Vec<f64>,
     mpc: f64,
     step_cells: f64,
@@ -251,7 +251,7 @@ impl Stepper {
     pub fn new(
         metres_per_cell: f64,
         kinematics: &Kinematics,
-        config: &TrackerConfig,
+        config: &TrackerParams,
     ) -> Result<Self, TrackError> {
         kinematics.validate().map_err(TrackError::Invalid)?;
         if !(config.lookahead_m.is_finite() && config.lookahead_m > 0.0) {
@@ -467,7 +467,7 @@ pub fn track(
     plan: &TrackPlan,
     start: Pose,
     kinematics: &Kinematics,
-    config: &TrackerConfig,
+    config: &TrackerParams,
 ) -> Result<Trajectory, TrackError> {
     if plan.points.is_empty() {
         return Err(TrackError::EmptyPlan);

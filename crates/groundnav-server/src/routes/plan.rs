@@ -15,7 +15,7 @@ use axum::response::{IntoResponse, Response};
 use groundnav_core::grid::OccupancyGrid;
 use groundnav_plan::control::Vehicle;
 use groundnav_plan::mission::MissionError;
-use groundnav_plan::report::{RunError, RunOptions, run_scenario};
+use groundnav_plan::report::{RunError, RunParams, run_scenario};
 use groundnav_plan::search::Planner;
 use groundnav_plan::world::{Scenario, ScenarioSpec};
 use serde::Deserialize;
@@ -110,10 +110,10 @@ pub async fn plan(State(state): State<AppState>, headers: HeaderMap, body: Body)
         };
         let scenario = Scenario::from_spec(&request.scenario, map.as_ref(), None)
             .map_err(|e| ApiError::unprocessable("invalid_scenario", e.to_string()))?;
-        let options = RunOptions {
+        let options = RunParams {
             cycles: request.cycles,
             vehicle,
-            ..RunOptions::default()
+            ..RunParams::default()
         };
         let metrics = state.metrics.clone();
         let run = state
