@@ -3,15 +3,15 @@
 
 use anyhow::{Context, bail};
 use clap::Args;
+use groundnav_core::Plane;
 use groundnav_core::camera::{CameraMount, Intrinsics};
 use groundnav_core::dataset::{SceneMeta, direction_vector};
 use groundnav_core::image_io::{DecodeLimits, read_file};
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_depth::flow::flow_picture;
 use groundnav_depth::motion::CameraMotion;
-use groundnav_depth::pair::{PairInput, PairOptions, PriorCheck, depth_from_pair};
+use groundnav_depth::pair::{PairInput, PairParams, PriorCheck, depth_from_pair};
 use groundnav_depth::pictures::{depth_picture, validity_picture};
-use groundnav_depth::plane::Plane;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -130,7 +130,7 @@ pub fn run(args: DepthArgs) -> anyhow::Result<ExitCode> {
         floor: mask.as_ref(),
     };
     let t = std::time::Instant::now();
-    let mut opts = PairOptions::default();
+    let mut opts = PairParams::default();
     opts.triangulation.photometric_check = args.photometric_check;
     opts.prior_check = (!args.no_prior_check).then(PriorCheck::default);
     let result = depth_from_pair(&input, &opts)?;

@@ -6,8 +6,7 @@ use super::segment::PipelineArgs;
 use anyhow::Context;
 use clap::Args;
 use groundnav_core::dataset::Dataset;
-use groundnav_segment::evaluation::{FrameEval, evaluate_frame};
-use groundnav_segment::pipeline::{Segmenter, StageTimings};
+use groundnav_segment::{FrameEval, Segmenter, StageTimings, evaluate_frame};
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -5,8 +5,8 @@ use clap::{Args, ValueEnum};
 use groundnav_core::dataset::Dataset;
 use groundnav_depth::eval::{DepthSums, PriorMode, evaluate_scene_with_prior_mask};
 use groundnav_depth::floor_geometry::FloorMask;
-use groundnav_depth::pair::{PairOptions, PriorCheck};
-use groundnav_segment::pipeline::{PipelineParams, Segmenter};
+use groundnav_depth::pair::{PairParams, PriorCheck};
+use groundnav_segment::{PipelineParams, Segmenter};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -73,7 +73,7 @@ pub fn run(args: EvalDepthArgs) -> anyhow::Result<ExitCode> {
         )?),
         _ => None,
     };
-    let mut opts = PairOptions::default();
+    let mut opts = PairParams::default();
     opts.triangulation.photometric_check = args.photometric_check;
     opts.prior_check = (!args.no_prior_check).then(PriorCheck::default);
     let mut total = DepthSums::default();

@@ -4,12 +4,12 @@
 
 use anyhow::{Context, bail};
 use clap::Args;
+use groundnav_core::Plane;
 use groundnav_core::dataset::Dataset;
-use groundnav_depth::floor_geometry::{ColumnOptions, FloorMask, column_distances};
-use groundnav_depth::mapping::{FrameObservation, LogOddsMap, MapOptions, observe_frame};
+use groundnav_depth::floor_geometry::{ColumnParams, FloorMask, column_distances};
+use groundnav_depth::mapping::{FrameObservation, LogOddsMap, MapParams, observe_frame};
 use groundnav_depth::motion::CameraMotion;
-use groundnav_depth::pair::{PairInput, PairOptions, depth_from_pair};
-use groundnav_depth::plane::Plane;
+use groundnav_depth::pair::{PairInput, PairParams, depth_from_pair};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -42,10 +42,10 @@ pub fn run(args: MapArgs) -> anyhow::Result<ExitCode> {
     }
     let ds = Dataset::open(&args.dataset)
         .with_context(|| format!("opening dataset {}", args.dataset.display()))?;
-    let opts = MapOptions {
+    let opts = MapParams {
         resolution_m: args.resolution,
         max_range_m: args.max_range,
-        ..MapOptions::default()
+        ..MapParams::default()
     };
     let mut frames: Vec<(FrameObservation, groundnav_core::camera::Pose2)> = Vec::new();
     for scene in ds.scenes() {
@@ -68,11 +68,11 @@ pub fn run(args: MapArgs) -> anyhow::Result<ExitCode> {
                 mount: Some(mount),
                 floor: Some(&mask),
             };
-            Some(depth_from_pair(&input, &PairOptions::default())?.depth)
+            Some(depth_from_pair(&input, &PairParams::default())?.depth)
         } else {
             None
         };
-        let cols = column_distances(&k, &mount, &mask, depth.as_ref(), &ColumnOptions::default());
+        let cols = column_distances(&k, &mount, &mask, depth.as_ref(), &ColumnParams::default());
         frames.push((observe_frame(&k, &mount, &mask, &cols, &opts), pose));
     }
     // The map covers everything seen, with a margin.

@@ -4,11 +4,10 @@
 use anyhow::{Context, bail};
 use clap::Args;
 use groundnav_core::image_io::{DecodeLimits, read_file};
-use groundnav_segment::cues::cue_picture;
-use groundnav_segment::models::Models;
-use groundnav_segment::overlay::{draw_line, tint_mask};
-use groundnav_segment::pipeline::{FusionSource, PipelineParams, Segmenter, UnaryModel};
-use groundnav_segment::threshold::ThresholdRule;
+use groundnav_segment::{
+    FusionSource, Models, PipelineParams, Segmenter, ThresholdRule, UnaryModel, cue_picture,
+    draw_line, tint_mask,
+};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 

@@ -5,7 +5,7 @@ use clap::Subcommand;
 use groundnav_core::camera::{CameraMount, CameraPose, Intrinsics, Pose2};
 use groundnav_core::dataset::write_scene;
 use groundnav_sim::Simulator;
-use groundnav_sim::render::RenderOptions;
+use groundnav_sim::render::RenderParams;
 use groundnav_sim::rng::Rng;
 use groundnav_sim::scene::{
     View, depth_to_mm, generate_scene_for, generate_sequence, place_camera,
@@ -187,10 +187,10 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<ExitCode> {
             let frame = sim.render(
                 &cam,
                 &k,
-                &RenderOptions {
+                &RenderParams {
                     noise_sigma: noise,
                     noise_seed: room,
-                    ..RenderOptions::default()
+                    ..RenderParams::default()
                 },
             );
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;

@@ -8,10 +8,9 @@
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use groundnav_learn::FeatureMapKind;
-use groundnav_segment::labelme;
-use groundnav_segment::pipeline::PipelineParams;
-use groundnav_segment::training::{
-    TrainParams, TrainingSet, dataset_samples, labelme_samples, train,
+use groundnav_segment::json_files as labelme_json_files;
+use groundnav_segment::{
+    PipelineParams, TrainParams, TrainingSet, dataset_samples, labelme_samples, train,
 };
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
@@ -83,13 +82,13 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
             bail!("{} is not a folder", dir.display());
         }
         let labelme =
-            !dir.join("scenes").is_dir() && labelme::json_files(dir).is_ok_and(|f| !f.is_empty());
+            !dir.join("scenes").is_dir() && labelme_json_files(dir).is_ok_and(|f| !f.is_empty());
         sources.push((dir.clone(), labelme));
     }
     sources.extend(args.labelme.iter().map(|d| (d.clone(), true)));
     for (dir, labelme) in &sources {
         let (n, unit) = if *labelme {
-            let n = labelme::json_files(dir)
+            let n = labelme_json_files(dir)
                 .with_context(|| format!("listing {}", dir.display()))?
                 .len();
             (n as u64, "LabelMe files")

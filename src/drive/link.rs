@@ -16,7 +16,7 @@ use groundnav_car::{
 };
 use groundnav_core::camera::{CameraMount, CameraPose, Intrinsics, Pose2};
 use groundnav_protocol::{Command, MapSnapshot, Pose, Reason};
-use groundnav_sim::RenderOptions;
+use groundnav_sim::RenderParams;
 use serde::Serialize;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
@@ -412,7 +412,7 @@ impl SimSource {
                 pitch_rad: p.camera_pitch_rad,
             },
         };
-        let opts = RenderOptions {
+        let opts = RenderParams {
             noise_sigma: self.settings.noise_sigma,
             exposure: self.exposure,
             noise_seed: self
@@ -420,7 +420,7 @@ impl SimSource {
                 .seed
                 .wrapping_mul(100_003)
                 .wrapping_add(self.frames),
-            ..RenderOptions::default()
+            ..RenderParams::default()
         };
         let frame = self
             .world

@@ -6,9 +6,14 @@
 //!   form in which the mapper writes maps and the planner reads them.
 //! - [`dataset`]: the scene folder format of `DATASET.md`: reading, writing, checking.
 //! - [`image_io`]: image decoding with explicit size and allocation limits.
+//! - [`Plane`]: the single-channel `f32` image of the segmentation's filters and the optical
+//!   flow.
 #![warn(missing_docs)]
 
 pub mod camera;
 pub mod dataset;
 pub mod grid;
 pub mod image_io;
+mod plane;
+
+pub use plane::Plane;

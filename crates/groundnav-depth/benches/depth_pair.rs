@@ -1,12 +1,12 @@
 //! The whole pair at 640x480 (floor prior from the true mask, forward and backward Farneback,
 //! triangulation, column distances), without and with the prior check
-//! (`PairOptions::prior_check`, a third Farneback run beside the other two).
+//! (`PairParams::prior_check`, a third Farneback run beside the other two).
 
+use groundnav_core::Plane;
 use groundnav_core::camera::Intrinsics;
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_depth::motion::CameraMotion;
-use groundnav_depth::pair::{PairInput, PairOptions, PriorCheck, depth_from_pair};
-use groundnav_depth::plane::Plane;
+use groundnav_depth::pair::{PairInput, PairParams, PriorCheck, depth_from_pair};
 
 fn main() {
     divan::main();
@@ -48,9 +48,9 @@ fn run(bencher: divan::Bencher, check: Option<PriorCheck>) {
         mount: Some(p.meta.mount()),
         floor: Some(&p.floor),
     };
-    let opts = PairOptions {
+    let opts = PairParams {
         prior_check: check,
-        ..PairOptions::default()
+        ..PairParams::default()
     };
     bencher.bench(|| depth_from_pair(divan::black_box(&input), &opts).expect("valid input"));
 }

@@ -1,7 +1,7 @@
 //! Farneback flow at 640x480 with OpenCV's default parameters (budget: 40 ms on 2 cores).
 
+use groundnav_core::Plane;
 use groundnav_depth::flow::{FarnebackParams, OPTFLOW_FARNEBACK_GAUSSIAN, farneback};
-use groundnav_depth::plane::Plane;
 
 fn main() {
     divan::main();

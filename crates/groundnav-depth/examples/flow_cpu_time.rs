@@ -4,8 +4,8 @@
 //! `cargo run --release -p groundnav-depth --example flow_cpu_time -- FRAME0 FRAME1 [CALLS]`
 //! (RGB or grey PNGs of the same size; OpenCV's default parameters).
 
+use groundnav_core::Plane;
 use groundnav_depth::flow::{FarnebackParams, farneback};
-use groundnav_depth::plane::Plane;
 use std::error::Error;
 
 /// User + system CPU time of this process so far (all threads), seconds, from

@@ -12,7 +12,7 @@
 use groundnav_core::dataset::Dataset;
 use groundnav_depth::eval::{DepthSums, PairScene, PriorMode, evaluate_pair_scene, score_pair};
 use groundnav_depth::floor_geometry::FloorMask;
-use groundnav_depth::pair::PairOptions;
+use groundnav_depth::pair::PairParams;
 use groundnav_depth::triangulation::{TriangulationParams, triangulate_checked};
 use std::error::Error;
 use std::path::Path;
@@ -46,7 +46,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         });
     }
     let ds = Dataset::open(Path::new(dir))?;
-    let opts = PairOptions::default();
+    let opts = PairParams::default();
     let mut totals = vec![DepthSums::default(); settings.len()];
     for scene in ds.scenes() {
         let predicted = match masks {

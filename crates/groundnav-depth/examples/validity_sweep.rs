@@ -8,7 +8,7 @@ use groundnav_core::dataset::Dataset;
 use groundnav_depth::eval::{
     DepthSums, MAX_EVAL_DEPTH_M, PairScene, PriorMode, evaluate_pair_scene, score_pair,
 };
-use groundnav_depth::pair::PairOptions;
+use groundnav_depth::pair::PairParams;
 use groundnav_depth::triangulation::{TriangulationParams, triangulate};
 use std::collections::BTreeMap;
 use std::error::Error;
@@ -28,7 +28,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         });
     }
     let ds = Dataset::open(Path::new(dir))?;
-    let opts = PairOptions::default();
+    let opts = PairParams::default();
     let mut totals = vec![DepthSums::default(); settings.len()];
     let mut reasons: BTreeMap<String, usize> = BTreeMap::new();
     let mut near = 0usize;

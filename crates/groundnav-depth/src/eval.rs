@@ -239,7 +239,7 @@ pub enum EvalError {
 /// result and the truth depth (metres) for pictures.
 pub fn evaluate_scene(
     scene: &groundnav_core::dataset::Scene,
-    opts: &crate::pair::PairOptions,
+    opts: &crate::pair::PairParams,
     prior: PriorMode,
 ) -> Result<(SceneEval, PairResult, Vec<f32>), EvalError> {
     evaluate_scene_with_prior_mask(scene, opts, prior, None)
@@ -250,7 +250,7 @@ pub fn evaluate_scene(
 /// scoring still uses the truth.
 pub fn evaluate_scene_with_prior_mask(
     scene: &groundnav_core::dataset::Scene,
-    opts: &crate::pair::PairOptions,
+    opts: &crate::pair::PairParams,
     prior: PriorMode,
     prior_mask: Option<&FloorMask>,
 ) -> Result<(SceneEval, PairResult, Vec<f32>), EvalError> {
@@ -272,9 +272,9 @@ pub struct PairScene {
     /// The camera's move from frame0 to frame1 (metres).
     pub motion: CameraMotion,
     /// `frame0.png` as grey levels.
-    pub frame0: crate::plane::Plane,
+    pub frame0: groundnav_core::Plane,
     /// `frame1.png` as grey levels.
-    pub frame1: crate::plane::Plane,
+    pub frame1: groundnav_core::Plane,
     /// `floor0.png`.
     pub floor: FloorMask,
     /// `depth0.png` in metres, row-major (0 = invalid).
@@ -284,7 +284,7 @@ pub struct PairScene {
 impl PairScene {
     /// Reads `meta.json`, both frames, `floor0.png` and `depth0.png` of `scene`.
     pub fn read(scene: &groundnav_core::dataset::Scene) -> Result<Self, EvalError> {
-        use crate::plane::Plane;
+        use groundnav_core::Plane;
         let meta = scene.meta()?;
         let t = meta
             .translation_m()
@@ -312,7 +312,7 @@ impl PairScene {
 /// floor mask.
 pub fn evaluate_pair_scene(
     pair: &PairScene,
-    opts: &crate::pair::PairOptions,
+    opts: &crate::pair::PairParams,
     prior: PriorMode,
     prior_mask: Option<&FloorMask>,
 ) -> Result<(SceneEval, PairResult), EvalError> {

@@ -202,7 +202,7 @@ pub struct ColumnDistance {
 /// Options of [`column_distances`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
-pub struct ColumnOptions {
+pub struct ColumnParams {
     /// Non-floor rows above the boundary that the flow distance looks at, pixels.
     pub rows_above: usize,
     /// Relative difference under which the two distances agree.
@@ -211,7 +211,7 @@ pub struct ColumnOptions {
     pub solid: SolidRule,
 }
 
-impl Default for ColumnOptions {
+impl Default for ColumnParams {
     fn default() -> Self {
         Self {
             rows_above: 6,
@@ -228,7 +228,7 @@ pub fn column_distances(
     mount: &CameraMount,
     mask: &FloorMask,
     depth: Option<&DepthMap>,
-    opts: &ColumnOptions,
+    opts: &ColumnParams,
 ) -> Vec<ColumnDistance> {
     let boundaries = mask.solid_boundaries(opts.solid);
     boundaries

@@ -1,7 +1,6 @@
 //! Depth from a frame pair, the floor geometry and the occupancy map of groundnav.
 //!
 //! - [`flow`]: Farneback dense optical flow, faithful to OpenCV's `calcOpticalFlowFarneback`.
-//! - [`plane`]: the `f32` single-channel image type the flow works on.
 //! - [`motion`]: the camera motion between the two frames.
 //! - [`texture`]: the structure tensor measure of texture.
 //! - [`triangulation`]: depth from flow with a known motion, validity and confidence.
@@ -12,6 +11,8 @@
 //! - [`mapping`]: occupancy grids from frames, fused over poses with bounded log-odds.
 //! - [`parallax`]: how high a floor-boundary point is, from its estimates in two frames.
 //! - [`pictures`]: coloured depth and validity pictures.
+//!
+//! The images are [`groundnav_core::Plane`]s (single-channel `f32`).
 #![warn(missing_docs)]
 
 pub mod eval;
@@ -23,6 +24,5 @@ pub mod pair;
 pub mod parallax;
 pub mod photometric;
 pub mod pictures;
-pub mod plane;
 pub mod texture;
 pub mod triangulation;

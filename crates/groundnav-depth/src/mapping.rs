@@ -14,7 +14,7 @@ use std::collections::HashSet;
 /// Options of the mapper.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
-pub struct MapOptions {
+pub struct MapParams {
     /// Side of a cell, metres.
     pub resolution_m: f64,
     /// Floor farther than this is not mapped, metres.
@@ -40,7 +40,7 @@ pub struct MapOptions {
     pub max_row_step_px: f64,
 }
 
-impl Default for MapOptions {
+impl Default for MapParams {
     fn default() -> Self {
         Self {
             resolution_m: 0.02,
@@ -74,7 +74,7 @@ pub fn observe_frame(
     mount: &CameraMount,
     mask: &FloorMask,
     columns: &[ColumnDistance],
-    opts: &MapOptions,
+    opts: &MapParams,
 ) -> FrameObservation {
     let mut obs = FrameObservation::default();
     let h = mask.height();
@@ -131,7 +131,7 @@ pub fn observe_frame(
 
 /// The occupancy grid of one frame in the car's frame: the grid's `x` is forward and its `y`
 /// left (so row 0 is the leftmost strip), the camera's foot point at `(0, 0)`.
-pub fn local_grid(obs: &FrameObservation, opts: &MapOptions) -> Result<OccupancyGrid, GridError> {
+pub fn local_grid(obs: &FrameObservation, opts: &MapParams) -> Result<OccupancyGrid, GridError> {
     let res = opts.resolution_m;
     let cols = (opts.max_range_m / res).ceil() as usize + 1;
     let rows = 2 * cols - 1;
@@ -155,7 +155,7 @@ pub fn local_grid(obs: &FrameObservation, opts: &MapOptions) -> Result<Occupancy
 pub struct LogOddsMap {
     shape: OccupancyGrid,
     log_odds: Vec<f32>,
-    opts: MapOptions,
+    opts: MapParams,
 }
 
 impl LogOddsMap {
@@ -165,7 +165,7 @@ impl LogOddsMap {
         width: usize,
         height: usize,
         origin_m: [f64; 2],
-        opts: MapOptions,
+        opts: MapParams,
     ) -> Result<Self, GridError> {
         let shape = OccupancyGrid::new(width, height, opts.resolution_m, origin_m, Cell::Unknown)?;
         Ok(Self {
@@ -181,7 +181,7 @@ impl LogOddsMap {
         y0: f64,
         x1: f64,
         y1: f64,
-        opts: MapOptions,
+        opts: MapParams,
     ) -> Result<Self, GridError> {
         let res = opts.resolution_m;
         let w = ((x1 - x0) / res).ceil().max(1.0) as usize;
@@ -295,9 +295,9 @@ mod tests {
 
     /// A 2 m x 2 m map of 10 cm cells from (0, 0).
     fn map_2m() -> LogOddsMap {
-        let opts = MapOptions {
+        let opts = MapParams {
             resolution_m: 0.1,
-            ..MapOptions::default()
+            ..MapParams::default()
         };
         LogOddsMap::covering(0.0, 0.0, 2.0, 2.0, opts).unwrap()
     }
@@ -381,13 +381,13 @@ mod tests {
             &mount,
             &mask,
             None,
-            &crate::floor_geometry::ColumnOptions::default(),
+            &crate::floor_geometry::ColumnParams::default(),
         );
-        let fine = MapOptions {
+        let fine = MapParams {
             resolution_m: 0.05,
-            ..MapOptions::default()
+            ..MapParams::default()
         };
-        let coarse = MapOptions {
+        let coarse = MapParams {
             max_row_step_px: 16.0,
             ..fine
         };

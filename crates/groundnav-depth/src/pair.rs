@@ -2,17 +2,17 @@
 //! triangulation, and the per-column floor-boundary distances.
 
 use crate::floor_geometry::{
-    ColumnDistance, ColumnOptions, FloorMask, PriorScene, column_distances, invert_flow,
-    prior_flow, prior_flow_backward, prior_flow_scaled,
+    ColumnDistance, ColumnParams, FloorMask, PriorScene, column_distances, invert_flow, prior_flow,
+    prior_flow_backward, prior_flow_scaled,
 };
 use crate::flow::{
     FARNEBACK_INCREMENTAL, FarnebackParams, FlowError, FlowField, farneback, farneback_from,
 };
 use crate::motion::CameraMotion;
-use crate::plane::Plane;
 use crate::triangulation::{
     DepthError, DepthMap, TriangulationParams, Validity, triangulate_checked,
 };
+use groundnav_core::Plane;
 use groundnav_core::camera::{CameraMount, Intrinsics};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -20,7 +20,7 @@ use thiserror::Error;
 /// Options of [`depth_from_pair`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
-pub struct PairOptions {
+pub struct PairParams {
     /// Farneback parameters (the initial-flow flag is set by the pipeline when a prior is used).
     pub farneback: FarnebackParams,
     /// Validity thresholds.
@@ -35,7 +35,7 @@ pub struct PairOptions {
     /// How the prior flow is used.
     pub prior_use: PriorUse,
     /// Column-distance options.
-    pub columns: ColumnOptions,
+    pub columns: ColumnParams,
     /// Mark invalid the pixels whose flow the prior decides rather than the frames (off when
     /// `None`, as here by default, which `/v1/depth` uses; `groundnav depth` and `eval-depth`
     /// turn it on; only with a floor prior and [`PriorUse::Warp`]).
@@ -82,7 +82,7 @@ impl Default for PriorCheck {
     }
 }
 
-impl Default for PairOptions {
+impl Default for PairParams {
     fn default() -> Self {
         Self {
             farneback: FarnebackParams::default(),
@@ -91,7 +91,7 @@ impl Default for PairOptions {
             prior_far_m: 3.0,
             keep_prior_in_weak_texture: true,
             prior_use: PriorUse::Warp,
-            columns: ColumnOptions::default(),
+            columns: ColumnParams::default(),
             prior_check: None,
         }
     }
@@ -158,7 +158,7 @@ pub enum PairError {
 }
 
 /// Depth of the first frame of a pair with a known camera motion.
-pub fn depth_from_pair(input: &PairInput, opts: &PairOptions) -> Result<PairResult, PairError> {
+pub fn depth_from_pair(input: &PairInput, opts: &PairParams) -> Result<PairResult, PairError> {
     let k = &input.intrinsics;
     let (w, h) = (input.frame0.width(), input.frame0.height());
     if let Some(m) = input.floor
@@ -301,7 +301,7 @@ fn confirmed_columns(
     depth: &DepthMap,
     dependent: &[usize],
     reach: f64,
-    opts: &PairOptions,
+    opts: &PairParams,
 ) -> Vec<bool> {
     let w = mask.width();
     let mut measured = depth.clone();

@@ -38,7 +38,7 @@ pub struct BoundaryTrace {
 /// Options of [`height_factors`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
-pub struct ParallaxOptions {
+pub struct ParallaxParams {
     /// Two neighbouring estimates of the previous frame farther apart than this are not
     /// joined (the boundary jumps from one object to another there), metres.
     pub max_link_m: f64,
@@ -50,7 +50,7 @@ pub struct ParallaxOptions {
     pub max_factor: f64,
 }
 
-impl Default for ParallaxOptions {
+impl Default for ParallaxParams {
     fn default() -> Self {
         Self {
             max_link_m: 0.08,
@@ -77,7 +77,7 @@ fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
 pub fn height_factors(
     current: &BoundaryTrace,
     previous: &BoundaryTrace,
-    opts: &ParallaxOptions,
+    opts: &ParallaxParams,
 ) -> Vec<Option<f64>> {
     let d = sub(current.camera_m, previous.camera_m);
     if d[0].hypot(d[1]) < opts.min_baseline_m {
@@ -154,7 +154,7 @@ mod tests {
 
     #[test]
     fn floor_contacts_overhangs_and_reflections_get_their_factor() {
-        let opts = ParallaxOptions::default();
+        let opts = ParallaxParams::default();
         // Camera at 0.10 m; the car drives 0.15 m along +x, and obliquely.
         for (c1, c2) in [([0.0, 0.0], [0.15, 0.0]), ([0.0, 0.05], [0.12, -0.04])] {
             for (g, want) in [(0.0, 1.0), (0.045, 0.10 / 0.055), (-0.05, 0.10 / 0.15)] {
@@ -180,7 +180,7 @@ mod tests {
 
     #[test]
     fn too_short_a_baseline_and_unlinked_points_give_nothing() {
-        let opts = ParallaxOptions::default();
+        let opts = ParallaxParams::default();
         let prev = trace([0.0, 0.0], 1.0, 0.04);
         let cur = trace([0.05, 0.0], 1.0, 0.04);
         assert!(
@@ -207,7 +207,7 @@ mod tests {
     fn the_crossing_nearest_a_floor_contact_wins() {
         // The previous boundary holds the estimate of a floor contact and, behind it along
         // the motion, an unrelated object's: the floor hypothesis (k = 1) is taken.
-        let opts = ParallaxOptions::default();
+        let opts = ParallaxParams::default();
         let c1 = [0.0, 0.0];
         let c2 = [0.15, 0.0];
         let e = [0.8, 0.0];

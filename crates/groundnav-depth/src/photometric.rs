@@ -7,7 +7,7 @@
 //! frames); a wrong flow on textured surfaces leaves the texture's contrast.
 
 use crate::flow::FlowField;
-use crate::plane::Plane;
+use groundnav_core::Plane;
 use rayon::prelude::*;
 
 /// The per-pixel warped residual `|frame0(x) - frame1(x + flow(x))|`, grey levels; NaN where

@@ -2,7 +2,7 @@
 //! (the windowed mean of `∇I ∇Iᵀ`), in grey levels² per pixel². Where it is small the flow is
 //! ill-posed in at least one direction (flat areas, single edges: the aperture problem).
 
-use crate::plane::Plane;
+use groundnav_core::Plane;
 use rayon::prelude::*;
 
 /// The structure tensor `[Ixx, Ixy, Iyy]` at every pixel, averaged over a `window` x `window`

@@ -13,8 +13,8 @@
 use crate::flow::FlowField;
 use crate::motion::CameraMotion;
 use crate::photometric;
-use crate::plane::Plane;
 use crate::texture;
+use groundnav_core::Plane;
 use groundnav_core::camera::Intrinsics;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};

@@ -3,15 +3,15 @@
 mod common;
 
 use common::texture;
+use groundnav_core::Plane;
 use groundnav_core::camera::{CameraMount, Intrinsics};
 use groundnav_depth::floor_geometry::{
-    Boundary, ColumnOptions, FloorMask, PriorScene, SolidRule, column_distances,
+    Boundary, ColumnParams, FloorMask, PriorScene, SolidRule, column_distances,
     inverse_perspective, prior_flow,
 };
 use groundnav_depth::flow::FlowField;
 use groundnav_depth::motion::CameraMotion;
-use groundnav_depth::pair::{PairInput, PairOptions, depth_from_pair};
-use groundnav_depth::plane::Plane;
+use groundnav_depth::pair::{PairInput, PairParams, depth_from_pair};
 use groundnav_depth::triangulation::{DepthError, TriangulationParams, Validity, triangulate};
 
 fn small_camera() -> Intrinsics {
@@ -35,7 +35,7 @@ fn a_fronto_parallel_plane_at_three_metres_is_measured_at_three_metres() {
         mount: None,
         floor: None,
     };
-    let r = depth_from_pair(&input, &PairOptions::default()).unwrap();
+    let r = depth_from_pair(&input, &PairParams::default()).unwrap();
     let mut depths = Vec::new();
     let mut interior = 0;
     for y in 20..220 {
@@ -182,7 +182,7 @@ fn column_distances_come_from_the_last_floor_pixel() {
         600 => true,
         _ => y > 300,
     });
-    let cols = column_distances(&k, &mount, &mask, None, &ColumnOptions::default());
+    let cols = column_distances(&k, &mount, &mask, None, &ColumnParams::default());
     assert_eq!(cols[100].boundary, Boundary::Row(300));
     let expect = inverse_perspective(&k, &mount, 100.0, 301.0)
         .unwrap()
@@ -227,7 +227,7 @@ fn a_textured_floor_seen_by_a_low_camera_is_measured_through_the_floor_prior() {
         mount: Some(mount),
         floor: Some(&mask),
     };
-    let r = depth_from_pair(&input, &PairOptions::default()).unwrap();
+    let r = depth_from_pair(&input, &PairParams::default()).unwrap();
     let (mut scored, mut valid, mut worst) = (0, 0, 0f64);
     for v in (260..470).step_by(3) {
         for u in (20..620).step_by(3) {

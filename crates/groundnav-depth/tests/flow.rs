@@ -3,11 +3,11 @@
 mod common;
 
 use common::render;
+use groundnav_core::Plane;
 use groundnav_depth::flow::{
     FarnebackParams, FlowError, FlowField, OPTFLOW_FARNEBACK_GAUSSIAN, calc_optical_flow_farneback,
     farneback, farneback_from,
 };
-use groundnav_depth::plane::Plane;
 
 const W: usize = 160;
 const H: usize = 120;

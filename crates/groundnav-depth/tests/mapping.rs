@@ -2,9 +2,9 @@
 
 use groundnav_core::camera::{CameraMount, Intrinsics, Pose2};
 use groundnav_core::grid::Cell;
-use groundnav_depth::floor_geometry::{ColumnOptions, FloorMask, FloorPoint, column_distances};
+use groundnav_depth::floor_geometry::{ColumnParams, FloorMask, FloorPoint, column_distances};
 use groundnav_depth::mapping::{
-    FrameObservation, LogOddsMap, MapOptions, local_grid, observe_frame,
+    FrameObservation, LogOddsMap, MapParams, local_grid, observe_frame,
 };
 
 /// A wall across the view at `d` metres ahead: free floor up to it, occupied on it.
@@ -28,9 +28,9 @@ fn wall_ahead(d: f64) -> FrameObservation {
 
 #[test]
 fn two_frames_fuse_across_a_known_pose() {
-    let opts = MapOptions {
+    let opts = MapParams {
         resolution_m: 0.1,
-        ..MapOptions::default()
+        ..MapParams::default()
     };
     let mut map = LogOddsMap::covering(0.0, -1.0, 4.0, 1.0, opts).unwrap();
     // From x = 0.5 facing +x the wall is 2 m ahead; after driving 1 m forward, 1 m ahead.
@@ -58,9 +58,9 @@ fn two_frames_fuse_across_a_known_pose() {
 
 #[test]
 fn a_turned_pose_places_the_wall_on_the_side() {
-    let opts = MapOptions {
+    let opts = MapParams {
         resolution_m: 0.1,
-        ..MapOptions::default()
+        ..MapParams::default()
     };
     let mut map = LogOddsMap::covering(-2.0, -2.0, 2.0, 2.0, opts).unwrap();
     // Facing +y (90 degrees), a wall 1.5 m ahead is at y = 1.5.
@@ -77,9 +77,9 @@ fn a_turned_pose_places_the_wall_on_the_side() {
 
 #[test]
 fn log_odds_stay_bounded_and_a_moved_obstacle_clears() {
-    let opts = MapOptions {
+    let opts = MapParams {
         resolution_m: 0.1,
-        ..MapOptions::default()
+        ..MapParams::default()
     };
     let mut map = LogOddsMap::covering(0.0, -1.0, 4.0, 1.0, opts).unwrap();
     let pose = Pose2::new(0.0, 0.0, 0.0);
@@ -120,8 +120,8 @@ fn one_frame_maps_free_floor_up_to_the_boundary_in_the_cars_frame() {
             .1;
         (v as f64) > foot.max(v_wall - 50.0)
     });
-    let cols = column_distances(&k, &mount, &mask, None, &ColumnOptions::default());
-    let opts = MapOptions::default();
+    let cols = column_distances(&k, &mount, &mask, None, &ColumnParams::default());
+    let opts = MapParams::default();
     let obs = observe_frame(&k, &mount, &mask, &cols, &opts);
     for p in &obs.occupied {
         assert!((p.forward_m - 1.2).abs() < 0.02, "{p:?}");
@@ -146,11 +146,11 @@ fn a_boundary_beyond_the_obstacle_range_ends_the_free_floor_but_is_not_an_obstac
     // The floor ends along the image row of a point 2.0 m straight ahead.
     let (_, v_end) = mount.floor_to_pixel(&k, 2.0, 0.0).unwrap();
     let mask = FloorMask::from_fn(640, 480, |_, v| (v as f64) > v_end);
-    let cols = column_distances(&k, &mount, &mask, None, &ColumnOptions::default());
+    let cols = column_distances(&k, &mount, &mask, None, &ColumnParams::default());
     let observe = |obstacle_range_m: f64| {
-        let opts = MapOptions {
+        let opts = MapParams {
             obstacle_range_m,
-            ..MapOptions::default()
+            ..MapParams::default()
         };
         observe_frame(&k, &mount, &mask, &cols, &opts)
     };
@@ -184,8 +184,8 @@ fn the_map_of_a_simulator_scene_matches_its_true_map() {
         let truth = meta.map_grid(scene.data.map.as_ref().unwrap()).unwrap();
         let mask = FloorMask::from_gray(scene.data.floor0.as_ref().unwrap());
         let mount = meta.mount();
-        let cols = column_distances(&k, &mount, &mask, None, &ColumnOptions::default());
-        let opts = MapOptions::default();
+        let cols = column_distances(&k, &mount, &mask, None, &ColumnParams::default());
+        let opts = MapParams::default();
         let obs = observe_frame(&k, &mount, &mask, &cols, &opts);
         let mut map =
             LogOddsMap::new(truth.width(), truth.height(), truth.origin_m(), opts).unwrap();

@@ -1,7 +1,7 @@
 //! A wall band that the floor mask calls floor: the prior puts it on the floor plane, beyond
 //! the wall, and the photometric check of the triangulation (`photometric_check`, off by
 //! default) must not report that depth. Above such a band, a plain wall's flow is the prior's
-//! (its foot too far away): the prior check (`prior_check`, off in `PairOptions::default()`,
+//! (its foot too far away): the prior check (`prior_check`, off in `PairParams::default()`,
 //! on in the CLI) must not report that depth either, while a textured wall keeps its measured
 //! depth, and a plain wall beside a textured one whose foot the frames confirm keeps the
 //! prior's (right) depth within the confirmed columns' reach.
@@ -9,11 +9,11 @@
 mod common;
 
 use common::texture;
+use groundnav_core::Plane;
 use groundnav_core::camera::{CameraMount, Intrinsics};
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_depth::motion::CameraMotion;
-use groundnav_depth::pair::{PairInput, PairOptions, PairResult, PriorCheck, depth_from_pair};
-use groundnav_depth::plane::Plane;
+use groundnav_depth::pair::{PairInput, PairParams, PairResult, PriorCheck, depth_from_pair};
 use groundnav_depth::triangulation::Validity;
 
 /// Camera 10 cm above a textured floor, pitched down 12°, facing a textured wall 0.8 m ahead.
@@ -60,7 +60,7 @@ impl Room {
 
     /// Depth of the pair seen before and after a 10 cm move to the right, with the mask that
     /// calls the lowest `band_m` of the wall floor.
-    fn depth(&self, band_m: f64, opts: &PairOptions) -> PairResult {
+    fn depth(&self, band_m: f64, opts: &PairParams) -> PairResult {
         let b = 0.1;
         let (f0, f1) = (self.render(0.0), self.render(b));
         let mask = self.band_mask(band_m);
@@ -126,7 +126,7 @@ fn a_wall_band_labelled_floor_is_invalid_or_at_the_wall_and_the_floor_keeps_its_
     let b = 0.1;
     // The mask calls the lowest 5 cm of the wall floor (a skirting board taken for floor).
     let band_m = 0.05;
-    let unchecked = PairOptions::default();
+    let unchecked = PairParams::default();
     let mut checked = unchecked;
     checked.triangulation.photometric_check = true;
     let checked = room.depth(band_m, &checked);
@@ -187,9 +187,9 @@ fn wall_above_the_band(
     check: Option<PriorCheck>,
 ) -> (usize, usize, usize, usize) {
     let room = Room::new(plain_wall);
-    let opts = PairOptions {
+    let opts = PairParams {
         prior_check: check,
-        ..PairOptions::default()
+        ..PairParams::default()
     };
     let r = room.depth(band_m, &opts);
     let (mut wall, mut valid, mut wrong, mut prior_dependent) = (0, 0, 0, 0);
@@ -269,9 +269,9 @@ fn prior_dependent_pixels_beside_a_confirmed_wall_are_kept() {
     let depth = |check: Option<PriorCheck>| {
         room.depth(
             0.0,
-            &PairOptions {
+            &PairParams {
                 prior_check: check,
-                ..PairOptions::default()
+                ..PairParams::default()
             },
         )
     };

@@ -49,23 +49,28 @@
 
 pub mod calibrated;
 pub mod calibration;
-pub mod error;
+mod error;
 mod fastmath;
 pub mod feature_map;
 pub mod gmm;
 pub mod kde;
 mod lanes;
 mod mixture_kernels;
-pub mod rng;
-pub mod standardize;
+mod rng;
+mod standardize;
 pub mod svm;
 
-pub use calibrated::{CalibratedMember, CalibratedSvm, CalibratedSvmParams, CrossValidation};
+pub use calibrated::{
+    CalibratedMember, CalibratedSvm, CalibratedSvmParams, CrossValidation, stratified_folds,
+};
 pub use calibration::{PlattFitReport, PlattSigmoid, log_loss};
 pub use error::{LearnError, Result};
 pub use feature_map::{FeatureMap, FeatureMapKind};
 pub use gmm::{Gmm, GmmFit, GmmParams};
-pub use kde::{Bandwidth, BandwidthScore, DensityTable, Kde2d, KdeParams};
+pub use kde::{
+    Bandwidth, BandwidthScore, DensityTable, Kde2d, KdeParams, TABLE_ABS_ERROR,
+    default_bandwidth_grid,
+};
 pub use rng::Rng;
 pub use standardize::Standardizer;
 pub use svm::{ClassWeight, LinearSvm, SvmParams, SvmTrainReport};

@@ -77,7 +77,7 @@
 //! can be changed after a solve), 1 byte of neighbour mask: about 17.5 MB at 640x480, twice
 //! that after a parallel solve (the band engines are kept for reuse).
 //!
-//! **Where the time goes** (see "Measured speed"): the cost is not the grid size but how far
+//! **Where the time goes**: the cost is not the grid size but how far
 //! flow has to travel. With weak smoothing nearly every augmenting path has 1–3 arcs and a
 //! cut is one sweep over the pixels. When strong smoothing meets weak unary terms, the cut is
 //! decided by sums over whole regions, and the excess of half a region may have to be carried
@@ -144,40 +144,13 @@
 //!    all other edges, and the trees elsewhere, are kept. The result equals a fresh solve
 //!    (tested), and the reported partition is identical (see "Which side is reported").
 //!
-//! # Measured speed
+//! # Speed
 //!
-//! 640x480, `i32` capacities (100 units per energy unit), k = 50, on this project's 2-core
-//! machine while other engineers' builds were running (load average 7–10, so wall-clock
-//! figures are inflated 2–3x; CPU figures come from `/proc/thread-self/schedstat` with 4 ms
-//! granularity, ranges over several runs). Energies (`benches/energy/mod.rs`): `contrast`
-//! (log-likelihood-ratio unary terms, `k exp(-beta |dI|^2)`), `seed-normalised` (the seed's
-//! unary `±p` and `k / (Z e^(2Z))` with `Z` divided by its mean, capped at 1000),
-//! `seed-strong` (the same on raw colour distance: smoothing ~100x the unary terms). The
-//! second cut gets terminal capacities from a shifted model, as after a GMM re-fit.
-//!
-//! CPU milliseconds, `cargo run --release -p groundnav-maxflow --example cut_timing`:
-//!
-//! | energy | cut 1: Auto (default) | BK | IBFS | scaling | push-relabel | cut 2 reuse: Auto | BK | IBFS | scaling | push-relabel |
-//! |---|---|---|---|---|---|---|---|---|---|---|
-//! | contrast | 13–17 | 12–16 | 12–16 | 65–78 | 140–215 | 12–14 | 9–16 | 8–12 | 45 | 160 |
-//! | seed-normalised | 20–25 | 18–22 | 14–20 | 63–75 | 124–170 | 39–40 | 31–41 | 24–31 | 84 | 170–245 |
-//! | seed-strong | 210–420 | 1020–1060 | 1300–1500 | 790–820 | 190–310 | 180 | 170 | 330 | 64–72 | 24–42 |
-//!
-//! Loading all capacities into an allocated grid takes 1.8–3.5 ms (divan `load_existing`),
-//! allocating a new grid and loading 4–8 ms (`build_new`). The divan benchmarks
-//! (`cargo bench -p groundnav-maxflow --bench grid_cut`) show the same ordering in wall time.
-//! The two-band parallel solve gave no gain on this loaded machine (no idle core); its merge
-//! step itself costs under 0.1 ms on `contrast` and `seed-normalised`.
-//!
-//! Real renders (`--example real_frames`, the five blender-dev frames converted to PPM, colour
-//! models fitted to the truth floor, re-fitted to the first cut's result for the second) are
-//! harder than the synthetic frame, because smooth rendered surfaces put the pairwise terms at
-//! their maximum almost everywhere. Wall time under the same load, first cut with `Auto`:
-//! seed-normalised 27–143 ms, contrast 52–404 ms, seed-strong 0.38–1.2 s (BK alone: 0.85–8
-//! s); the reused second cut is 20–40 % faster than a fresh one in most frames but not all.
-//! At half resolution (320x240, `--half`) the first cut takes 2–66 ms (seed-normalised) and
-//! 10–83 ms (contrast). The 20 ms budget for two cuts is met on easy energies only; the cost
-//! is set by the energy (the smoothing weight against the unary terms) more than by the solver.
+//! What a cut costs depends on the energy (how far flow must travel) more than on the grid
+//! size; see "Where the time goes". Measured times of the algorithms on the benchmark
+//! energies (`benches/energy/mod.rs`) and on rendered frames are in `BENCHMARKS.md` at the
+//! repository root (`cargo bench -p groundnav-maxflow --bench grid_cut`; the `cut_timing` and
+//! `real_frames` tools of `tools/`).
 //!
 //! # Example
 //!
@@ -205,9 +178,9 @@
 //! ```
 #![warn(missing_docs)]
 
-pub mod capacity;
+mod capacity;
 mod engine;
-pub mod error;
+mod error;
 mod graph;
 mod grid;
 pub mod reference;

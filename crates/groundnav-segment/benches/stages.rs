@@ -7,14 +7,11 @@
 //! timing does not depend on what the models learned beyond the masks they produce).
 //! Run: `cargo bench -p groundnav-segment --bench stages`.
 
-use groundnav_segment::edges::canny;
-use groundnav_segment::features::compute_features;
-use groundnav_segment::geometry::{GeometryParams, cue_from_edges, to_grey};
-use groundnav_segment::hough::HoughWorkspace;
-use groundnav_segment::models::Models;
-use groundnav_segment::pipeline::{PipelineParams, Segmenter, UnaryModel};
-use groundnav_segment::superpixels::{SlicParams, Superpixels, slic};
-use groundnav_segment::training::{TrainParams, image_samples, train};
+use groundnav_segment::{
+    GeometryParams, HoughWorkspace, Models, PipelineParams, Segmenter, SlicParams, Superpixels,
+    TrainParams, UnaryModel, canny, compute_features, cue_from_edges, image_samples, slic, to_grey,
+    train,
+};
 use image::{GrayImage, RgbImage};
 use std::sync::OnceLock;
 

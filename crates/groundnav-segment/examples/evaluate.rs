@@ -5,11 +5,10 @@
 //! (if MODELS_OUT exists it is loaded instead of training).
 
 use groundnav_core::dataset::Dataset;
-use groundnav_segment::evaluation::evaluate_frame;
-use groundnav_segment::models::Models;
-use groundnav_segment::overlay::{draw_line, tint_mask};
-use groundnav_segment::pipeline::{PipelineParams, Segmenter, UnaryModel};
-use groundnav_segment::training::{TrainParams, dataset_samples, train};
+use groundnav_segment::{
+    Models, PipelineParams, Segmenter, TrainParams, UnaryModel, dataset_samples, draw_line,
+    evaluate_frame, tint_mask, train,
+};
 use std::path::Path;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

@@ -4,14 +4,10 @@
 //! writes `OUT_PREFIX-superpixels.png`, `-edges.png`, `-hough.png` (vertical green,
 //! inclined blue, others yellow, threshold line magenta, polygon cyan) and `-wc.png`.
 
-use groundnav_segment::edges::canny;
-use groundnav_segment::features::compute_features;
-use groundnav_segment::geometry::{GeometryParams, cue_from_edges, to_grey};
-use groundnav_segment::hough::HoughWorkspace;
-use groundnav_segment::overlay::{
-    draw_boundaries, draw_line, draw_polygon, tint_by_superpixel, tint_mask,
+use groundnav_segment::{
+    GeometryParams, HoughWorkspace, SlicParams, canny, compute_features, cue_from_edges,
+    draw_boundaries, draw_line, draw_polygon, slic, tint_by_superpixel, tint_mask, to_grey,
 };
-use groundnav_segment::superpixels::{SlicParams, slic};
 use std::time::Instant;
 
 /// User + system CPU time of this process, seconds (from /proc/self/stat, 10 ms ticks).
@@ -81,8 +77,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
 
     if let Ok(models) = std::env::var("GROUNDNAV_MODELS") {
-        let models = groundnav_segment::models::Models::load(std::path::Path::new(&models))?;
-        let mut seg = groundnav_segment::pipeline::Segmenter::new(models, Default::default())?;
+        let models = groundnav_segment::Models::load(std::path::Path::new(&models))?;
+        let mut seg = groundnav_segment::Segmenter::new(models, Default::default())?;
         let out = time("whole", runs, || seg.segment(&img))?;
         println!("last run stage timings: {:?}", out.timings);
     }

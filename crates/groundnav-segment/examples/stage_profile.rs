@@ -15,12 +15,10 @@
 //! of its work is on one stack and `--toggle-collect` counts exactly the stage. Prints a
 //! checksum of the output so that two builds can be compared for identical results.
 
-use groundnav_segment::features::compute_features;
-use groundnav_segment::geometry::{GeometryParams, geometry_cue};
-use groundnav_segment::hough::HoughWorkspace;
-use groundnav_segment::models::Models;
-use groundnav_segment::pipeline::{PipelineParams, Segmenter};
-use groundnav_segment::superpixels::{SlicParams, Superpixels, slic};
+use groundnav_segment::{
+    GeometryParams, HoughWorkspace, Models, PipelineParams, Segmenter, SlicParams, Superpixels,
+    compute_features, geometry_cue, slic,
+};
 use image::RgbImage;
 
 #[inline(never)]

@@ -6,8 +6,8 @@
 //! bit for bit (the compiler vectorises the block, with AVX2 when the processor has it: see
 //! the crate's `simd` module); rows are processed in parallel with rayon.
 
-use crate::plane::Plane;
 use crate::simd::dispatch_avx2;
+use groundnav_core::Plane;
 use rayon::prelude::*;
 
 /// Normalised Gaussian weights for offsets `-r..=r`, `r = ceil(truncate * sigma)`.

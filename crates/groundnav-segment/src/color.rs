@@ -93,6 +93,7 @@ impl LabTable {
 
 /// CIELAB of an sRGB colour (`0..=255` per channel) by the closed form, in f64: the
 /// reference the table is tested against.
+#[cfg(test)]
 pub fn lab_exact(r: f64, g: f64, b: f64) -> [f64; 3] {
     let lin = [r, g, b].map(|v| srgb_to_linear_exact(v / 255.0));
     let m = &RGB_TO_XYZ;

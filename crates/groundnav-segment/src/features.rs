@@ -32,9 +32,9 @@
 use crate::color::{grey, hsv};
 use crate::error::{Result, SegmentError};
 use crate::gabor::{GaborScale, gabor_magnitudes};
-use crate::plane::Plane;
 use crate::simd::dispatch_avx2;
 use crate::superpixels::Superpixels;
+use groundnav_core::Plane;
 use image::RgbImage;
 use rayon::prelude::*;
 

@@ -22,8 +22,8 @@
 //! subtracting `c` times the Gaussian-blurred image, which costs one blur per scale.
 
 use crate::blur::{BLOCK, filter_columns, filter_rows, reflect};
-use crate::plane::Plane;
 use crate::simd::dispatch_avx2;
+use groundnav_core::Plane;
 use rayon::prelude::*;
 
 /// One scale of the Gabor bank.

@@ -15,34 +15,31 @@
 //!   ([`labelme`]: LabelMe JSON polygon annotations as training labels),
 //!   and [`metrics`] scoring masks (IoU, precision, recall, boundary F).
 //!
-//! Helpers: [`color`] (sRGB to Lab/HSV/grey), [`blur`] (separable Gaussian), [`plane`]
-//! (an `f32` image).
+//! Helpers, private to the crate: sRGB to Lab / HSV / grey, the separable Gaussian blur,
+//! the AVX2 dispatch of the vectorised loops. The `f32` image is [`groundnav_core::Plane`].
 //!
-//! # Speed (640x480, measured 2026-12-13 on the shared 2-core machine)
+//! The main types and functions of every stage are re-exported here, so users write
+//! `groundnav_segment::Segmenter` or `groundnav_segment::slic`.
 //!
-//! Single-thread CPU time per call (`RAYON_NUM_THREADS=1`, `examples/inspect.rs` on
-//! blender-dev scene 000, process CPU time over 5 runs): SLIC 16–18 ms, features 18 ms,
-//! Canny 2–3 ms, Hough + polygon + Wc 15–16 ms, whole segmentation 108 ms (GMM 2 x 13–16 ms,
-//! cuts 2 x 9–18 ms, at 320x240). Wall time with both cores (`cargo bench -p
-//! groundnav-segment --bench stages`, load average 5–10 from other builds): see the
-//! benchmark output; the machine was never idle while these were taken.
+//! # Speed
 //!
-//! What made it fast: SLIC clusters at half resolution behind its sigma-8 blur, with the
-//! window search written as branch-free, vectorised row loops over bands of rows; sRGB to
-//! Lab goes through lookup tables; the Gabor bank is separable (isotropic envelope) and runs
-//! at half and quarter resolution; Hough votes in 16.16 fixed point; GMM and cuts run at
-//! half resolution.
+//! Every stage runs at the working size of 640x480; the GMM and the cuts at half that
+//! (320x240). SLIC clusters at half resolution behind its sigma-8 blur, with the window
+//! search written as branch-free, vectorised row loops over bands of rows; sRGB to Lab goes
+//! through lookup tables; the Gabor bank is separable (isotropic envelope) and runs at half
+//! and quarter resolution; Hough votes in 16.16 fixed point. Measured times per stage are in
+//! `BENCHMARKS.md` at the repository root (`cargo bench -p groundnav-segment --bench stages`).
 #![warn(missing_docs)]
 
-pub mod blur;
-pub mod color;
+mod blur;
+mod color;
 pub mod cues;
 pub mod edges;
-pub mod error;
+mod error;
 pub mod evaluation;
 pub mod features;
 pub mod fusion;
-pub mod gabor;
+mod gabor;
 pub mod geometry;
 pub mod hough;
 pub mod labelme;
@@ -50,11 +47,37 @@ pub mod metrics;
 pub mod models;
 pub mod overlay;
 pub mod pipeline;
-pub mod plane;
 pub mod polygon;
 mod simd;
 pub mod superpixels;
 pub mod threshold;
 pub mod training;
 
+pub use cues::{CueLayers, cue_panels, cue_picture};
+pub use edges::{CannyParams, EdgeMap, canny};
 pub use error::{Result, SegmentError};
+pub use evaluation::{BOUNDARY_TOLERANCE_PX, FrameEval, evaluate_frame};
+pub use features::{FEATURE_COUNT, FEATURE_NAMES, Features, compute_features};
+pub use fusion::{FUSION_FOLDS, FusionSamples, LearnedFusion};
+pub use gabor::GaborScale;
+pub use geometry::{
+    GeometryCue, GeometryParams, LineSource, ThresholdLine, cue_from_edges, frame_edges,
+    geometry_cue, to_grey,
+};
+pub use hough::{
+    AdaptiveHoughParams, HoughParams, HoughResult, HoughWorkspace, adaptive_hough, hough_segments,
+};
+pub use labelme::{LabelmeError, LabelmeFile, LabelmeImage, json_files};
+pub use metrics::{MaskScores, score_masks};
+pub use models::{MODEL_FORMAT_VERSION, Models, TrainingMetadata, position_cue};
+pub use overlay::{draw_boundaries, draw_line, draw_polygon, tint_by_superpixel, tint_mask};
+pub use pipeline::{
+    CutParams, CutRound, FusionParams, FusionSource, PipelineParams, Segmentation, Segmenter,
+    StageTimings, UnaryModel, free_space_rows,
+};
+pub use polygon::{fill_polygon, point_in_polygon};
+pub use superpixels::{SlicParams, Superpixels, slic};
+pub use threshold::{OTSU_BINS, ThresholdRule, otsu_threshold};
+pub use training::{
+    TrainParams, TrainingSet, dataset_samples, image_samples, labelme_samples, learn_fusion, train,
+};

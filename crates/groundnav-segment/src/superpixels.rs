@@ -30,8 +30,8 @@
 use crate::blur::gaussian_blur;
 use crate::color::LabTable;
 use crate::error::{Result, SegmentError, invalid};
-use crate::plane::Plane;
 use crate::simd::dispatch_avx2;
+use groundnav_core::Plane;
 use image::RgbImage;
 use rayon::prelude::*;
 

@@ -236,7 +236,7 @@ impl Default for TrainParams {
     /// superpixels of different frames at nearly the same positions, and those near-duplicate
     /// points make the likelihood favour a degenerate, spiky bandwidth); 129 x 129 table.
     fn default() -> Self {
-        let candidates: Vec<f64> = groundnav_learn::kde::default_bandwidth_grid()
+        let candidates: Vec<f64> = groundnav_learn::default_bandwidth_grid()
             .into_iter()
             .filter(|&h| h >= 0.01 - 1e-12)
             .collect();

@@ -16,7 +16,7 @@ use groundnav_protocol::{CameraSpec, Hello, MissionSpec, PROTOCOL_VERSION, Pose,
 use groundnav_server::stream::hello::{HelloLimits, default_vehicle, validate};
 use groundnav_server::stream::session::{Session, SessionConfig};
 use groundnav_sim::scene::{is_clear, place_camera};
-use groundnav_sim::{RenderOptions, Simulator};
+use groundnav_sim::{RenderParams, Simulator};
 use std::collections::BTreeMap;
 
 fn rect_around(x: f64, y: f64, half: f64) -> Rect {
@@ -116,7 +116,7 @@ fn main() {
         step_rad: 0.01,
     };
     let mut pose = cam;
-    let opts = RenderOptions::default();
+    let opts = RenderParams::default();
     let dt = 0.3;
     let mut collisions = 0usize;
     let mut last_goals = Vec::new();

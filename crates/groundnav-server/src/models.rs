@@ -6,8 +6,7 @@
 //! ones in flight. Reloading validates the new file first: a broken file leaves the old models in
 //! service and is reported as an error.
 
-use groundnav_segment::models::Models;
-use groundnav_segment::pipeline::{PipelineParams, Segmenter};
+use groundnav_segment::{Models, PipelineParams, Segmenter};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex, RwLock};

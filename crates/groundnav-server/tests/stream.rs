@@ -11,7 +11,7 @@ use groundnav_protocol::{
     Rect, ServerMessage, decode_frame, encode_frame,
 };
 use groundnav_server::ServerConfig;
-use groundnav_sim::{RenderOptions, Simulator};
+use groundnav_sim::{RenderParams, Simulator};
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::sync::OnceLock;
@@ -40,7 +40,7 @@ fn scene() -> &'static Scene {
         let mut rng = groundnav_sim::rng::Rng::derive(seed, 0xCA3E);
         let cam = groundnav_sim::scene::place_camera(&mut rng, &sim.room, &map);
         let k = Intrinsics::raspberry_pi_640x480();
-        let opts = RenderOptions::default();
+        let opts = RenderParams::default();
         let mut moved = cam;
         moved.pose.x += 0.05 * cam.pose.yaw.cos();
         moved.pose.y += 0.05 * cam.pose.yaw.sin();

@@ -4,7 +4,7 @@
 
 use groundnav_core::camera::Intrinsics;
 use groundnav_sim::Simulator;
-use groundnav_sim::render::RenderOptions;
+use groundnav_sim::render::RenderParams;
 use groundnav_sim::rng::Rng;
 use groundnav_sim::scene::place_camera;
 
@@ -21,7 +21,7 @@ fn frame_640x480(bencher: divan::Bencher, seed: u64) {
     let map = sim.occupancy_map();
     let cam = place_camera(&mut Rng::new(seed), &sim.room, &map);
     let k = Intrinsics::raspberry_pi_640x480();
-    let opts = RenderOptions::default();
+    let opts = RenderParams::default();
     bencher.bench_local(|| sim.render(divan::black_box(&cam), &k, &opts));
 }
 

@@ -9,7 +9,7 @@
 
 use groundnav_core::camera::Intrinsics;
 use groundnav_sim::Simulator;
-use groundnav_sim::render::RenderOptions;
+use groundnav_sim::render::RenderParams;
 use groundnav_sim::rng::Rng;
 use groundnav_sim::scene::place_camera;
 
@@ -34,7 +34,7 @@ fn main() {
     };
     let cam = place_camera(&mut Rng::new(pose_seed), &sim.room, &map);
     let k = Intrinsics::raspberry_pi_640x480();
-    let opts = RenderOptions::default();
+    let opts = RenderParams::default();
     let (mut rgb, mut floor, mut depth) = (0u64, 0u64, 0u64);
     for _ in 0..frames {
         let frame = sim.render(&cam, &k, &opts);

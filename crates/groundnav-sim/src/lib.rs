@@ -8,10 +8,10 @@
 //!
 //! ```no_run
 //! use groundnav_core::camera::{CameraMount, CameraPose, Intrinsics, Pose2};
-//! use groundnav_sim::{RenderOptions, Simulator};
+//! use groundnav_sim::{RenderParams, Simulator};
 //! let sim = Simulator::new(7);
 //! let cam = CameraPose { pose: Pose2::new(1.0, 1.0, 0.5), mount: CameraMount { height_m: 0.1, pitch_rad: 0.1 } };
-//! let frame = sim.render(&cam, &Intrinsics::raspberry_pi_640x480(), &RenderOptions::default());
+//! let frame = sim.render(&cam, &Intrinsics::raspberry_pi_640x480(), &RenderParams::default());
 //! frame.rgb.save("view.png").unwrap();
 //! ```
 //!
@@ -32,7 +32,7 @@ pub mod room;
 pub mod scene;
 pub mod truth;
 
-pub use render::{Frame, RenderOptions};
+pub use render::{Frame, RenderParams};
 pub use room::Room;
 
 use groundnav_core::camera::{CameraPose, Intrinsics};
@@ -56,7 +56,7 @@ impl Simulator {
     }
 
     /// Renders the view of camera `cam`.
-    pub fn render(&self, cam: &CameraPose, k: &Intrinsics, opts: &RenderOptions) -> Frame {
+    pub fn render(&self, cam: &CameraPose, k: &Intrinsics, opts: &RenderParams) -> Frame {
         render::render(&self.room, &self.lighting, cam, k, opts)
     }
 

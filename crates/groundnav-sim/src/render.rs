@@ -17,7 +17,7 @@ use rayon::prelude::*;
 
 /// How a frame is rendered.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RenderOptions {
+pub struct RenderParams {
     /// Standard deviation of the sensor's Gaussian noise, in 8-bit levels (0 = none).
     pub noise_sigma: f32,
     /// Apply a slight optical blur (a 3x3 binomial filter).
@@ -31,7 +31,7 @@ pub struct RenderOptions {
     pub noise_seed: u64,
 }
 
-impl Default for RenderOptions {
+impl Default for RenderParams {
     fn default() -> Self {
         Self {
             noise_sigma: 2.0,
@@ -474,7 +474,7 @@ pub fn render(
     lighting: &Lighting,
     cam: &CameraPose,
     k: &Intrinsics,
-    opts: &RenderOptions,
+    opts: &RenderParams,
 ) -> Frame {
     let view = View::new(room, lighting, cam, k);
     let (w, h) = (k.width as usize, k.height as usize);

@@ -2,7 +2,7 @@
 //! ground truth, in the format of `DATASET.md`.
 
 use crate::Simulator;
-use crate::render::{Frame, RenderOptions, render};
+use crate::render::{Frame, RenderParams, render};
 use crate::rng::Rng;
 use crate::room::Room;
 use crate::truth::{MAP_MARGIN_M, MAP_RESOLUTION_M, occupancy_map, room_to_map_px};
@@ -164,13 +164,13 @@ pub fn generate_scene_for(seed: u64, index: u64, k: &Intrinsics, view: View) -> 
 }
 
 /// Sensor noise and blur drawn per scene (or per sequence).
-fn random_camera_options(rng: &mut Rng, noise_seed: u64) -> RenderOptions {
+fn random_camera_options(rng: &mut Rng, noise_seed: u64) -> RenderParams {
     let noise_sigma = if rng.chance(0.7) {
         rng.range(0.5, 3.0) as f32
     } else {
         0.0
     };
-    RenderOptions {
+    RenderParams {
         noise_sigma,
         blur: rng.chance(0.25),
         exposure: None,
@@ -188,17 +188,17 @@ fn scene_at(
     index: u64,
     k: &Intrinsics,
     cam: &CameraPose,
-    opts: &RenderOptions,
+    opts: &RenderParams,
     exposure: Option<f32>,
 ) -> GeneratedScene {
-    let opts0 = RenderOptions {
+    let opts0 = RenderParams {
         exposure,
         noise_seed: opts.noise_seed ^ index.wrapping_mul(0x9E37),
         ..*opts
     };
     let f0 = render(&sim.room, &sim.lighting, cam, k, &opts0);
     let cam1 = cam.translated(DEFAULT_BASELINE_M, 0.0, 0.0);
-    let opts1 = RenderOptions {
+    let opts1 = RenderParams {
         exposure: Some(f0.exposure),
         noise_seed: opts0.noise_seed ^ 0xF1,
         ..opts0
@@ -275,7 +275,7 @@ fn scene_meta(
     k: &Intrinsics,
     cam: &CameraPose,
     cam1: &CameraPose,
-    opts: &RenderOptions,
+    opts: &RenderParams,
     f0: &Frame,
 ) -> SceneMeta {
     let px0 = room_to_map_px(room, cam.pose.x, cam.pose.y);

@@ -3,7 +3,7 @@
 use groundnav_core::camera::{CameraPose, Intrinsics};
 use groundnav_core::dataset::write_scene;
 use groundnav_sim::Simulator;
-use groundnav_sim::render::RenderOptions;
+use groundnav_sim::render::RenderParams;
 use groundnav_sim::rng::Rng;
 use groundnav_sim::scene::{DEFAULT_BASELINE_M, generate_scene, place_camera};
 use groundnav_sim::truth::{OBSTACLE_Z_MAX, OBSTACLE_Z_MIN, map_cell_centre};
@@ -12,8 +12,8 @@ fn k() -> Intrinsics {
     Intrinsics::raspberry_pi_640x480()
 }
 
-fn clean() -> RenderOptions {
-    RenderOptions {
+fn clean() -> RenderParams {
+    RenderParams {
         noise_sigma: 0.0,
         blur: false,
         exposure: Some(1.0),

@@ -22,7 +22,7 @@ pub use params::{
 };
 pub use picture::{flow_picture, hsv_to_rgb};
 
-use crate::plane::Plane;
+use groundnav_core::Plane;
 use thiserror::Error;
 
 /// Why the flow cannot be computed.

@@ -1,7 +1,7 @@
 //! Synthetic textures for the tests: band-limited, so that exact sub-pixel warps are known.
 #![allow(dead_code)]
 
-use groundnav_depth::plane::Plane;
+use groundnav_core::Plane;
 
 /// A smooth random texture: a sum of sinusoids of wavelengths 6 to 40 pixels in various
 /// directions, grey levels about 128 +- 100. Defined on the whole plane, so any warp of it is

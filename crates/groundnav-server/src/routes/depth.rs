@@ -24,12 +24,12 @@ use axum::extract::{Multipart, State};
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use base64::Engine;
+use groundnav_core::Plane;
 use groundnav_core::camera::{CameraMount, Intrinsics};
 use groundnav_core::dataset::SceneMeta;
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_depth::motion::CameraMotion;
-use groundnav_depth::pair::{PairInput, PairOptions, depth_from_pair};
-use groundnav_depth::plane::Plane;
+use groundnav_depth::pair::{PairInput, PairParams, depth_from_pair};
 use serde::Deserialize;
 use serde_json::json;
 use std::time::Instant;
@@ -313,7 +313,7 @@ async fn depth_inner(
                 mount,
                 floor: mask.as_ref(),
             };
-            let pair = depth_from_pair(&input, &PairOptions::default())
+            let pair = depth_from_pair(&input, &PairParams::default())
                 .map_err(|e| ApiError::unprocessable("depth_failed", e.to_string()))?;
             let depth_ms = t.elapsed().as_secs_f64() * 1e3;
             Ok((

@@ -83,10 +83,10 @@ use super::hello::{OBS, Setup};
 use groundnav_core::camera::{CameraMount, Intrinsics, Pose2};
 use groundnav_core::grid::Cell;
 use groundnav_depth::floor_geometry::{
-    Boundary, ColumnDistance, ColumnOptions, FloorMask, FloorPoint, SolidRule, column_distances,
+    Boundary, ColumnDistance, ColumnParams, FloorMask, FloorPoint, SolidRule, column_distances,
 };
-use groundnav_depth::mapping::{FrameObservation, LogOddsMap, MapOptions, observe_frame};
-use groundnav_depth::parallax::{BoundaryTrace, ParallaxOptions, height_factors};
+use groundnav_depth::mapping::{FrameObservation, LogOddsMap, MapParams, observe_frame};
+use groundnav_depth::parallax::{BoundaryTrace, ParallaxParams, height_factors};
 use groundnav_plan::control::{
     Kinematics, Pose as PlanPose, Stepper, TrackPlan, TrackProgress, TrackerConfig, Vehicle,
     wrap_angle,
@@ -116,7 +116,7 @@ pub struct SessionConfig {
     /// feet all the way to the wall behind it, with no parallax to tell (README.md).
     pub max_range_m: f64,
     /// The floor's end (an obstacle's foot) is mapped only this near the camera, metres
-    /// ([`MapOptions::obstacle_range_m`]; 1.5 m by default, 2.0 m until 2026-12-24).
+    /// ([`MapParams::obstacle_range_m`]; 1.5 m by default, 2.0 m until 2026-12-24).
     pub obstacle_range_m: f64,
     /// Distance from the path beyond which the session replans, metres.
     pub replan_off_path_m: f64,
@@ -330,7 +330,7 @@ pub struct Session {
     regions: Vec<Region>,
     positive: BTreeSet<String>,
     map: LogOddsMap,
-    map_opts: MapOptions,
+    map_opts: MapParams,
     /// Cells of a known obstacle given in the hello, row-major.
     fixed: Vec<bool>,
     width: usize,
@@ -424,13 +424,13 @@ impl Session {
     /// A session for a checked hello.
     pub fn new(setup: Setup, config: SessionConfig) -> Result<Self, HelloError> {
         let cell_m = setup.cell_m;
-        let map_opts = MapOptions {
+        let map_opts = MapParams {
             resolution_m: cell_m,
             max_range_m: config.max_range_m,
             obstacle_range_m: config.obstacle_range_m,
             // Free samples stay half a cell apart; near the car that is many rows.
             max_row_step_px: 16.0,
-            ..MapOptions::default()
+            ..MapParams::default()
         };
         let a = setup.area;
         let map = LogOddsMap::covering(a.min_x_m, a.min_y_m, a.max_x_m, a.max_y_m, map_opts)
@@ -647,9 +647,9 @@ impl Session {
         let pose2 = Pose2::new(pose.x_m, pose.y_m, pose.yaw_rad);
         let camera_pose = Pose2::new(pose.x_m, pose.y_m, pose.yaw_rad + pan_rad);
         let (mask, camera) = decimate_columns(mask, camera, self.cell_m, self.config.max_range_m);
-        let column_opts = ColumnOptions {
+        let column_opts = ColumnParams {
             solid: self.config.solid,
-            ..ColumnOptions::default()
+            ..ColumnParams::default()
         };
         let mut columns = column_distances(&camera, &self.mount, &mask, None, &column_opts);
         if let Some(min_factor) = self.config.overhang_min_factor {
@@ -830,7 +830,7 @@ impl Session {
             .find(|t| moved(t) >= PARALLAX_BASELINE_M)
         {
             let baseline = moved(previous);
-            let factors = height_factors(&trace, previous, &ParallaxOptions::default());
+            let factors = height_factors(&trace, previous, &ParallaxParams::default());
             let n = columns.len();
             for (i, column) in columns.iter_mut().enumerate() {
                 let mut window: Vec<f64> = factors[i.saturating_sub(2)..(i + 3).min(n)]

@@ -1,16 +1,32 @@
-//! Single-channel `f32` images (grey levels in `0..=255`, or any per-pixel quantity).
+//! Single-channel `f32` images stored row-major (grey levels in `0..=255`, or any per-pixel
+//! quantity): the working type of the segmentation's filters and of the optical flow.
 
 use image::{GrayImage, RgbImage};
 
-/// A dense single-channel image of `f32` values, stored row by row.
+/// A `width x height` grid of `f32` samples, row-major, row 0 at the top.
+///
+/// The fields are public for the filters that build and walk planes directly; the accessors
+/// ([`Plane::width`], [`Plane::data`], ...) give the same values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plane {
-    width: usize,
-    height: usize,
-    data: Vec<f32>,
+    /// Width, pixels.
+    pub width: usize,
+    /// Height, pixels.
+    pub height: usize,
+    /// `width * height` samples, row-major.
+    pub data: Vec<f32>,
 }
 
 impl Plane {
+    /// A plane of zeros.
+    pub fn zeros(width: usize, height: usize) -> Self {
+        Self {
+            width,
+            height,
+            data: vec![0.0; width * height],
+        }
+    }
+
     /// A plane of `width` x `height` pixels, all `value`.
     pub fn filled(width: usize, height: usize, value: f32) -> Self {
         Self {
@@ -69,36 +85,44 @@ impl Plane {
     }
 
     /// Width in pixels.
+    #[inline]
     pub fn width(&self) -> usize {
         self.width
     }
 
     /// Height in pixels.
+    #[inline]
     pub fn height(&self) -> usize {
         self.height
     }
 
     /// All values, row by row.
+    #[inline]
     pub fn data(&self) -> &[f32] {
         &self.data
     }
 
     /// All values, row by row, mutable.
+    #[inline]
     pub fn data_mut(&mut self) -> &mut [f32] {
         &mut self.data
     }
 
-    /// Row `y`.
+    /// Row `y` as a slice.
+    #[inline]
     pub fn row(&self, y: usize) -> &[f32] {
         &self.data[y * self.width..(y + 1) * self.width]
     }
 
-    /// The value at `(x, y)`; panics outside the plane (callers index inside their own loops).
+    /// The sample at column `x`, row `y`; panics outside the plane (callers index inside
+    /// their own loops).
+    #[inline]
     pub fn at(&self, x: usize, y: usize) -> f32 {
         self.data[y * self.width + x]
     }
 
     /// Bilinear sample at `(x, y)` (pixels), clamping to the border.
+    #[inline]
     pub fn sample(&self, x: f32, y: f32) -> f32 {
         let xf = x.clamp(0.0, (self.width - 1) as f32);
         let yf = y.clamp(0.0, (self.height - 1) as f32);
@@ -118,5 +142,38 @@ impl Plane {
         GrayImage::from_fn(self.width as u32, self.height as u32, |x, y| {
             image::Luma([self.at(x as usize, y as usize).round().clamp(0.0, 255.0) as u8])
         })
+    }
+
+    /// Averages `factor x factor` blocks (the last partial row/column of blocks is dropped);
+    /// `factor = 1` returns a copy.
+    pub fn downsample(&self, factor: usize) -> Plane {
+        if factor <= 1 {
+            return self.clone();
+        }
+        let w = self.width / factor;
+        let h = self.height / factor;
+        let mut out = Plane::zeros(w, h);
+        let inv = 1.0 / (factor * factor) as f32;
+        for y in 0..h {
+            for dy in 0..factor {
+                let src = self.row(y * factor + dy);
+                let dst = &mut out.data[y * w..(y + 1) * w];
+                // Each block row's samples are summed first (the same sum, with the block
+                // length known to the compiler, so the loop unrolls and vectorises).
+                if factor == 2 {
+                    for (d, s) in dst.iter_mut().zip(src.chunks_exact(2)) {
+                        *d += [s[0], s[1]].iter().sum::<f32>();
+                    }
+                } else {
+                    for (d, s) in dst.iter_mut().zip(src.chunks_exact(factor)) {
+                        *d += s.iter().sum::<f32>();
+                    }
+                }
+            }
+            for d in &mut out.data[y * w..(y + 1) * w] {
+                *d *= inv;
+            }
+        }
+        out
     }
 }
