@@ -67,14 +67,14 @@ pub struct TriangulationParams {
 
 impl Default for TriangulationParams {
     /// Thresholds chosen on simulator pairs only (`groundnav sim dataset --seed 11 --count 8`,
-    /// swept with `--example validity_sweep`): the most permissive texture and
+    /// swept with `tools`' `validity_sweep`): the most permissive texture and
     /// forward–backward thresholds whose AbsRel stays within 10% of that of the earlier,
     /// stricter defaults (texture 0.1, forward–backward 1.5 px: coverage 0.547, AbsRel 0.047;
     /// these: coverage 0.618, AbsRel 0.050 on the simulator pairs).
     ///
     /// The photometric residual bar (10 grey levels over 7x7 windows) was chosen on simulator
     /// pairs only, with the floor segmentation's masks as the prior (seeds 11 and 12, 20 and 40
-    /// scenes, swept with `--example photometric_sweep`): the strictest of 3, 4, 5, 6, 8, 10,
+    /// scenes, swept with `tools`' `photometric_sweep`): the strictest of 3, 4, 5, 6, 8, 10,
     /// 12 and 20 that keeps at least 95% of the unchecked coverage on each set (seed 11:
     /// coverage 0.563 to 0.546, AbsRel 0.121 to 0.116; seed 12: 0.562 to 0.539, 0.196 to
     /// 0.190). The check is nevertheless off (`photometric_check: false`): on blender-dev it

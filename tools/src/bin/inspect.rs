@@ -1,6 +1,6 @@
 //! Runs the stages on one frame, prints wall and CPU time per stage, and writes overlays.
 //!
-//! `cargo run --release -p groundnav-segment --example inspect -- FRAME.png OUT_PREFIX [RUNS]`
+//! `cargo run --release -p groundnav-tools --bin inspect -- FRAME.png OUT_PREFIX [RUNS]`
 //! writes `OUT_PREFIX-superpixels.png`, `-edges.png`, `-hough.png` (vertical green,
 //! inclined blue, others yellow, threshold line magenta, polygon cyan) and `-wc.png`.
 

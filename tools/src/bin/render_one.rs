@@ -2,7 +2,7 @@
 //! which counts instructions whatever else the machine is doing), and prints a checksum of the
 //! frame's RGB bytes, floor mask and depth so that two builds can be compared bit for bit.
 //!
-//! `cargo run --release -p groundnav-sim --example render_one -- [ROOM_SEED] [FRAMES] [POSE]`
+//! `cargo run --release -p groundnav-tools --bin render_one -- [ROOM_SEED] [FRAMES] [POSE]`
 //!
 //! `POSE` (default 0) picks another random camera placement in the same room (pose 0 is the
 //! placement seeded by the room seed, as before).

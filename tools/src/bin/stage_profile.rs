@@ -1,9 +1,9 @@
 //! Runs one stage many times on one thread, for instruction counts under callgrind:
 //!
 //! ```sh
-//! cargo build --release -p groundnav-segment --example stage_profile
+//! cargo build --release -p groundnav-tools --bin stage_profile
 //! valgrind --tool=callgrind --toggle-collect='*stage_profile*run_stage*' \
-//!     target/release/examples/stage_profile features FRAME.png 3
+//!     target/release/stage_profile features FRAME.png 3
 //! ```
 //!
 //! Stages: `features` (the 41 features incl. the Gabor bank), `geometry` (Canny + Hough +
@@ -114,7 +114,7 @@ fn main() {
         let mut seg = stage.starts_with("segment").then(|| {
             let models = Models::load(std::path::Path::new(concat!(
                 env!("CARGO_MANIFEST_DIR"),
-                "/../../models/segment-models.json"
+                "/../models/segment-models.json"
             )))
             .expect("models");
             let mut params = PipelineParams::default();

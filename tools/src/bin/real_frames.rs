@@ -6,9 +6,9 @@
 //! made from ../shared/datasets/blender-dev with `convert scenes/000/frame0.png ppm:- >
 //! 000.ppm` and `convert scenes/000/floor0.png ppm:- > 000.floor.ppm`.
 //!
-//! `cargo run --release -p groundnav-maxflow --example real_frames -- DIR`
+//! `cargo run --release -p groundnav-tools --bin real_frames -- DIR`
 
-#[path = "../benches/energy/mod.rs"]
+#[path = "../../../crates/groundnav-maxflow/benches/energy/mod.rs"]
 mod energy;
 
 use std::time::Instant;

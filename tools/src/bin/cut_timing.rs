@@ -1,9 +1,9 @@
 //! Times building and solving the benchmark energies once each and prints the solve counters
 //! and the agreement with the synthetic truth (a quick look; `cargo bench` measures).
 //!
-//! `cargo run --release -p groundnav-maxflow --example cut_timing`
+//! `cargo run --release -p groundnav-tools --bin cut_timing`
 
-#[path = "../benches/energy/mod.rs"]
+#[path = "../../../crates/groundnav-maxflow/benches/energy/mod.rs"]
 mod energy;
 
 use std::time::Instant;

@@ -1,7 +1,7 @@
 //! How coverage and AbsRel respond to the photometric thresholds of [`TriangulationParams`]
 //! (`min_photometric_margin`, `max_photometric_residual`): for choosing them on simulator data.
 //!
-//! `cargo run --release -p groundnav-depth --example photometric_sweep -- DATASET [MASKS]
+//! `cargo run --release -p groundnav-tools --bin photometric_sweep -- DATASET [MASKS]
 //! [margin residual shift radius ...]`: `MASKS` is a folder of predicted floor masks
 //! `MASKS/<scene>/frame0.png` (as written by `groundnav segment --out MASKS/<scene>`) used for
 //! the prior instead of the scene's true `floor0.png` (`-` for the true mask); then

@@ -1,7 +1,7 @@
 //! Trains on one DATASET.md folder and evaluates on others, printing per-scene IoU, the
 //! ablations, the means per configuration, and writing overlays of every test scene.
 //!
-//! `cargo run --release -p groundnav-segment --example evaluate -- TRAIN_DIR MODELS_OUT OVERLAY_DIR TEST_DIR...`
+//! `cargo run --release -p groundnav-tools --bin evaluate -- TRAIN_DIR MODELS_OUT OVERLAY_DIR TEST_DIR...`
 //! (if MODELS_OUT exists it is loaded instead of training).
 
 use groundnav_core::dataset::Dataset;

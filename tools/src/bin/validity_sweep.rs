@@ -1,7 +1,7 @@
 //! Why pixels within 4 m are invalid, and how coverage and AbsRel respond to the validity
 //! thresholds: for choosing the thresholds of [`TriangulationParams`] on simulator data.
 //!
-//! `cargo run --release -p groundnav-depth --example validity_sweep -- DATASET [texture fb ...]`
+//! `cargo run --release -p groundnav-tools --bin validity_sweep -- DATASET [texture fb ...]`
 //! (pairs of `min_texture max_fb_error_px` values to try; the defaults are always tried).
 
 use groundnav_core::dataset::Dataset;

@@ -1,7 +1,7 @@
 //! CPU time per Farneback call (user + system, all threads), for a loaded machine where
 //! wall-clock benchmarks are unreliable.
 //!
-//! `cargo run --release -p groundnav-depth --example flow_cpu_time -- FRAME0 FRAME1 [CALLS]`
+//! `cargo run --release -p groundnav-tools --bin flow_cpu_time -- FRAME0 FRAME1 [CALLS]`
 //! (RGB or grey PNGs of the same size; OpenCV's default parameters).
 
 use groundnav_core::Plane;
