@@ -21,7 +21,7 @@
 //! | 40 | height minus width | (bounding-box height − bounding-box width) in pixels / frame height |
 //!
 //! The Gabor orientations are directions of the wave vector (a grating whose intensity varies
-//! along `theta` answers most in filter `theta`); see [`crate::gabor`]. The second size is a
+//! along `theta` answers most in filter `theta`); see [`GaborScale`]. The second size is a
 //! real second size (the original's second bank repeated the first through a misspelt
 //! variable). Gabor magnitudes are averaged over the superpixel's pixels on the half-resolution
 //! grid (label of half-resolution pixel `(x, y)` = label of full-resolution pixel `(2x, 2y)`,

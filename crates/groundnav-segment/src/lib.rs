@@ -5,7 +5,7 @@
 //! - [`superpixels`]: SLIC superpixels (CIELAB + xy k-means, sigma-8 pre-blur, connectivity
 //!   enforced).
 //! - [`features`]: the 41 features per superpixel (colour, histograms, Gabor texture,
-//!   position, shape), with the Gabor bank in [`gabor`].
+//!   position, shape), with the Gabor bank of [`GaborScale`].
 //! - [`edges`], [`hough`], [`polygon`], [`geometry`]: the line-geometry cue Wc (Canny,
 //!   probabilistic Hough, vertical / inclined segments, the floor polygon).
 //!

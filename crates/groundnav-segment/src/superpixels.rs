@@ -9,7 +9,7 @@
 //! 2. Gaussian blur of the sRGB channels with `sigma_px` = 8 full-resolution pixels (the
 //!    original code's `slic(..., sigma=8)`; scikit-image blurs before converting to Lab),
 //!    separable, scipy's `reflect` border, truncated at 4 sigma.
-//! 3. Conversion to CIELAB through lookup tables ([`crate::color::LabTable`]).
+//! 3. Conversion to CIELAB through lookup tables (the crate's private `color::LabTable`).
 //! 4. `segments` = 300 cluster centres on a regular grid of step `S = sqrt(N / segments)`;
 //!    10 iterations of k-means with the SLIC distance
 //!    `D^2 = d_lab^2 / m^2 + d_xy^2 / S^2` (`m` = `compactness` = 15), which is

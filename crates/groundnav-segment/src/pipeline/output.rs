@@ -67,7 +67,8 @@ pub struct Segmentation {
     pub wc: Vec<f32>,
     /// Fused score per superpixel.
     pub fused: Vec<f32>,
-    /// The threshold the generic mask used on this frame (see [`ThresholdRule`]).
+    /// The threshold the generic mask used on this frame (see
+    /// [`ThresholdRule`](crate::ThresholdRule)).
     pub threshold: f32,
     /// Generic mask (working size).
     pub generic_mask: Vec<bool>,

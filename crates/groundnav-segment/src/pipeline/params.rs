@@ -36,8 +36,8 @@ impl Default for FusionParams {
 pub enum FusionSource {
     /// [`PipelineParams::fusion`] (by default the report's 0.37 / 0.29 / 0.34 > 0.5).
     Fixed,
-    /// The weights learned at training time ([`Models::fusion`]); the fixed ones when the
-    /// model file has none.
+    /// The weights learned at training time ([`Models::fusion`](crate::Models::fusion)); the
+    /// fixed ones when the model file has none.
     #[default]
     Learned,
 }
