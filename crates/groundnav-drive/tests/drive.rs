@@ -225,7 +225,7 @@ fn a_server_killed_mid_drive_stops_the_car_which_drives_on_when_it_returns() {
 fn a_drive_can_use_a_model_file_for_its_own_server() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("models.json");
-    std::fs::write(&file, include_str!("../models/segment-models.json")).unwrap();
+    std::fs::write(&file, groundnav_segment::DEFAULT_MODELS_JSON).unwrap();
     let poses = |models: Option<std::path::PathBuf>| {
         let mut cfg = DriveConfig::new(4);
         cfg.max_frames = 8;

@@ -8,14 +8,14 @@ use crate::{SessionConfig, Setup};
 use groundnav_core::camera::Pose2;
 use groundnav_core::grid::{Cell, OccupancyGrid};
 use groundnav_depth::floor_geometry::FloorPoint;
-use groundnav_depth::mapping::{FrameObservation, LogOddsMap, MapOptions};
+use groundnav_depth::mapping::{FrameObservation, LogOddsMap, MapParams};
 
 /// The map and what the session remembers beyond it.
 pub(crate) struct MapMemory {
     /// The fused log-odds map.
     pub map: LogOddsMap,
     /// How frames are mapped.
-    pub params: MapOptions,
+    pub params: MapParams,
     /// Cells of a known obstacle given in the hello, row-major.
     pub fixed: Vec<bool>,
     /// Map cells kept occupied because the car came too close to them, row-major
@@ -45,13 +45,13 @@ impl MapMemory {
     /// An empty map of the hello's area at its cell size.
     pub fn new(setup: &Setup, config: &SessionConfig) -> Result<Self, HelloError> {
         let cell_m = setup.cell_m;
-        let params = MapOptions {
+        let params = MapParams {
             resolution_m: cell_m,
             max_range_m: config.max_range_m,
             obstacle_range_m: config.obstacle_range_m,
             // Free samples stay half a cell apart; near the car that is many rows.
             max_row_step_px: 16.0,
-            ..MapOptions::default()
+            ..MapParams::default()
         };
         let a = setup.area;
         let map = LogOddsMap::covering(a.min_x_m, a.min_y_m, a.max_x_m, a.max_y_m, params)

@@ -13,14 +13,25 @@ use crate::SessionConfig;
 use crate::config::PARALLAX_BASELINE_M;
 use groundnav_core::camera::{CameraMount, Intrinsics, Pose2};
 use groundnav_depth::floor_geometry::{
-    Boundary, ColumnDistance, ColumnOptions, FloorMask, column_distances,
+    Boundary, ColumnDistance, ColumnParams, FloorMask, column_distances,
 };
-use groundnav_depth::mapping::{FrameObservation, MapOptions, observe_frame};
-use groundnav_depth::parallax::{BoundaryTrace, ParallaxOptions, height_factors};
+use groundnav_depth::mapping::{FrameObservation, MapParams, observe_frame};
+use groundnav_depth::parallax::{BoundaryTrace, ParallaxParams, height_factors};
 use std::collections::VecDeque;
 
 /// Earlier frames' boundaries kept for [`SessionConfig::overhang_min_factor`].
 const PARALLAX_HISTORY: usize = 8;
+
+/// One frame as perception sees it: its floor mask, the intrinsics at the mask's size, and
+/// the camera's pose (room metres and radians, the heading turned by the pan).
+pub(crate) struct FrameView<'a> {
+    /// The floor mask.
+    pub mask: &'a FloorMask,
+    /// The intrinsics at the mask's size.
+    pub camera: &'a Intrinsics,
+    /// The camera's pose.
+    pub pose: Pose2,
+}
 
 /// What perception keeps between frames: the last boundaries, for the parallax.
 #[derive(Debug, Default)]
@@ -32,22 +43,21 @@ pub(crate) struct Perception {
 }
 
 impl Perception {
-    /// The observation of `mask` (through `camera` on `mount`, seen from `camera_pose`),
-    /// mapped with `map_params` and cells of `cell_m`.
+    /// The observation of `frame` (through a camera on `mount`), mapped with `map_params`
+    /// and cells of `cell_m`.
     pub fn observe(
         &mut self,
-        mask: &FloorMask,
-        camera: &Intrinsics,
+        frame: FrameView<'_>,
         mount: &CameraMount,
-        camera_pose: &Pose2,
         cell_m: f64,
         config: &SessionConfig,
-        map_params: &MapOptions,
+        map_params: &MapParams,
     ) -> FrameObservation {
-        let (mask, camera) = decimate_columns(mask, camera, cell_m, config.max_range_m);
-        let column_opts = ColumnOptions {
+        let camera_pose = &frame.pose;
+        let (mask, camera) = decimate_columns(frame.mask, frame.camera, cell_m, config.max_range_m);
+        let column_opts = ColumnParams {
             solid: config.solid,
-            ..ColumnOptions::default()
+            ..ColumnParams::default()
         };
         let mut columns = column_distances(&camera, mount, &mask, None, &column_opts);
         if let Some(min_factor) = config.overhang_min_factor {
@@ -90,7 +100,7 @@ impl Perception {
             .find(|t| moved(t) >= PARALLAX_BASELINE_M)
         {
             let baseline = moved(previous);
-            let factors = height_factors(&trace, previous, &ParallaxOptions::default());
+            let factors = height_factors(&trace, previous, &ParallaxParams::default());
             let n = columns.len();
             for (i, column) in columns.iter_mut().enumerate() {
                 let mut window: Vec<f64> = factors[i.saturating_sub(2)..(i + 3).min(n)]

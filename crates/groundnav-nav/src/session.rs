@@ -8,7 +8,7 @@ use crate::hello::{HelloError, OBS, Setup};
 use crate::manoeuvre::BackOff;
 use crate::memory::MapMemory;
 use crate::pan::pan_toward_path;
-use crate::perception::Perception;
+use crate::perception::{FrameView, Perception};
 use crate::planning::{PlanGoal, PlanState};
 use crate::progress::{MissionProgress, rect_region};
 use crate::recovery::Recovery;
@@ -219,11 +219,14 @@ impl Session {
         let approach_before = self.plan.approach_plans;
         let pose2 = Pose2::new(pose.x_m, pose.y_m, pose.yaw_rad);
         let camera_pose = Pose2::new(pose.x_m, pose.y_m, pose.yaw_rad + pan_rad);
-        let obs = self.perception.observe(
+        let frame = FrameView {
             mask,
             camera,
+            pose: camera_pose,
+        };
+        let obs = self.perception.observe(
+            frame,
             &self.mount,
-            &camera_pose,
             self.memory.cell_m,
             &self.config,
             &self.memory.params,

@@ -3,7 +3,7 @@
 //! with `--segment`) fed to a [`Session`], its commands executed with the bicycle model.
 //!
 //! ```sh
-//! cargo run --release -p groundnav-server --example stream_drive -- ROOM_SEED [MAX_FRAMES] [--segment]
+//! cargo run --release -p groundnav-tools --bin stream_drive -- ROOM_SEED [MAX_FRAMES] [--segment]
 //! ```
 //!
 //! Prints one line per frame and a summary: goals reached, frames, collisions (a pose closer
@@ -17,7 +17,7 @@ use groundnav_nav::{
 use groundnav_plan::control::{Pose as PlanPose, Vehicle};
 use groundnav_protocol::{CameraSpec, Hello, MissionSpec, PROTOCOL_VERSION, Pose, Rect};
 use groundnav_sim::scene::{is_clear, place_camera};
-use groundnav_sim::{RenderOptions, Simulator};
+use groundnav_sim::{RenderParams, Simulator};
 use std::collections::BTreeMap;
 
 fn rect_around(x: f64, y: f64, half: f64) -> Rect {
@@ -101,15 +101,10 @@ fn main() {
         }
     };
     let mut session = Session::new(setup, SessionConfig::default()).expect("session");
-    let models = groundnav_segment::models::Models::from_json(include_str!(
-        "../../../models/segment-models.json"
-    ))
-    .expect("models");
-    let mut segmenter = groundnav_segment::pipeline::Segmenter::new(
-        models,
-        groundnav_segment::pipeline::PipelineParams::default(),
-    )
-    .expect("segmenter");
+    let models = groundnav_segment::default_models().expect("models");
+    let mut segmenter =
+        groundnav_segment::Segmenter::new(models, groundnav_segment::PipelineParams::default())
+            .expect("segmenter");
     let v = default_vehicle();
     let bike = Vehicle::Bicycle {
         wheelbase_m: v.wheelbase_m,
@@ -117,7 +112,7 @@ fn main() {
         step_rad: 0.01,
     };
     let mut pose = cam;
-    let opts = RenderOptions::default();
+    let opts = RenderParams::default();
     let dt = 0.3;
     let mut collisions = 0usize;
     let mut last_goals = Vec::new();

@@ -2,14 +2,14 @@
 //! which counts instructions whatever else the machine is doing), and prints a checksum of the
 //! frame's RGB bytes, floor mask and depth so that two builds can be compared bit for bit.
 //!
-//! `cargo run --release -p groundnav-sim --example render_one -- [ROOM_SEED] [FRAMES] [POSE]`
+//! `cargo run --release -p groundnav-tools --bin render_one -- [ROOM_SEED] [FRAMES] [POSE]`
 //!
 //! `POSE` (default 0) picks another random camera placement in the same room (pose 0 is the
 //! placement seeded by the room seed, as before).
 
 use groundnav_core::camera::Intrinsics;
 use groundnav_sim::Simulator;
-use groundnav_sim::render::RenderOptions;
+use groundnav_sim::render::RenderParams;
 use groundnav_sim::rng::Rng;
 use groundnav_sim::scene::place_camera;
 
@@ -34,7 +34,7 @@ fn main() {
     };
     let cam = place_camera(&mut Rng::new(pose_seed), &sim.room, &map);
     let k = Intrinsics::raspberry_pi_640x480();
-    let opts = RenderOptions::default();
+    let opts = RenderParams::default();
     let (mut rgb, mut floor, mut depth) = (0u64, 0u64, 0u64);
     for _ in 0..frames {
         let frame = sim.render(&cam, &k, &opts);

@@ -1,7 +1,7 @@
 //! How coverage and AbsRel respond to the photometric thresholds of [`TriangulationParams`]
 //! (`min_photometric_margin`, `max_photometric_residual`): for choosing them on simulator data.
 //!
-//! `cargo run --release -p groundnav-depth --example photometric_sweep -- DATASET [MASKS]
+//! `cargo run --release -p groundnav-tools --bin photometric_sweep -- DATASET [MASKS]
 //! [margin residual shift radius ...]`: `MASKS` is a folder of predicted floor masks
 //! `MASKS/<scene>/frame0.png` (as written by `groundnav segment --out MASKS/<scene>`) used for
 //! the prior instead of the scene's true `floor0.png` (`-` for the true mask); then
@@ -12,7 +12,7 @@
 use groundnav_core::dataset::Dataset;
 use groundnav_depth::eval::{DepthSums, PairScene, PriorMode, evaluate_pair_scene, score_pair};
 use groundnav_depth::floor_geometry::FloorMask;
-use groundnav_depth::pair::PairOptions;
+use groundnav_depth::pair::PairParams;
 use groundnav_depth::triangulation::{TriangulationParams, triangulate_checked};
 use std::error::Error;
 use std::path::Path;
@@ -46,7 +46,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         });
     }
     let ds = Dataset::open(Path::new(dir))?;
-    let opts = PairOptions::default();
+    let opts = PairParams::default();
     let mut totals = vec![DepthSums::default(); settings.len()];
     for scene in ds.scenes() {
         let predicted = match masks {

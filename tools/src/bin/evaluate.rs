@@ -1,15 +1,14 @@
 //! Trains on one DATASET.md folder and evaluates on others, printing per-scene IoU, the
 //! ablations, the means per configuration, and writing overlays of every test scene.
 //!
-//! `cargo run --release -p groundnav-segment --example evaluate -- TRAIN_DIR MODELS_OUT OVERLAY_DIR TEST_DIR...`
+//! `cargo run --release -p groundnav-tools --bin evaluate -- TRAIN_DIR MODELS_OUT OVERLAY_DIR TEST_DIR...`
 //! (if MODELS_OUT exists it is loaded instead of training).
 
 use groundnav_core::dataset::Dataset;
-use groundnav_segment::evaluation::evaluate_frame;
-use groundnav_segment::models::Models;
-use groundnav_segment::overlay::{draw_line, tint_mask};
-use groundnav_segment::pipeline::{PipelineParams, Segmenter, UnaryModel};
-use groundnav_segment::training::{TrainParams, dataset_samples, train};
+use groundnav_segment::{
+    Models, PipelineParams, Segmenter, TrainParams, UnaryModel, dataset_samples, draw_line,
+    evaluate_frame, tint_mask, train,
+};
 use std::path::Path;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

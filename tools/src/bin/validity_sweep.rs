@@ -1,14 +1,14 @@
 //! Why pixels within 4 m are invalid, and how coverage and AbsRel respond to the validity
 //! thresholds: for choosing the thresholds of [`TriangulationParams`] on simulator data.
 //!
-//! `cargo run --release -p groundnav-depth --example validity_sweep -- DATASET [texture fb ...]`
+//! `cargo run --release -p groundnav-tools --bin validity_sweep -- DATASET [texture fb ...]`
 //! (pairs of `min_texture max_fb_error_px` values to try; the defaults are always tried).
 
 use groundnav_core::dataset::Dataset;
 use groundnav_depth::eval::{
     DepthSums, MAX_EVAL_DEPTH_M, PairScene, PriorMode, evaluate_pair_scene, score_pair,
 };
-use groundnav_depth::pair::PairOptions;
+use groundnav_depth::pair::PairParams;
 use groundnav_depth::triangulation::{TriangulationParams, triangulate};
 use std::collections::BTreeMap;
 use std::error::Error;
@@ -28,7 +28,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         });
     }
     let ds = Dataset::open(Path::new(dir))?;
-    let opts = PairOptions::default();
+    let opts = PairParams::default();
     let mut totals = vec![DepthSums::default(); settings.len()];
     let mut reasons: BTreeMap<String, usize> = BTreeMap::new();
     let mut near = 0usize;

@@ -1,11 +1,11 @@
 //! CPU time per Farneback call (user + system, all threads), for a loaded machine where
 //! wall-clock benchmarks are unreliable.
 //!
-//! `cargo run --release -p groundnav-depth --example flow_cpu_time -- FRAME0 FRAME1 [CALLS]`
+//! `cargo run --release -p groundnav-tools --bin flow_cpu_time -- FRAME0 FRAME1 [CALLS]`
 //! (RGB or grey PNGs of the same size; OpenCV's default parameters).
 
+use groundnav_core::Plane;
 use groundnav_depth::flow::{FarnebackParams, farneback};
-use groundnav_depth::plane::Plane;
 use std::error::Error;
 
 /// User + system CPU time of this process so far (all threads), seconds, from
