@@ -154,6 +154,11 @@ paths:
   /v1/depth:
     post:
       summary: Depth of the first frame of a pair with a known camera motion.
+      description: |
+        Frames of more than 640 x 480 pixels are scaled down to that many pixels, keeping their
+        aspect (with the floor mask and the intrinsics), and the answer is at that working size.
+        The prior check is on: pixels whose flow the floor prior decides rather than the frames
+        are invalid.
       requestBody:
         required: true
         content:
@@ -194,11 +199,14 @@ paths:
     post:
       summary: Plan an LTL mission over named regions of a map and track it with the kinematic model.
       description: |
-        The body is a scenario in the form of ../shared/scenarios/seed-map.json (grid or map,
-        regions, formula, start, kinematics), alone or wrapped as
+        The body is a scenario in the form of crates/groundnav-plan/tests/data/seed-map.json (grid
+        or map, regions, formula, start, kinematics), alone or wrapped as
         `{"scenario": {...}, "map": <occupancy grid JSON>, "cycles": 1, "vehicle": "turn" | "bicycle"}`.
         Error codes: `invalid_formula`, `unsatisfiable_mission`, `unknown_region`,
-        `unreachable_region` (naming the region), `invalid_scenario`, `invalid_map`.
+        `unreachable_region` (naming the region), `invalid_scenario`, `invalid_map`, and
+        `too_large` (naming the limit and the value) for a grid of more than 1,000,000 cells or
+        a product of grid cells and automaton states of more than 16,000,000 nodes, refused
+        before any of it is built.
       requestBody:
         required: true
         content:

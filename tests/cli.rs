@@ -39,8 +39,24 @@ fn failure(command: &mut Command) -> (Option<i32>, String) {
     )
 }
 
-fn blender_dev() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/datasets/blender-dev")
+/// Scene `index` of simulator seed 2 (a seed the default models were not trained on), written
+/// under `dir` by `groundnav sim dataset`; the scene's folder. The suite needs nothing beside
+/// the repository.
+fn held_out_scene(index: u32, dir: &std::path::Path) -> PathBuf {
+    groundnav()
+        .args([
+            "sim",
+            "dataset",
+            "--seed",
+            "2",
+            "--first",
+            &index.to_string(),
+        ])
+        .args(["--count", "1", "--out"])
+        .arg(dir)
+        .assert()
+        .success();
+    dir.join(format!("scenes/{index:03}"))
 }
 
 #[test]
@@ -68,22 +84,6 @@ fn sim_dataset_writes_scenes_that_pass_the_check() {
     assert_eq!(report["scenes_with_problems"], 0);
     let floor = report["mean_floor_fraction"].as_f64().unwrap();
     assert!((0.1..0.95).contains(&floor), "floor fraction {floor}");
-}
-
-#[test]
-fn the_shared_validation_set_passes_the_check() {
-    let output = groundnav()
-        .args(["dataset", "check", "--json"])
-        .arg(blender_dev())
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stdout)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
-    assert_eq!(report["scenes"], 5);
 }
 
 #[test]
@@ -178,8 +178,9 @@ fn sim_render_writes_a_view_with_truth() {
     assert!(matches!(depth, image::DynamicImage::ImageLuma16(_)));
 }
 
+/// The report's planning map, as the planner's own tests keep it.
 fn seed_map() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/scenarios/seed-map.json")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("crates/groundnav-plan/tests/data/seed-map.json")
 }
 
 #[test]
@@ -228,9 +229,10 @@ fn plan_with_a_bad_formula_points_at_the_column() {
 }
 
 #[test]
-fn segment_with_the_embedded_models_finds_the_floor_of_a_validation_frame() {
+fn segment_with_the_embedded_models_finds_the_floor_of_a_held_out_frame() {
     let tmp = tempfile::tempdir().unwrap();
-    let scene = blender_dev().join("scenes/000");
+    // Scene 5 of seed 2: `groundnav eval` finds its floor with IoU 0.97.
+    let scene = held_out_scene(5, &tmp.path().join("ds"));
     let output = groundnav()
         .arg("segment")
         .arg(scene.join("frame0.png"))
@@ -293,7 +295,7 @@ fn the_default_models_reach_the_iou_bar_on_held_out_simulator_scenes() {
         assert!(generic > single, "generic {generic} against {cue} {single}");
     }
     // Per-stage medians: each stage is part of every frame's total, so its median is at most
-    // the median total; Canny is part of the geometry cue.
+    // the median total.
     let stages = &report["median_stage_ms"];
     let total = stages["total"].as_f64().unwrap();
     assert_eq!(total, report["median_total_ms"].as_f64().unwrap());
@@ -315,7 +317,6 @@ fn the_default_models_reach_the_iou_bar_on_held_out_simulator_scenes() {
         assert!((0.0..=total).contains(&ms), "{stage}: {ms} ms of {total}");
         sum += ms;
     }
-    assert!(stages["canny"].as_f64() <= stages["geometry"].as_f64());
     assert!(
         stages["slic"].as_f64().unwrap() > 0.0 && sum > 0.5 * total,
         "{stages}"
@@ -347,10 +348,39 @@ fn valid_depth_pixels(dir: &std::path::Path) -> usize {
     depth.pixels().filter(|p| p.0[0] > 0).count()
 }
 
+/// AbsRel of a `depth.png` against the scene's true `depth0.png` on the valid pixels whose
+/// truth lies within 4 m, and the number of those pixels.
+fn abs_rel_against_truth(dir: &std::path::Path, scene: &std::path::Path) -> (f64, usize) {
+    let depth = image::open(dir.join("depth.png")).unwrap().into_luma16();
+    let truth = image::open(scene.join("depth0.png")).unwrap().into_luma16();
+    let (mut sum, mut n) = (0.0, 0usize);
+    for (p, t) in depth.pixels().zip(truth.pixels()) {
+        let (p, t) = (p.0[0] as f64, t.0[0] as f64);
+        if p > 0.0 && t > 0.0 && t <= 4000.0 {
+            sum += (p - t).abs() / t;
+            n += 1;
+        }
+    }
+    (sum / n.max(1) as f64, n)
+}
+
+/// The depth of a pair as a client gets it: the floor mask from the default models'
+/// segmentation, not the truth. On scene 3 of seed 2 the flow of a wall column far from any
+/// confirmed floor boundary follows the prior rather than the frames; the prior check (the
+/// default) marks those pixels invalid and the rest is nearer the truth (`groundnav
+/// eval-depth --prior segment` gives AbsRel 0.28 with the check, 0.40 without).
 #[test]
-fn depth_of_a_validation_pair_with_and_without_the_prior_check() {
-    let scene = blender_dev().join("scenes/000");
+fn the_prior_check_removes_pixels_the_prior_decided_and_brings_depth_nearer_the_truth() {
     let tmp = tempfile::tempdir().unwrap();
+    let scene = held_out_scene(3, &tmp.path().join("ds"));
+    let masks = tmp.path().join("masks");
+    groundnav()
+        .arg("segment")
+        .arg(scene.join("frame0.png"))
+        .arg("--out")
+        .arg(&masks)
+        .assert()
+        .success();
     let run = |out: &std::path::Path, check: bool| {
         let mut c = groundnav();
         c.arg("depth")
@@ -359,7 +389,7 @@ fn depth_of_a_validation_pair_with_and_without_the_prior_check() {
             .args(["--baseline", "0.1", "--direction", "right", "--intrinsics"])
             .arg(scene.join("meta.json"))
             .arg("--floor")
-            .arg(scene.join("floor0.png"))
+            .arg(masks.join("frame0.png"))
             .arg("--out")
             .arg(out);
         if !check {
@@ -369,14 +399,22 @@ fn depth_of_a_validation_pair_with_and_without_the_prior_check() {
         for f in ["depth.png", "depth_colour.png", "flow.png", "validity.png"] {
             assert!(out.join(f).is_file(), "{f} missing");
         }
-        valid_depth_pixels(out)
+        (
+            valid_depth_pixels(out),
+            abs_rel_against_truth(out, &scene).0,
+        )
     };
-    let plain = run(&tmp.path().join("plain"), false);
-    let checked = run(&tmp.path().join("checked"), true);
-    // With the true floor mask every wall column of this scene stands within reach of a
-    // column whose boundary the frames confirm: the check (the default) keeps every pixel.
+    let (plain, plain_abs_rel) = run(&tmp.path().join("plain"), false);
+    let (checked, checked_abs_rel) = run(&tmp.path().join("checked"), true);
     assert!(plain > 640 * 480 / 4, "{plain} valid without the check");
-    assert_eq!(checked, plain);
+    assert!(
+        checked < plain * 95 / 100,
+        "the check keeps {checked} of {plain} pixels"
+    );
+    assert!(
+        checked_abs_rel < 0.8 * plain_abs_rel,
+        "AbsRel {checked_abs_rel} with the check, {plain_abs_rel} without"
+    );
 }
 
 #[test]

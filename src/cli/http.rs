@@ -28,12 +28,25 @@ pub enum HttpError {
     /// Connecting failed.
     #[error("{0}")]
     Io(#[from] std::io::Error),
-    /// The exchange failed (hyper's error: the connection closed early, a malformed answer).
+    /// The answer is not HTTP/1.x as hyper reads it.
+    #[error("malformed response: {0}")]
+    Malformed(hyper::Error),
+    /// The exchange failed otherwise (hyper's error: the connection closed early, ...).
     #[error("{0}")]
-    Http(#[from] hyper::Error),
+    Http(hyper::Error),
     /// The request could not be built (a header value that is not valid).
     #[error("bad request: {0}")]
     Request(#[from] hyper::http::Error),
+}
+
+impl From<hyper::Error> for HttpError {
+    fn from(e: hyper::Error) -> Self {
+        if e.is_parse() {
+            HttpError::Malformed(e)
+        } else {
+            HttpError::Http(e)
+        }
+    }
 }
 
 impl HttpError {
@@ -52,7 +65,7 @@ impl HttpError {
                 "reset"
             }
             HttpError::Io(_) => "io",
-            HttpError::Http(e) if e.is_parse() => "malformed",
+            HttpError::Malformed(_) => "malformed",
             HttpError::Http(e) if e.is_incomplete_message() || e.is_closed() || e.is_canceled() => {
                 "closed"
             }
@@ -108,13 +121,16 @@ impl Target {
         if host.is_empty() {
             return Err(bad("it names no host"));
         }
-        let port = match authority.port_u16() {
-            None if authority.as_str().ends_with(':') => {
-                return Err(bad("the port must be a number from 1 to 65535"));
-            }
+        // The port as written (after an IPv6 literal's `]`): `Authority::port` hides one that
+        // does not fit 16 bits.
+        let written = authority.as_str();
+        let after_host = &written[written.rfind(']').map_or(0, |i| i + 1)..];
+        let port = match after_host.rsplit_once(':') {
             None => 80,
-            Some(0) => return Err(bad("the port must be a number from 1 to 65535")),
-            Some(p) => p,
+            Some((_, p)) => match p.parse::<u16>() {
+                Ok(p) if p > 0 => p,
+                _ => return Err(bad("the port must be a number from 1 to 65535")),
+            },
         };
         let path = uri
             .path_and_query()
@@ -266,7 +282,8 @@ mod tests {
             ("http://user@127.0.0.1/", "user info"),
             ("http://127.0.0.1/#x", "fragment"),
             ("http://127.0.0.1:0/", "port must be"),
-            ("http://127.0.0.1:99999/", "bad URL"),
+            ("http://127.0.0.1:99999/", "port must be"),
+            ("http://:8080/", "bad URL"),
         ] {
             let e = Target::parse(url).unwrap_err().to_string();
             assert!(e.contains(reason), "{url}: {e}");

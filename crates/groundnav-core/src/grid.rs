@@ -226,13 +226,24 @@ impl OccupancyGrid {
     /// Reads the JSON form; every inconsistency is an error naming the field.
     pub fn from_json(text: &str) -> Result<Self, GridError> {
         let j: GridJson = serde_json::from_str(text)?;
-        let mut g = Self::new(j.width, j.height, j.resolution_m, j.origin_m, Cell::Unknown)?;
+        // The rows' count is checked before the grid is allocated: the text pays for the cells.
         if j.rows.len() != j.height {
             return Err(GridError::Invalid {
                 field: "rows",
                 reason: format!("{} rows for a height of {}", j.rows.len(), j.height),
             });
         }
+        if let Some((row, r)) = j.rows.iter().enumerate().find(|(_, r)| r.len() < j.width) {
+            return Err(GridError::Invalid {
+                field: "rows",
+                reason: format!(
+                    "row {row} has {} cells for a width of {}",
+                    r.chars().count(),
+                    j.width
+                ),
+            });
+        }
+        let mut g = Self::new(j.width, j.height, j.resolution_m, j.origin_m, Cell::Unknown)?;
         for (row, text) in j.rows.iter().enumerate() {
             let chars: Vec<char> = text.chars().collect();
             if chars.len() != j.width {
@@ -381,12 +392,20 @@ mod tests {
                 .to_string()
                 .contains("'x'")
         );
-        let huge = r#"{"width":100000,"height":1,"resolution_m":0.1,"rows":[]}"#;
+        // A size the rows do not pay for is refused before the grid is allocated.
+        let huge = r#"{"width":100000,"height":100000,"resolution_m":0.1,"rows":[]}"#;
         assert!(
             OccupancyGrid::from_json(huge)
                 .unwrap_err()
                 .to_string()
-                .contains("width")
+                .contains("0 rows for a height of 100000")
+        );
+        let short = r#"{"width":100000,"height":1,"resolution_m":0.1,"rows":["..."]}"#;
+        assert!(
+            OccupancyGrid::from_json(short)
+                .unwrap_err()
+                .to_string()
+                .contains("row 0 has 3 cells for a width of 100000")
         );
     }
 

@@ -1,6 +1,6 @@
-//! `/v1/segment`, `/v1/depth` and `/v1/models` on the real server with real frames from the
-//! shared validation set (../shared/datasets/blender-dev, never trained on), and every bad input
-//! the issue names.
+//! `/v1/segment`, `/v1/depth` and `/v1/models` on the real server with simulator frames the
+//! default models were not trained on (support::held_out_scene), and every bad input the issue
+//! names.
 
 mod support;
 
@@ -9,14 +9,16 @@ use groundnav_server::{ModelSource, ServerConfig};
 use std::path::PathBuf;
 use support::{MODELS_JSON, Resp, multipart, request, start, start_with};
 
+/// The held-out scene these tests use (seed 2, scene 5: a room whose floor the default models
+/// find with IoU 0.97 by `groundnav eval`).
+const SCENE: u64 = 5;
+
 fn scene(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/datasets/blender-dev/scenes/000")
-        .join(name)
+    support::held_out_scene(SCENE).join(name)
 }
 
 fn read(name: &str) -> Vec<u8> {
-    std::fs::read(scene(name)).expect("the shared validation scene is present")
+    std::fs::read(scene(name)).unwrap()
 }
 
 fn png_header(width: u32, height: u32) -> Vec<u8> {
@@ -317,13 +319,21 @@ async fn depth_of_a_pair_matches_the_true_depth() {
     let valid_fraction = depth.pixels().filter(|p| p[0] > 0).count() as f64 / (640.0 * 480.0);
     assert!((v["valid_fraction"].as_f64().unwrap() - valid_fraction).abs() < 1e-9);
     let confidence = decode_b64_png(&v["confidence_png_base64"]).to_luma8();
-    // Confidence is 0 exactly where depth is invalid.
+    // Confidence is 0 wherever depth is invalid, and positive on valid pixels on the whole.
     assert!(
         depth
             .pixels()
             .zip(confidence.pixels())
-            .all(|(d, c)| (d[0] == 0) == (c[0] == 0) || d[0] > 0)
+            .all(|(d, c)| d[0] > 0 || c[0] == 0)
     );
+    let valid_confidence: Vec<f64> = depth
+        .pixels()
+        .zip(confidence.pixels())
+        .filter(|(d, _)| d[0] > 0)
+        .map(|(_, c)| c[0] as f64 / 255.0)
+        .collect();
+    let mean_confidence = valid_confidence.iter().sum::<f64>() / valid_confidence.len() as f64;
+    assert!(mean_confidence > 0.1, "mean confidence {mean_confidence}");
     let columns = v["columns"]
         .as_array()
         .expect("per-column distances with a mount and a mask");
@@ -352,6 +362,101 @@ async fn depth_of_a_pair_matches_the_true_depth() {
     let d = image::load_from_memory(&r.body).unwrap();
     assert_eq!((d.width(), d.height()), (640, 480));
     assert_eq!(d.color(), image::ColorType::L16);
+    server.stop().await;
+}
+
+/// AbsRel of a served depth PNG against a true `depth0.png` (16-bit mm, the same size) on the
+/// valid pixels whose truth lies within 4 m, and the share of those pixels that are valid.
+fn abs_rel_and_coverage(
+    depth: &image::ImageBuffer<image::Luma<u16>, Vec<u16>>,
+    truth: &image::ImageBuffer<image::Luma<u16>, Vec<u16>>,
+) -> (f64, f64) {
+    let (mut sum, mut n, mut candidates) = (0.0, 0usize, 0usize);
+    for (p, t) in depth.pixels().zip(truth.pixels()) {
+        if t[0] == 0 || t[0] > 4000 {
+            continue;
+        }
+        candidates += 1;
+        if p[0] > 0 {
+            sum += (p[0] as f64 - t[0] as f64).abs() / t[0] as f64;
+            n += 1;
+        }
+    }
+    (sum / n.max(1) as f64, n as f64 / candidates.max(1) as f64)
+}
+
+/// As a client calls it: a pair and its `meta`, no floor mask (the server segments frame0 with
+/// its models), at the camera's size and at twice it. The larger pair is computed at 640 x 480
+/// (the working size) and meets the same bar; the prior check is on by default.
+#[tokio::test]
+async fn depth_without_a_floor_mask_meets_the_depth_bar_at_a_bounded_size() {
+    let server = start(ServerConfig::default()).await;
+    let dir = support::held_out_scene(0);
+    let file = |n: &str| std::fs::read(dir.join(n)).unwrap();
+    let truth = image::open(dir.join("depth0.png")).unwrap().to_luma16();
+    let double = |n: &str| {
+        let img = image::open(dir.join(n)).unwrap().to_rgb8();
+        let big = image::imageops::resize(&img, 1280, 960, image::imageops::FilterType::Triangle);
+        let mut out = Vec::new();
+        big.write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png)
+            .unwrap();
+        out
+    };
+    let meta = file("meta.json");
+    for (f0, f1) in [
+        (file("frame0.png"), file("frame1.png")),
+        (double("frame0.png"), double("frame1.png")),
+    ] {
+        let (ctype, body) = multipart(&[("frame0", &f0), ("frame1", &f1), ("meta", &meta)]);
+        let r = request(
+            server.addr,
+            "POST",
+            "/v1/depth",
+            &[("Content-Type", &ctype)],
+            &body,
+        )
+        .await;
+        assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+        let v = r.json();
+        assert_eq!(
+            (v["width"].as_u64(), v["height"].as_u64()),
+            (Some(640), Some(480))
+        );
+        let depth = decode_b64_png(&v["depth_png_base64"]).to_luma16();
+        let (abs_rel, coverage) = abs_rel_and_coverage(&depth, &truth);
+        assert!(abs_rel < 0.10, "AbsRel {abs_rel}");
+        assert!(coverage > 0.5, "coverage {coverage}");
+    }
+    server.stop().await;
+}
+
+/// The served depth runs the prior check: on scene 3 of seed 2 the flow of wall columns far
+/// from any confirmed floor boundary follows the floor prior rather than the frames, and
+/// `groundnav eval-depth --prior segment` gives AbsRel 0.28 with the check against 0.40
+/// without it.
+#[tokio::test]
+async fn served_depth_drops_the_pixels_the_prior_decided() {
+    let server = start(ServerConfig::default()).await;
+    let dir = support::held_out_scene(3);
+    let file = |n: &str| std::fs::read(dir.join(n)).unwrap();
+    let truth = image::open(dir.join("depth0.png")).unwrap().to_luma16();
+    let (f0, f1, meta) = (file("frame0.png"), file("frame1.png"), file("meta.json"));
+    let (ctype, body) = multipart(&[("frame0", &f0), ("frame1", &f1), ("meta", &meta)]);
+    let r = request(
+        server.addr,
+        "POST",
+        "/v1/depth",
+        &[("Content-Type", &ctype)],
+        &body,
+    )
+    .await;
+    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+    let depth = decode_b64_png(&r.json()["depth_png_base64"]).to_luma16();
+    let (abs_rel, _) = abs_rel_and_coverage(&depth, &truth);
+    assert!(
+        abs_rel < 0.33,
+        "AbsRel {abs_rel} (0.28 with the check, 0.40 without)"
+    );
     server.stop().await;
 }
 

@@ -153,12 +153,7 @@ async fn cors_is_off_unless_configured() {
 }
 
 fn seed_scenario() -> String {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/scenarios/seed-map.json"
-    );
-    std::fs::read_to_string(path)
-        .expect("../shared/scenarios/seed-map.json is beside the repository")
+    support::SEED_SCENARIO.to_string()
 }
 
 const JSON: (&str, &str) = ("Content-Type", "application/json");
@@ -256,6 +251,69 @@ async fn plan_rejects_bad_input_with_the_right_status_and_code() {
     server.stop().await;
 }
 
+/// Issue #29's attack: a 443-byte scenario whose grid is 5000 x 5000 cells. Before cost
+/// admission the planner allocated without bound and a 3 GB container died; now it is refused
+/// from the declared size, at once, naming the limit and the value, and the server answers on.
+#[tokio::test]
+async fn plans_larger_than_the_limits_are_refused_before_any_work() {
+    let server = start(ServerConfig::default()).await;
+    let a = server.addr;
+    let mut huge: serde_json::Value = serde_json::from_str(&seed_scenario()).unwrap();
+    huge["grid"] = serde_json::json!({"width": 5000, "height": 5000});
+    huge.as_object_mut().unwrap().remove("about");
+    let body = huge.to_string();
+    assert!(body.len() < 600, "{} bytes", body.len());
+    let t = std::time::Instant::now();
+    let r = request(a, "POST", "/v1/plan", &[JSON], body.as_bytes()).await;
+    assert!(
+        t.elapsed() < std::time::Duration::from_secs(1),
+        "{:?}",
+        t.elapsed()
+    );
+    assert_eq!(r.status, 422, "{}", String::from_utf8_lossy(&r.body));
+    let v = r.json();
+    assert_eq!(v["error"]["code"], "too_large");
+    let msg = v["error"]["message"].as_str().unwrap();
+    assert!(msg.contains("25000000") && msg.contains("1000000"), "{msg}");
+    // A map that declares a huge size with a few bytes of rows is refused the same way.
+    let map = br#"{"scenario": {"formula": "<> a", "start": {"x": 1, "y": 1, "heading_rad": 0}, "regions": {"a": {"rect": [0, 0, 1, 1]}}}, "map": {"width": 100000, "height": 100000, "resolution_m": 0.05, "origin_m": [0, 0], "rows": []}}"#;
+    let r = request(a, "POST", "/v1/plan", &[JSON], map).await;
+    assert_eq!(r.status, 422, "{}", String::from_utf8_lossy(&r.body));
+    assert_eq!(r.json()["error"]["code"], "too_large");
+    // Within the cells' limit, the product with the automaton's states is the bound: six
+    // goals need 2^6 = 64 states (the avoidance family's minimum), over 1000 x 1000 cells.
+    let mut wide: serde_json::Value = serde_json::from_str(&seed_scenario()).unwrap();
+    wide["grid"] = serde_json::json!({"width": 1000, "height": 1000});
+    let goals = ["s", "g1", "g2", "g3", "h1", "h2"];
+    let regions = wide["regions"].as_object_mut().unwrap();
+    regions.insert("h1".into(), serde_json::json!({"rect": [60, 5, 4, 4]}));
+    regions.insert("h2".into(), serde_json::json!({"rect": [70, 5, 4, 4]}));
+    wide["formula"] = goals
+        .iter()
+        .map(|g| format!("<> {g}"))
+        .collect::<Vec<_>>()
+        .join(" && ")
+        .into();
+    let r = request(a, "POST", "/v1/plan", &[JSON], wide.to_string().as_bytes()).await;
+    assert_eq!(r.status, 422, "{}", String::from_utf8_lossy(&r.body));
+    let v = r.json();
+    assert_eq!(v["error"]["code"], "too_large");
+    let msg = v["error"]["message"].as_str().unwrap();
+    assert!(
+        msg.contains("product nodes") && msg.contains("16000000"),
+        "{msg}"
+    );
+    // The server answers after each.
+    assert_eq!(request(a, "GET", "/healthz", &[], b"").await.status, 200);
+    assert_eq!(
+        request(a, "POST", "/v1/plan", &[JSON], seed_scenario().as_bytes())
+            .await
+            .status,
+        200
+    );
+    server.stop().await;
+}
+
 #[tokio::test]
 async fn a_burst_is_shed_with_503_and_retry_after() {
     let config = ServerConfig {
@@ -265,8 +323,8 @@ async fn a_burst_is_shed_with_503_and_retry_after() {
     };
     let server = start(config).await;
     // A large all-free grid with far goals: each plan takes long enough for a burst to overlap.
-    let big = r#"{"formula": "[]<> a && <> b && <> c", "grid": {"width": 1500, "height": 1500},
-        "regions": {"a": {"rect": [0, 0, 3, 3]}, "b": {"rect": [1490, 1490, 5, 5]}, "c": {"rect": [1490, 0, 5, 5]}},
+    let big = r#"{"formula": "[]<> a && <> b && <> c", "grid": {"width": 1000, "height": 1000},
+        "regions": {"a": {"rect": [0, 0, 3, 3]}, "b": {"rect": [990, 990, 5, 5]}, "c": {"rect": [990, 0, 5, 5]}},
         "start": {"x": 1, "y": 1, "heading_rad": 0.0}}"#;
     let mut tasks = Vec::new();
     for _ in 0..8 {

@@ -228,8 +228,8 @@ fn conforms(spec: &Value, method: &str, path: &str, r: &Resp) -> (String, String
     (method.to_string(), path.to_string())
 }
 
-fn blender(name: &str) -> Vec<u8> {
-    std::fs::read(repo("../shared/datasets/blender-dev/scenes/000").join(name)).unwrap()
+fn scene(name: &str) -> Vec<u8> {
+    std::fs::read(support::held_out_scene(5).join(name)).unwrap()
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -244,9 +244,9 @@ async fn every_route_answers_as_the_spec_says() {
     let auth = ("Authorization", "Bearer t0ken");
     let json = ("Content-Type", "application/json");
     let png = ("Content-Type", "image/png");
-    let frame = blender("frame0.png");
-    let (f1, meta) = (blender("frame1.png"), blender("meta.json"));
-    let seed = std::fs::read(repo("../shared/scenarios/seed-map.json")).unwrap();
+    let frame = scene("frame0.png");
+    let (f1, meta) = (scene("frame1.png"), scene("meta.json"));
+    let seed = support::SEED_SCENARIO.as_bytes().to_vec();
     let mut covered = BTreeSet::new();
     let mut check = |m: &str, p: &str, r: Resp| {
         covered.insert(conforms(&spec, m, p, &r));

@@ -193,21 +193,26 @@ pub fn farneback_from(
 mod tests {
     use super::*;
 
-    /// A frame of the blender-dev scenes (the shared datasets next to the repository).
-    fn blender_frame(name: &str) -> Plane {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../../shared/datasets/blender-dev/scenes/000/"
+    /// The frame pair of a photo-like simulator scene (scene 0 of seed 2: the camera moved
+    /// 0.10 m to its right between the frames).
+    fn rendered_pair() -> (Plane, Plane) {
+        let k = groundnav_core::camera::Intrinsics::raspberry_pi_640x480();
+        let scene = groundnav_sim::scene::generate_scene_for(
+            2,
+            0,
+            &k,
+            groundnav_sim::scene::View::IntoRoom,
+        );
+        let frame1 = scene.data.frame1.expect("the simulator renders a pair");
+        (
+            Plane::from_rgb(&scene.data.frame0),
+            Plane::from_rgb(&frame1),
         )
-        .to_owned()
-            + name;
-        let img = image::open(&path).unwrap_or_else(|e| panic!("cannot read {path}: {e}"));
-        Plane::from_rgb(&img.to_rgb8())
     }
 
     #[test]
     fn optimised_pipeline_equals_the_earlier_kernels_on_a_real_frame_pair() {
-        let (a, b) = (blender_frame("frame0.png"), blender_frame("frame1.png"));
+        let (a, b) = rendered_pair();
         for params in [
             FarnebackParams::default(),
             FarnebackParams::default().with_flag(FARNEBACK_INCREMENTAL, true),

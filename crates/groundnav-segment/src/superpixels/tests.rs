@@ -147,23 +147,24 @@ fn blurred_rectangles_keep_boundary_recall() {
 }
 
 #[test]
-fn real_frames_give_connected_labels_near_the_target_count() {
-    // The blender-dev validation frames (photo-like renders), when present.
-    let root = std::env::var("GROUNDNAV_BLENDER_DEV")
-        .unwrap_or_else(|_| "/work/shared/datasets/blender-dev".into());
-    let mut seen = 0;
-    for scene in ["000", "001", "002", "003", "004"] {
-        let path = format!("{root}/scenes/{scene}/frame0.png");
-        let Ok(img) = image::open(&path) else {
-            continue;
-        };
-        let sp = slic(&img.to_rgb8(), &SlicParams::default()).unwrap();
+fn rendered_frames_give_connected_labels_near_the_target_count() {
+    // Photo-like simulator frames (textured floors, furniture, lamps, noise): five scenes of
+    // seed 2.
+    let k = groundnav_core::camera::Intrinsics::raspberry_pi_640x480();
+    for index in 0..5 {
+        let scene = groundnav_sim::scene::generate_scene_for(
+            2,
+            index,
+            &k,
+            groundnav_sim::scene::View::IntoRoom,
+        );
+        let sp = slic(&scene.data.frame0, &SlicParams::default()).unwrap();
         assert_connected_and_dense(&sp);
-        assert!((240..=360).contains(&sp.count()), "{path}: {}", sp.count());
-        seen += 1;
-    }
-    if seen == 0 {
-        eprintln!("no blender-dev frames under {root}: real-frame check not run");
+        assert!(
+            (240..=360).contains(&sp.count()),
+            "scene {index}: {}",
+            sp.count()
+        );
     }
 }
 

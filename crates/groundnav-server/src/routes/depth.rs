@@ -13,6 +13,13 @@
 //! The answer is JSON: depth as a base64 16-bit PNG (millimetres along the optical axis,
 //! 0 = invalid), confidence as a base64 8-bit PNG (255 = 1), the share of valid pixels and the
 //! distance to the floor's boundary per column. `Accept: image/png` returns the depth PNG itself.
+//!
+//! Depth is computed at a bounded size: frames of more than [`MAX_DEPTH_PIXELS`] pixels (640 x
+//! 480) are scaled down, keeping their aspect, with the floor mask and the intrinsics, and the
+//! answer (`width`, `height` and the images) is at that working size. The prior check of
+//! `groundnav depth` is on (pixels whose flow the floor prior rather than the frames decides
+//! are invalid), so the served depth is the one the project's depth bar measures
+//! (docs/experiments/depth.md).
 
 use crate::AppState;
 use crate::error::ApiError;
@@ -29,10 +36,25 @@ use groundnav_core::camera::{CameraMount, Intrinsics};
 use groundnav_core::dataset::SceneMeta;
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_depth::motion::CameraMotion;
-use groundnav_depth::pair::{PairInput, PairParams, depth_from_pair};
+use groundnav_depth::pair::{PairInput, PairParams, PriorCheck, depth_from_pair};
 use serde::Deserialize;
 use serde_json::json;
 use std::time::Instant;
+
+/// Most pixels of a frame depth is computed at (640 x 480); larger frames are scaled down.
+pub const MAX_DEPTH_PIXELS: u64 = 640 * 480;
+
+/// The working size of a `w` x `h` frame: itself when it has at most [`MAX_DEPTH_PIXELS`]
+/// pixels, else the largest size of the same aspect within that (each side at least 1).
+fn working_size(w: u32, h: u32) -> (u32, u32) {
+    let pixels = w as u64 * h as u64;
+    if pixels <= MAX_DEPTH_PIXELS {
+        return (w, h);
+    }
+    let s = (MAX_DEPTH_PIXELS as f64 / pixels as f64).sqrt();
+    let fit = |v: u32| ((v as f64 * s).floor() as u32).max(1);
+    (fit(w), fit(h))
+}
 
 /// The `camera` part.
 #[derive(Debug, Deserialize)]
@@ -262,32 +284,45 @@ async fn depth_inner(
                     ),
                 ));
             }
-            let (w, h) = img0.dimensions();
-            if w < 32 || h < 32 {
+            let (in_w, in_h) = img0.dimensions();
+            if in_w < 32 || in_h < 32 {
                 return Err(ApiError::unprocessable(
                     "image_too_small",
-                    format!("frame0: {w}x{h} pixels; depth needs at least 32x32"),
+                    format!("frame0: {in_w}x{in_h} pixels; depth needs at least 32x32"),
                 ));
             }
+            let (w, h) = working_size(in_w, in_h);
+            let (img0, img1) = if (w, h) == (in_w, in_h) {
+                (img0, img1)
+            } else {
+                let fit = |i: &image::RgbImage| {
+                    image::imageops::resize(i, w, h, image::imageops::FilterType::Triangle)
+                };
+                (fit(&img0), fit(&img1))
+            };
             let k = k.scaled_to(w, h);
             let decode_ms = t.elapsed().as_secs_f64() * 1e3;
             let t = Instant::now();
             let mask = match (floor, mount) {
                 (Some(bytes), _) => {
                     let m = decode_image("floor", &bytes, &limits)?;
-                    if m.dimensions() != (w, h) {
+                    if m.dimensions() != (in_w, in_h) {
                         return Err(ApiError::unprocessable(
                             "size_mismatch",
                             format!(
-                                "floor is {}x{} pixels, the frames {w}x{h}",
+                                "floor is {}x{} pixels, the frames {in_w}x{in_h}",
                                 m.width(),
                                 m.height()
                             ),
                         ));
                     }
-                    Some(FloorMask::from_gray(
-                        &image::DynamicImage::ImageRgb8(m).to_luma8(),
-                    ))
+                    let grey = image::DynamicImage::ImageRgb8(m).to_luma8();
+                    let grey = if (w, h) == (in_w, in_h) {
+                        grey
+                    } else {
+                        image::imageops::resize(&grey, w, h, image::imageops::FilterType::Nearest)
+                    };
+                    Some(FloorMask::from_gray(&grey))
                 }
                 (None, Some(_)) => {
                     let seg = models
@@ -313,7 +348,11 @@ async fn depth_inner(
                 mount,
                 floor: mask.as_ref(),
             };
-            let pair = depth_from_pair(&input, &PairParams::default())
+            let params = PairParams {
+                prior_check: Some(PriorCheck::default()),
+                ..PairParams::default()
+            };
+            let pair = depth_from_pair(&input, &params)
                 .map_err(|e| ApiError::unprocessable("depth_failed", e.to_string()))?;
             let depth_ms = t.elapsed().as_secs_f64() * 1e3;
             Ok((
@@ -349,4 +388,27 @@ async fn depth_inner(
         "model_version": version,
     }))
     .into_response())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::working_size;
+
+    #[test]
+    fn frames_above_the_pixel_bound_are_scaled_to_it_keeping_their_aspect() {
+        assert_eq!(working_size(640, 480), (640, 480));
+        assert_eq!(working_size(320, 240), (320, 240));
+        assert_eq!(working_size(1280, 960), (640, 480));
+        assert_eq!(working_size(4096, 3072), (640, 480));
+        let (w, h) = working_size(1920, 1080);
+        assert!(w as u64 * h as u64 <= super::MAX_DEPTH_PIXELS);
+        assert!(
+            (w as f64 / h as f64 - 1920.0 / 1080.0).abs() < 0.01,
+            "{w}x{h}"
+        );
+        assert!(
+            w as u64 * h as u64 > super::MAX_DEPTH_PIXELS * 99 / 100,
+            "{w}x{h}"
+        );
+    }
 }

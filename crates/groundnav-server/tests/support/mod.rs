@@ -172,3 +172,35 @@ pub fn multipart(parts: &[(&str, &[u8])]) -> (String, Vec<u8>) {
     body.extend_from_slice(format!("--{boundary}--\r\n").as_bytes());
     (format!("multipart/form-data; boundary={boundary}"), body)
 }
+
+/// A simulator scene in the DATASET.md format (frame0.png, frame1.png, floor0.png, depth0.png,
+/// map.png, meta.json), rendered once per test process: scene `index` of seed 2, a seed the
+/// default models were not trained on (models/README.md). The tests need nothing beside the
+/// repository.
+#[allow(dead_code)]
+pub fn held_out_scene(index: u64) -> std::path::PathBuf {
+    use std::collections::BTreeMap;
+    use std::sync::{Mutex, OnceLock};
+    static DIRS: OnceLock<Mutex<BTreeMap<u64, tempfile::TempDir>>> = OnceLock::new();
+    let mut dirs = DIRS
+        .get_or_init(|| Mutex::new(BTreeMap::new()))
+        .lock()
+        .unwrap_or_else(|p| p.into_inner());
+    let dir = dirs.entry(index).or_insert_with(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let k = groundnav_core::camera::Intrinsics::raspberry_pi_640x480();
+        let scene = groundnav_sim::scene::generate_scene_for(
+            2,
+            index,
+            &k,
+            groundnav_sim::scene::View::IntoRoom,
+        );
+        groundnav_core::dataset::write_scene(dir.path(), &scene.data).unwrap();
+        dir
+    });
+    dir.path().to_path_buf()
+}
+
+/// The seed scenario of the report's planning map (the planner's own test data).
+#[allow(dead_code)]
+pub const SEED_SCENARIO: &str = include_str!("../../../groundnav-plan/tests/data/seed-map.json");
