@@ -282,38 +282,17 @@ async fn depth_of_a_pair_matches_the_true_depth() {
         read("floor0.png"),
     );
     let truth = image::open(scene("depth0.png")).unwrap().to_luma16();
-    let (ctype, body) = multipart(&[
+    let parts: [(&str, &[u8]); 4] = [
         ("frame0", &f0),
         ("frame1", &f1),
         ("meta", &meta),
         ("floor", &floor),
-    ]);
-    let r = request(
-        server.addr,
-        "POST",
-        "/v1/depth",
-        &[("Content-Type", &ctype)],
-        &body,
-    )
-    .await;
-    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
-    let v = r.json();
+    ];
+    let v = served_depth(server.addr, &parts).await;
     let depth = decode_b64_png(&v["depth_png_base64"]).to_luma16();
     assert_eq!(depth.dimensions(), (640, 480));
     // AbsRel on valid pixels within 4 m, against the renderer's exact depth.
-    let (mut sum, mut n, mut candidates) = (0.0, 0usize, 0usize);
-    for (p, t) in depth.pixels().zip(truth.pixels()) {
-        if t[0] == 0 || t[0] > 4000 {
-            continue;
-        }
-        candidates += 1;
-        if p[0] > 0 {
-            sum += (p[0] as f64 - t[0] as f64).abs() / t[0] as f64;
-            n += 1;
-        }
-    }
-    let abs_rel = sum / n as f64;
-    let coverage = n as f64 / candidates as f64;
+    let (abs_rel, coverage) = abs_rel_and_coverage(&depth, &truth);
     assert!(abs_rel < 0.10, "AbsRel {abs_rel}");
     assert!(coverage > 0.5, "coverage {coverage}");
     let valid_fraction = depth.pixels().filter(|p| p[0] > 0).count() as f64 / (640.0 * 480.0);
@@ -385,6 +364,21 @@ fn abs_rel_and_coverage(
     (sum / n.max(1) as f64, n as f64 / candidates.max(1) as f64)
 }
 
+/// `/v1/depth` of the multipart `parts`; the JSON answer (the status must be 200).
+async fn served_depth(addr: std::net::SocketAddr, parts: &[(&str, &[u8])]) -> serde_json::Value {
+    let (ctype, body) = multipart(parts);
+    let r = request(
+        addr,
+        "POST",
+        "/v1/depth",
+        &[("Content-Type", &ctype)],
+        &body,
+    )
+    .await;
+    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+    r.json()
+}
+
 /// As a client calls it: a pair and its `meta`, no floor mask (the server segments frame0 with
 /// its models), at the camera's size and at twice it. The larger pair is computed at 640 x 480
 /// (the working size) and meets the same bar; the prior check is on by default.
@@ -407,17 +401,11 @@ async fn depth_without_a_floor_mask_meets_the_depth_bar_at_a_bounded_size() {
         (file("frame0.png"), file("frame1.png")),
         (double("frame0.png"), double("frame1.png")),
     ] {
-        let (ctype, body) = multipart(&[("frame0", &f0), ("frame1", &f1), ("meta", &meta)]);
-        let r = request(
+        let v = served_depth(
             server.addr,
-            "POST",
-            "/v1/depth",
-            &[("Content-Type", &ctype)],
-            &body,
+            &[("frame0", &f0), ("frame1", &f1), ("meta", &meta)],
         )
         .await;
-        assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
-        let v = r.json();
         assert_eq!(
             (v["width"].as_u64(), v["height"].as_u64()),
             (Some(640), Some(480))
@@ -441,17 +429,12 @@ async fn served_depth_drops_the_pixels_the_prior_decided() {
     let file = |n: &str| std::fs::read(dir.join(n)).unwrap();
     let truth = image::open(dir.join("depth0.png")).unwrap().to_luma16();
     let (f0, f1, meta) = (file("frame0.png"), file("frame1.png"), file("meta.json"));
-    let (ctype, body) = multipart(&[("frame0", &f0), ("frame1", &f1), ("meta", &meta)]);
-    let r = request(
+    let v = served_depth(
         server.addr,
-        "POST",
-        "/v1/depth",
-        &[("Content-Type", &ctype)],
-        &body,
+        &[("frame0", &f0), ("frame1", &f1), ("meta", &meta)],
     )
     .await;
-    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
-    let depth = decode_b64_png(&r.json()["depth_png_base64"]).to_luma16();
+    let depth = decode_b64_png(&v["depth_png_base64"]).to_luma16();
     let (abs_rel, _) = abs_rel_and_coverage(&depth, &truth);
     assert!(
         abs_rel < 0.33,
