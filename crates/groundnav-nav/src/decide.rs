@@ -1,4 +1,4 @@
-//! The decision for one frame ([`Session::decide`]): stop when the mission is done, replan
+//! The decision for one frame (`Session::decide`): stop when the mission is done, replan
 //! when needed, then the tracker's command, or a manoeuvre when every motion is too close.
 //!
 //! Replanning (product A* from the car's cell and the run's states, prefix plus one cycle,

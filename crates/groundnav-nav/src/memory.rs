@@ -1,4 +1,4 @@
-//! The session's map with its memory ([`MapMemory`]): the log-odds map frames are fused into,
+//! The session's map with its memory (`MapMemory`): the log-odds map frames are fused into,
 //! the obstacle declared in the hello, the contacts the car came too close to, and the cells
 //! seen occupied from near.
 

@@ -1,4 +1,4 @@
-//! One frame's perception ([`Perception::observe`]): the floor mask's columns into free floor
+//! One frame's perception (`Perception::observe`): the floor mask's columns into free floor
 //! and obstacles' feet, with overhangs seen by motion parallax mapped at their distance.
 //!
 //! The floor mask's bottom run in each column is free floor and its top is an obstacle's foot

@@ -1,6 +1,6 @@
-//! The plan the car follows ([`PlanState`]) and how it is made: product A* over the planning
+//! The plan the car follows (`PlanState`) and how it is made: product A* over the planning
 //! world and the mission's automaton, for the whole mission or, as a recovery, for part of it
-//! or towards the goals not reached ([`PlanGoal`]).
+//! or towards the goals not reached (`PlanGoal`).
 
 use crate::config::APPROACH_MIN_GAIN_M;
 use crate::progress::MissionProgress;

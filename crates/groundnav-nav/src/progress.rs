@@ -1,4 +1,4 @@
-//! The mission's progress ([`MissionProgress`]): the automaton run along the car's motion,
+//! The mission's progress (`MissionProgress`): the automaton run along the car's motion,
 //! the regions reached, and which goals are still ahead.
 //!
 //! The run ([`MissionRun`]) reads the letter of every cell the car entered since the last

@@ -1,4 +1,4 @@
-//! The planning world of the session's map ([`Session::world`]).
+//! The planning world of the session's map (`Session::world`).
 //!
 //! Occupied cells (the map's, the remembered contacts, and a hello region named `obs`) are
 //! inflated by the car's radius plus half a cell (an obstacle may reach its cell's edge: the

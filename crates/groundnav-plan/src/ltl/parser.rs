@@ -52,7 +52,7 @@ pub enum ParseError {
         /// 1-based column of the `(`.
         column: usize,
     },
-    /// Nesting deeper than [`MAX_NESTING`].
+    /// Nesting deeper than `MAX_NESTING` (500).
     #[error("formula nested more than {MAX_NESTING} levels deep at column {column}")]
     TooDeep {
         /// 1-based column where the limit was passed.

@@ -9,7 +9,7 @@
 //!
 //! The search:
 //!
-//! 1. **Prefix**: A* from the start nodes with the consistent heuristic of [`heuristic`] (a lower
+//! 1. **Prefix**: A* from the start nodes with the consistent heuristic of `heuristic` (a lower
 //!    bound through the automaton's remaining obligations). Accepting nodes are popped in order
 //!    of their prefix cost, so the first one popped, `p`, has the cheapest prefix of all
 //!    accepting nodes reachable from the start.
