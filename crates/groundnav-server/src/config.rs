@@ -23,8 +23,18 @@ pub struct ServerConfig {
     pub max_body_bytes: usize,
     /// Time after which a request is answered with 503 `timeout`.
     pub request_timeout: Duration,
-    /// Bearer token required on every `/v1` route when set.
+    /// Bearer token required on every `/v1` route when set (default: none).
     pub token: Option<String>,
+    /// Bearer token required by `POST /v1/models/reload` when set, instead of [`token`](Self::token)
+    /// (which is then not enough for that route); default: none, and the reload route takes
+    /// the ordinary token as before.
+    pub admin_token: Option<String>,
+    /// Stream sessions open at once (default 16); one more upgrade is answered 503
+    /// `too_many_sessions` with `Retry-After`, before the upgrade.
+    pub max_sessions: usize,
+    /// A stream session that sends no frame for this long is closed with a close frame
+    /// (1000, reason given) (default 30 s).
+    pub session_idle_timeout: Duration,
     /// Origins allowed by CORS; empty = CORS off.
     pub cors_origins: Vec<String>,
     /// Largest accepted image, pixels per side, and the decoder's allocation cap.
@@ -45,6 +55,9 @@ impl Default for ServerConfig {
             max_body_bytes: 8 * 1024 * 1024,
             request_timeout: Duration::from_secs(10),
             token: None,
+            admin_token: None,
+            max_sessions: 16,
+            session_idle_timeout: Duration::from_secs(30),
             cors_origins: Vec::new(),
             decode_limits: DecodeLimits::default(),
             session: SessionConfig::default(),

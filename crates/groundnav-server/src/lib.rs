@@ -26,9 +26,17 @@ use axum::response::{IntoResponse, Response};
 use metrics::Metrics;
 use pool::CpuPool;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 use tower_http::cors::{AllowOrigin, CorsLayer};
+use tower_http::request_id::{
+    MakeRequestId, PropagateRequestIdLayer, RequestId, SetRequestIdLayer,
+};
+use tracing::Instrument;
+
+/// The request id header: kept when the client sends one, else made by the server; echoed on
+/// every response.
+pub const REQUEST_ID: axum::http::HeaderName = axum::http::HeaderName::from_static("x-request-id");
 
 /// What every handler shares.
 #[derive(Debug, Clone)]
@@ -43,13 +51,17 @@ pub struct AppState {
     pub draining: Arc<AtomicBool>,
     /// The segmentation models in service (reloadable).
     pub models: Arc<ModelStore>,
+    /// Admission of stream sessions (at most `config.max_sessions` open).
+    pub sessions: Arc<stream::SessionSlots>,
 }
 
 impl AppState {
     /// State for a configuration and the loaded models.
     pub fn new(config: ServerConfig, models: ModelStore) -> Self {
         let pool = CpuPool::with_lone_jobs(config.workers, config.queue, config.lone_jobs);
+        let sessions = Arc::new(stream::SessionSlots::new(config.max_sessions));
         Self {
+            sessions,
             config: Arc::new(config),
             metrics: Arc::new(Metrics::default()),
             pool,
@@ -59,8 +71,16 @@ impl AppState {
     }
 }
 
-/// Counts requests, their latency and those in flight, by matched route.
+/// Counts requests, their latency and those in flight, by matched route, and logs one line
+/// per request; everything logged while the request is served carries its `request_id`.
 async fn track(State(state): State<AppState>, req: Request, next: Next) -> Response {
+    let request_id = req
+        .headers()
+        .get(REQUEST_ID)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("-")
+        .to_string();
+    let span = tracing::info_span!("request", request_id = %request_id);
     let route = req
         .extensions()
         .get::<MatchedPath>()
@@ -69,7 +89,7 @@ async fn track(State(state): State<AppState>, req: Request, next: Next) -> Respo
     let method = req.method().to_string();
     let start = Instant::now();
     state.metrics.add_in_flight(1);
-    let resp = next.run(req).await;
+    let resp = next.run(req).instrument(span.clone()).await;
     state.metrics.add_in_flight(-1);
     let seconds = start.elapsed().as_secs_f64();
     let status = resp.status().as_u16();
@@ -77,6 +97,7 @@ async fn track(State(state): State<AppState>, req: Request, next: Next) -> Respo
         .metrics
         .record_request(&method, &route, status, seconds);
     // One structured line per request; headers (and so tokens) are never logged.
+    let _entered = span.enter();
     if status >= 500 {
         tracing::warn!(%method, %route, status, ms = seconds * 1e3, "request");
     } else {
@@ -121,28 +142,103 @@ async fn refuse_oversized(State(state): State<AppState>, req: Request, next: Nex
     next.run(req).await
 }
 
-/// Requires the bearer token on `/v1` routes when one is configured. The comparison takes the
-/// same time whatever the token's content.
+/// The admin route: it takes the admin token instead of the ordinary one when one is set.
+const ADMIN_ROUTE: &str = "/v1/models/reload";
+
+/// Requires the bearer token on `/v1` routes when one is configured, and on
+/// [`ADMIN_ROUTE`] the admin token when one is configured (the ordinary token is then not
+/// enough there). See [`token_matches`] for the comparison.
 async fn require_token(State(state): State<AppState>, req: Request, next: Next) -> Response {
-    if let Some(expected) = &state.config.token {
+    let admin = req.uri().path() == ADMIN_ROUTE && state.config.admin_token.is_some();
+    let expected = if admin {
+        &state.config.admin_token
+    } else {
+        &state.config.token
+    };
+    if let Some(expected) = expected {
         let given = req
             .headers()
             .get(header::AUTHORIZATION)
             .and_then(|v| v.to_str().ok())
-            .and_then(|v| v.strip_prefix("Bearer "))
+            .and_then(bearer_token)
             .unwrap_or("");
-        if !constant_time_eq(given.as_bytes(), expected.as_bytes()) {
-            return ApiError::unauthorized().into_response();
+        if !token_matches(given, expected) {
+            return if admin {
+                ApiError::new(
+                    axum::http::StatusCode::UNAUTHORIZED,
+                    "unauthorized",
+                    "this route needs the admin token (Authorization: Bearer ADMIN_TOKEN)",
+                )
+                .into_response()
+            } else {
+                ApiError::unauthorized().into_response()
+            };
         }
     }
     next.run(req).await
 }
 
-fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
-    if a.len() != b.len() {
-        return false;
+/// The token of an `Authorization` value in the `Bearer` scheme, the scheme's name matched
+/// case-insensitively (`bearer x` and `BEARER x` give `x`); `None` for another scheme.
+fn bearer_token(value: &str) -> Option<&str> {
+    let (scheme, token) = value.trim().split_once(' ')?;
+    scheme.eq_ignore_ascii_case("bearer").then(|| token.trim())
+}
+
+/// Whether `given` is the token `expected`, leaking neither content nor length through its
+/// timing: both are hashed with SHA-256 and the two 32-byte digests are compared in constant
+/// time (every byte XORed and OR-ed together, no early exit). An empty `given` never matches
+/// a non-empty `expected` (its digest differs).
+pub fn token_matches(given: &str, expected: &str) -> bool {
+    use sha2::{Digest, Sha256};
+    let a: [u8; 32] = Sha256::digest(given.as_bytes()).into();
+    let b: [u8; 32] = Sha256::digest(expected.as_bytes()).into();
+    let diff = a
+        .iter()
+        .zip(b.iter())
+        .fold(0u8, |acc, (x, y)| acc | (x ^ y));
+    std::hint::black_box(diff) == 0
+}
+
+/// Answers 405 `method_not_allowed` in the JSON error shape (axum keeps the `Allow` header).
+async fn method_not_allowed(method: Method) -> Response {
+    let shown: String = method.as_str().chars().take(32).collect();
+    ApiError::new(
+        axum::http::StatusCode::METHOD_NOT_ALLOWED,
+        "method_not_allowed",
+        format!("method {shown} is not allowed on this route (see the Allow header)"),
+    )
+    .into_response()
+}
+
+/// Makes `x-request-id` values for requests that come without one: a per-process counter
+/// after a prefix drawn from the start time, e.g. `6f1c2a9b-42`.
+#[derive(Debug, Clone)]
+struct MakeCounterId {
+    prefix: Arc<str>,
+    next: Arc<AtomicU64>,
+}
+
+impl MakeCounterId {
+    fn new() -> Self {
+        let t = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64)
+            .unwrap_or(0);
+        Self {
+            prefix: format!("{:08x}", (t ^ (t >> 32)) as u32).into(),
+            next: Arc::new(AtomicU64::new(1)),
+        }
     }
-    a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+}
+
+impl MakeRequestId for MakeCounterId {
+    fn make_request_id<B>(&mut self, _: &axum::http::Request<B>) -> Option<RequestId> {
+        let n = self.next.fetch_add(1, Ordering::Relaxed);
+        HeaderValue::from_str(&format!("{}-{n}", self.prefix))
+            .ok()
+            .map(RequestId::new)
+    }
 }
 
 /// The application: every route with its middleware, over `state`.
@@ -162,6 +258,8 @@ pub fn app(state: AppState) -> Router {
             )
             .into_response()
         })
+        // After every route is in: it is set on the routes registered so far.
+        .method_not_allowed_fallback(method_not_allowed)
         .layer(middleware::from_fn_with_state(
             state.clone(),
             refuse_oversized,
@@ -169,7 +267,11 @@ pub fn app(state: AppState) -> Router {
         .layer(middleware::from_fn_with_state(state.clone(), track))
         .layer(axum::extract::DefaultBodyLimit::max(
             state.config.max_body_bytes,
-        ));
+        ))
+        // Outermost: the id is set (or the client's kept) before `track` logs it, and copied
+        // onto every response, errors included.
+        .layer(PropagateRequestIdLayer::new(REQUEST_ID))
+        .layer(SetRequestIdLayer::new(REQUEST_ID, MakeCounterId::new()));
     if !state.config.cors_origins.is_empty() {
         let origins: Vec<HeaderValue> = state
             .config

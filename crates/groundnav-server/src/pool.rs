@@ -89,6 +89,20 @@ impl CpuPool {
         self.queue
     }
 
+    /// Jobs running on a worker now (at most [`workers`](Self::workers)).
+    pub fn running(&self) -> usize {
+        self.workers
+            .saturating_sub(self.execute.available_permits())
+    }
+
+    /// Jobs admitted and waiting for a worker now (the queue depth, at most
+    /// [`queue`](Self::queue)).
+    pub fn waiting(&self) -> usize {
+        (self.workers + self.queue)
+            .saturating_sub(self.admit.available_permits())
+            .saturating_sub(self.running())
+    }
+
     /// Runs `job` on a blocking thread, or refuses with 503 when the pool and its queue are full.
     ///
     /// A job that panics is answered with a 500 (`internal`); the pool goes on.
@@ -164,6 +178,8 @@ mod tests {
             }));
             tokio::time::sleep(Duration::from_millis(5)).await;
         }
+        // 50 ms into 200 ms jobs: two run, one waits for a worker.
+        assert_eq!((pool.running(), pool.waiting()), (2, 1));
         let mut ok = 0;
         let mut shed = 0;
         for h in handles {
@@ -178,6 +194,7 @@ mod tests {
         }
         assert_eq!((ok, shed), (3, 7));
         assert!(metrics.render().contains("groundnav_requests_shed_total 7"));
+        assert_eq!((pool.running(), pool.waiting()), (0, 0));
         // Once the burst is over, the pool admits again.
         assert!(pool.run(&metrics, || 1).await.is_ok());
     }

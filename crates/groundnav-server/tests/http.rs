@@ -102,7 +102,11 @@ async fn metrics_count_requests_by_route_and_status() {
         ),
         "{text}"
     );
-    assert!(text.contains("groundnav_request_duration_seconds_count{route=\"/healthz\"} 3"));
+    assert!(
+        text.contains(
+            "groundnav_request_duration_seconds_count{route=\"/healthz\",status=\"200\"} 3"
+        )
+    );
     assert!(
         text.contains("groundnav_requests_in_flight 1"),
         "the /metrics request itself is in flight"

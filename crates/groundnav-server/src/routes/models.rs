@@ -14,15 +14,17 @@ pub async fn models(State(state): State<AppState>) -> impl IntoResponse {
 }
 
 /// `POST /v1/models/reload`: re-reads the model source and swaps the models in; requests in
-/// flight finish with the models they started with. Needs a configured token (the `/v1` token
-/// layer checks it): without one the route is disabled (403), so an open server cannot be made
-/// to reload by anyone. A broken file is a 422 and the old models stay in service.
+/// flight finish with the models they started with. Needs a configured token (the token layer
+/// checks it): the admin token when one is set (`admin_token`; the ordinary token is then not
+/// enough), else the ordinary `/v1` token. With neither the route is disabled (403), so an open
+/// server cannot be made to reload by anyone. A broken file is a 422 and the old models stay in
+/// service.
 pub async fn reload(State(state): State<AppState>) -> Response {
-    if state.config.token.is_none() {
+    if state.config.token.is_none() && state.config.admin_token.is_none() {
         return ApiError::new(
             StatusCode::FORBIDDEN,
             "admin_disabled",
-            "model reload over HTTP needs a token (--token or GROUNDNAV_TOKEN); use SIGHUP instead",
+            "model reload over HTTP needs a token (--admin-token or --token); use SIGHUP instead",
         )
         .into_response();
     }

@@ -44,9 +44,11 @@
 pub mod slot;
 
 use crate::AppState;
+use crate::error::ApiError;
 use axum::extract::State;
 use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
-use axum::response::Response;
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
 use groundnav_core::image_io::{DecodeLimits, decode};
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_nav::{Answer, HelloError, HelloLimits, Session, Setup};
@@ -54,10 +56,11 @@ use groundnav_protocol::{
     ClientMessage, Command, FrameHeader, PROTOCOL_VERSION, Reason, ServerMessage, decode_frame,
 };
 use slot::FrameSlot;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
+use tracing::Instrument;
 
 /// How long a new connection may take to send its hello.
 pub const HELLO_TIMEOUT: Duration = Duration::from_secs(5);
@@ -66,6 +69,8 @@ pub const DRAIN_POLL: Duration = Duration::from_millis(100);
 /// How long a frame waits for the pool when it is full before the car is told to stop.
 const SHED_PATIENCE: Duration = Duration::from_millis(100);
 const SHED_RETRY: Duration = Duration::from_millis(20);
+/// `Retry-After` of a stream upgrade refused for too many sessions, seconds.
+const TOO_MANY_RETRY_S: u32 = 5;
 /// A session logs its frame times at info level on the first frame and every this many.
 const LOG_EVERY: u64 = 50;
 /// How far a frame's `camera_pan_rad` may lie beyond the hello's range (rounding of a
@@ -82,28 +87,94 @@ struct Incoming {
     arrived: Instant,
 }
 
-/// Keeps `groundnav_stream_sessions` right however the session ends.
-struct SessionGauge(Arc<crate::metrics::Metrics>);
+/// Admission of stream sessions: at most `max` open at once. Counting and admitting are one
+/// atomic step ([`try_open`](Self::try_open)), so concurrent upgrades cannot let `max + 1` in.
+#[derive(Debug)]
+pub struct SessionSlots {
+    open: AtomicUsize,
+    max: usize,
+}
 
-impl SessionGauge {
-    fn open(metrics: Arc<crate::metrics::Metrics>) -> Self {
+impl SessionSlots {
+    /// Slots for at most `max` sessions open at once (0 refuses every session).
+    pub fn new(max: usize) -> Self {
+        Self {
+            open: AtomicUsize::new(0),
+            max,
+        }
+    }
+
+    /// Sessions open (admitted and not yet ended).
+    pub fn open(&self) -> usize {
+        self.open.load(Ordering::SeqCst)
+    }
+
+    /// The most sessions open at once.
+    pub fn max(&self) -> usize {
+        self.max
+    }
+
+    /// Takes a slot, or `None` when `max` sessions are open. The slot is given back when the
+    /// guard drops, however the session ends (upgrade failed, closed, dropped connection).
+    pub fn try_open(
+        self: &Arc<Self>,
+        metrics: Arc<crate::metrics::Metrics>,
+    ) -> Option<SessionGuard> {
+        let max = self.max;
+        self.open
+            .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |n| {
+                (n < max).then_some(n + 1)
+            })
+            .ok()?;
         metrics.add_sessions(1);
-        Self(metrics)
+        Some(SessionGuard {
+            slots: self.clone(),
+            metrics,
+        })
     }
 }
 
-impl Drop for SessionGauge {
+/// A session's admission slot; keeps the slot count and `groundnav_stream_sessions` right
+/// however the session ends.
+#[derive(Debug)]
+pub struct SessionGuard {
+    slots: Arc<SessionSlots>,
+    metrics: Arc<crate::metrics::Metrics>,
+}
+
+impl Drop for SessionGuard {
     fn drop(&mut self) {
-        self.0.add_sessions(-1);
+        self.slots.open.fetch_sub(1, Ordering::SeqCst);
+        self.metrics.add_sessions(-1);
     }
 }
 
-/// `GET /v1/stream`: upgrades to a WebSocket session.
+/// `GET /v1/stream`: upgrades to a WebSocket session, or answers 503 `too_many_sessions`
+/// with `Retry-After` (before any upgrade) when `max_sessions` are open.
 pub async fn handler(State(state): State<AppState>, ws: WebSocketUpgrade) -> Response {
+    let Some(guard) = state.sessions.try_open(state.metrics.clone()) else {
+        state.metrics.count_session_refused();
+        tracing::info!(
+            max_sessions = state.sessions.max(),
+            "stream upgrade refused: too many sessions"
+        );
+        return ApiError {
+            retry_after_s: Some(TOO_MANY_RETRY_S),
+            ..ApiError::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "too_many_sessions",
+                format!(
+                    "{} stream sessions are open, the most this server takes; retry later",
+                    state.sessions.max()
+                ),
+            )
+        }
+        .into_response();
+    };
     let max = state.config.max_body_bytes;
     ws.max_message_size(max)
         .max_frame_size(max)
-        .on_upgrade(move |socket| connection(state, socket))
+        .on_upgrade(move |socket| connection(state, socket, guard))
 }
 
 fn session_id() -> String {
@@ -129,8 +200,11 @@ fn error(code: &str, message: impl Into<String>, seq: Option<u64>) -> ServerMess
     }
 }
 
-/// Reads and checks the hello.
-async fn read_hello(state: &AppState, socket: &mut WebSocket) -> Result<Setup, HelloError> {
+/// Reads and checks the hello; gives the checked setup and the hello's `car_id`.
+async fn read_hello(
+    state: &AppState,
+    socket: &mut WebSocket,
+) -> Result<(Setup, String), HelloError> {
     let deadline = tokio::time::Instant::now() + HELLO_TIMEOUT;
     loop {
         let msg = match tokio::time::timeout_at(deadline, socket.recv()).await {
@@ -157,7 +231,7 @@ async fn read_hello(state: &AppState, socket: &mut WebSocket) -> Result<Setup, H
                                 .max(state.config.decode_limits.max_height),
                             ..HelloLimits::default()
                         };
-                        groundnav_nav::validate_hello(&h, &limits)
+                        groundnav_nav::validate_hello(&h, &limits).map(|s| (s, h.car_id.clone()))
                     }
                     Ok(ClientMessage::Bye) => Err(HelloError::bad("bye before hello")),
                     Err(e) => Err(HelloError::bad(format!(
@@ -175,10 +249,10 @@ async fn read_hello(state: &AppState, socket: &mut WebSocket) -> Result<Setup, H
     }
 }
 
-/// One connection, from the upgrade to the end of the session.
-async fn connection(state: AppState, mut socket: WebSocket) {
-    let _gauge = SessionGauge::open(state.metrics.clone());
-    let setup = match read_hello(&state, &mut socket).await {
+/// One connection, from the upgrade to the end of the session; `_slot` is its admission slot,
+/// given back when the session ends.
+async fn connection(state: AppState, mut socket: WebSocket, _slot: SessionGuard) {
+    let (setup, car_id) = match read_hello(&state, &mut socket).await {
         Ok(s) => s,
         Err(e) => {
             tracing::info!(code = e.code, message = %e.message, "stream hello refused");
@@ -186,7 +260,14 @@ async fn connection(state: AppState, mut socket: WebSocket) {
             return;
         }
     };
-    let car_id_formula = setup.mission.text.clone();
+    // Every line the session logs from here on names its car.
+    let span = tracing::info_span!("stream", car_id = %car_id);
+    session_loop(state, socket, setup).instrument(span).await;
+}
+
+/// A session after its hello: ready, frames in, commands out, until it ends.
+async fn session_loop(state: AppState, mut socket: WebSocket, setup: Setup) {
+    let formula = setup.mission.text.clone();
     let config = state.config.session.clone();
     let max_pan_rad = setup.max_pan_rad;
     let session = match Session::new(setup, config) {
@@ -206,17 +287,23 @@ async fn connection(state: AppState, mut socket: WebSocket) {
     if socket.send(text(&ready)).await.is_err() {
         return;
     }
-    tracing::info!(session = %id, mission = %car_id_formula, "stream session opened");
+    tracing::info!(session = %id, mission = %formula, "stream session opened");
     let session = Arc::new(Mutex::new(session));
     let slot = Arc::new(FrameSlot::<Incoming>::new());
     let (tx, mut rx) = mpsc::channel::<ServerMessage>(16);
-    let worker = tokio::spawn(process(
-        state.clone(),
-        id.clone(),
-        session.clone(),
-        slot.clone(),
-        tx.clone(),
-    ));
+    let worker = tokio::spawn(
+        process(
+            state.clone(),
+            id.clone(),
+            session.clone(),
+            slot.clone(),
+            tx.clone(),
+        )
+        .in_current_span(),
+    );
+    let idle_timeout = state.config.session_idle_timeout;
+    let idle = tokio::time::sleep(idle_timeout);
+    tokio::pin!(idle);
     let mut last_seq: Option<u64> = None;
     let mut frames = 0u64;
     let mut drain = tokio::time::interval(DRAIN_POLL);
@@ -225,6 +312,7 @@ async fn connection(state: AppState, mut socket: WebSocket) {
             msg = socket.recv() => match msg {
                 Some(Ok(Message::Binary(bytes))) => {
                     frames += 1;
+                    idle.as_mut().reset(tokio::time::Instant::now() + idle_timeout);
                     if let Some(reply) = accept_frame(&state, &slot, &mut last_seq, max_pan_rad, bytes)
                         && socket.send(text(&reply)).await.is_err()
                     {
@@ -248,6 +336,14 @@ async fn connection(state: AppState, mut socket: WebSocket) {
             out = rx.recv() => match out {
                 Some(m) => if socket.send(text(&m)).await.is_err() { break "send failed" },
                 None => break "processing ended",
+            },
+            _ = &mut idle => {
+                state.metrics.count_session_idle_closed();
+                let _ = socket.send(Message::Close(Some(CloseFrame {
+                    code: 1000,
+                    reason: format!("idle: no frame for {:.1} s", idle_timeout.as_secs_f64()).into(),
+                }))).await;
+                break "idle timeout";
             },
             _ = drain.tick() => if state.draining.load(Ordering::SeqCst) {
                 let _ = socket.send(Message::Close(Some(CloseFrame {
