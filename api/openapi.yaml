@@ -7,7 +7,12 @@ info:
     Floor segmentation, depth from a frame pair, LTL mission planning and the car's stream.
     Every error has the body `{"error": {"code": "...", "message": "..."}}`; a 503 carries
     `Retry-After`. When the server runs with a token (`--token` / `GROUNDNAV_TOKEN`) every
-    `/v1` route needs `Authorization: Bearer TOKEN`; the probes and `/metrics` never do.
+    `/v1` route needs `Authorization: Bearer TOKEN` (the scheme name in any case); the probes and
+    `/metrics` never do. With an admin token (`--admin-token` / `GROUNDNAV_ADMIN_TOKEN`)
+    `POST /v1/models/reload` needs that token instead. A method a route does not take is a 405
+    `method_not_allowed` with `Allow`. Every response carries `X-Request-Id`: the request's own
+    `X-Request-Id` when it sent one, else an id the server made; the server's log lines for the
+    request carry the same id.
     Units: pixels, metres, radians, milliseconds. `tests/openapi.rs` in crates/groundnav-server
     checks real responses of every route against this file.
   license:
@@ -23,6 +28,7 @@ paths:
       summary: Liveness probe (the process answers).
       security: [{}]
       responses:
+        "405": {$ref: "#/components/responses/MethodNotAllowed"}
         "200":
           description: Alive.
           content:
@@ -33,6 +39,7 @@ paths:
       summary: Readiness probe (503 while draining at shutdown).
       security: [{}]
       responses:
+        "405": {$ref: "#/components/responses/MethodNotAllowed"}
         "200":
           description: Ready for traffic.
           content:
@@ -45,8 +52,10 @@ paths:
               schema: {$ref: "#/components/schemas/Status"}
   /metrics:
     get:
-      summary: Prometheus text format.
+      summary: Prometheus text format (0.0.4).
       description: |
+        Labels are bounded: `method` is one of the nine standard methods or `other`, `route` the
+        matched route template or `unmatched`, `status` the status code.
         `groundnav_requests_total{method,route,status}`, `groundnav_request_duration_seconds`
         (histogram per route), `groundnav_stage_duration_seconds` (histogram per pipeline
         stage), `groundnav_requests_in_flight`, `groundnav_requests_shed_total`,
@@ -56,9 +65,15 @@ paths:
         `groundnav_stream_partial_plans_total` (plans made for part of a mission because
         nothing on the session's map satisfied all of it), `groundnav_stream_approach_plans_total`
         (plans made only to bring a car nearer the goals closed off on its map),
-        `groundnav_stream_sessions`.
+        `groundnav_stream_sessions` (open), `groundnav_stream_sessions_refused_total`,
+        `groundnav_stream_sessions_idle_closed_total`, `groundnav_pool_queue_depth`,
+        `groundnav_pool_running`, `groundnav_build_info{version}`,
+        `groundnav_models_info{version}`, and on Linux `process_resident_memory_bytes`,
+        `process_cpu_seconds_total`, `process_open_fds`. The request latency histogram has
+        `route` and `status` labels.
       security: [{}]
       responses:
+        "405": {$ref: "#/components/responses/MethodNotAllowed"}
         "200":
           description: The metrics.
           content:
@@ -68,6 +83,7 @@ paths:
     get:
       summary: Version and load.
       responses:
+        "405": {$ref: "#/components/responses/MethodNotAllowed"}
         "200":
           description: Server status.
           content:
@@ -85,6 +101,7 @@ paths:
     get:
       summary: The segmentation models in service.
       responses:
+        "405": {$ref: "#/components/responses/MethodNotAllowed"}
         "200":
           description: Model facts.
           content:
@@ -103,6 +120,7 @@ paths:
         token; without one the route answers 403 (use SIGHUP instead). A broken file is a 422
         and the old models stay in service.
       responses:
+        "405": {$ref: "#/components/responses/MethodNotAllowed"}
         "200":
           description: Reloaded.
           content:
@@ -133,6 +151,7 @@ paths:
           image/png: {schema: {type: string, format: binary}}
           application/octet-stream: {schema: {type: string, format: binary}}
       responses:
+        "405": {$ref: "#/components/responses/MethodNotAllowed"}
         "200":
           description: |
             JSON by default; with `Accept: image/png` the mask itself (8-bit, 255 = floor,
@@ -178,6 +197,7 @@ paths:
                   format: binary
                   description: The first frame's floor mask (PNG, 255 = floor). Without it and with a mount the server segments frame0.
       responses:
+        "405": {$ref: "#/components/responses/MethodNotAllowed"}
         "200":
           description: "JSON by default; with `Accept: image/png` the 16-bit depth PNG (millimetres, 0 = invalid)."
           content:
@@ -205,6 +225,7 @@ paths:
           application/json:
             schema: {type: object}
       responses:
+        "405": {$ref: "#/components/responses/MethodNotAllowed"}
         "200":
           description: The plan, its controls, the simulated trajectory and the automaton.
           content:
@@ -235,24 +256,54 @@ paths:
           description: The car's id, for sticky routing at a load balancer.
           schema: {type: string}
       responses:
+        "405": {$ref: "#/components/responses/MethodNotAllowed"}
         "101":
           description: Switching to the WebSocket protocol.
         "400":
           description: Not a WebSocket upgrade request.
         "401": {$ref: "#/components/responses/Unauthorized"}
+        "503": {$ref: "#/components/responses/TooManySessions"}
 components:
   securitySchemes:
     bearer:
       type: http
       scheme: bearer
+  headers:
+    X-Request-Id:
+      description: The request's id (the client's `X-Request-Id` when given, else made by the server).
+      schema: {type: string}
   responses:
+    MethodNotAllowed:
+      description: The route does not take this method (`method_not_allowed`); `Allow` lists those it takes.
+      headers:
+        Allow:
+          schema: {type: string}
+        X-Request-Id: {$ref: "#/components/headers/X-Request-Id"}
+      content:
+        application/json:
+          schema: {$ref: "#/components/schemas/Error"}
+    TooManySessions:
+      description: |
+        `too_many_sessions`: the server has `--max-sessions` stream sessions open; answered
+        before the upgrade. Retry after `Retry-After` seconds.
+      headers:
+        Retry-After:
+          schema: {type: integer}
+        X-Request-Id: {$ref: "#/components/headers/X-Request-Id"}
+      content:
+        application/json:
+          schema: {$ref: "#/components/schemas/Error"}
     Error:
       description: An error.
+      headers:
+        X-Request-Id: {$ref: "#/components/headers/X-Request-Id"}
       content:
         application/json:
           schema: {$ref: "#/components/schemas/Error"}
     Unauthorized:
-      description: The bearer token is missing or wrong.
+      description: The bearer token is missing or wrong (on the reload route, the admin token when one is set).
+      headers:
+        X-Request-Id: {$ref: "#/components/headers/X-Request-Id"}
       content:
         application/json:
           schema: {$ref: "#/components/schemas/Error"}
@@ -261,6 +312,7 @@ components:
       headers:
         Retry-After:
           schema: {type: integer}
+        X-Request-Id: {$ref: "#/components/headers/X-Request-Id"}
       content:
         application/json:
           schema: {$ref: "#/components/schemas/Error"}
