@@ -38,6 +38,20 @@ pub struct ServeArgs {
     /// Bearer token required on every /v1 route (unset: no token). Never logged.
     #[arg(long, env = "GROUNDNAV_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
+    /// Bearer token required by POST /v1/models/reload instead of --token (which is then not
+    /// enough there); unset: reload takes the ordinary token. Never logged.
+    #[arg(long, env = "GROUNDNAV_ADMIN_TOKEN", hide_env_values = true)]
+    pub admin_token: Option<String>,
+    /// Stream sessions open at once; one more upgrade is answered 503 too_many_sessions.
+    #[arg(long, env = "GROUNDNAV_MAX_SESSIONS", default_value_t = 16)]
+    pub max_sessions: usize,
+    /// A stream session that sends no frame for this long is closed, seconds.
+    #[arg(long, env = "GROUNDNAV_SESSION_IDLE_TIMEOUT_S", default_value_t = 30.0)]
+    pub session_idle_timeout_s: f64,
+    /// Log line format: text (for people) or json (one object per line, for collectors).
+    /// The level comes from RUST_LOG (default: info).
+    #[arg(long, env = "GROUNDNAV_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
+    pub log_format: LogFormat,
     /// Allowed CORS origin (repeatable; none: CORS off).
     #[arg(
         long = "cors-origin",
@@ -57,13 +71,37 @@ pub struct ServeArgs {
     pub session: SessionArgs,
 }
 
+/// How `serve` writes its log lines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogFormat {
+    /// Plain text, one line per event (colours only on a terminal).
+    Text,
+    /// One JSON object per line, with the spans' fields (request_id, car_id).
+    Json,
+}
+
+/// The log filter: `RUST_LOG` when set and valid, else `info`.
+fn log_filter() -> tracing_subscriber::EnvFilter {
+    tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"))
+}
+
 /// Runs the server until Ctrl-C or SIGTERM, then drains.
 pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
-    // Colour codes only on a terminal: a container's or a service manager's log stays plain.
-    let _ = tracing_subscriber::fmt()
+    let builder = tracing_subscriber::fmt()
         .with_target(false)
-        .with_ansi(std::io::stdout().is_terminal())
-        .try_init();
+        .with_env_filter(log_filter());
+    let _ = match args.log_format {
+        // Colour codes only on a terminal: a container's or a service manager's log stays plain.
+        LogFormat::Text => builder
+            .with_ansi(std::io::stdout().is_terminal())
+            .try_init(),
+        LogFormat::Json => builder
+            .json()
+            .with_current_span(true)
+            .with_span_list(false)
+            .try_init(),
+    };
     let models = args.models.clone();
     anyhow::ensure!(
         (16..=16384).contains(&args.max_image_side),
@@ -79,6 +117,8 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
         },
         max_body_bytes: args.max_body_bytes,
         token: args.token.filter(|t| !t.is_empty()),
+        admin_token: args.admin_token.filter(|t| !t.is_empty()),
+        max_sessions: args.max_sessions,
         cors_origins: args.cors_origins,
         decode_limits: groundnav_core::image_io::DecodeLimits {
             max_width: args.max_image_side,
@@ -96,6 +136,14 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
         "--timeout-s must be a positive number of seconds"
     );
     config.request_timeout = Duration::from_secs_f64(args.timeout_s);
+    anyhow::ensure!(args.max_sessions >= 1, "--max-sessions must be at least 1");
+    anyhow::ensure!(
+        args.session_idle_timeout_s > 0.0
+            && args.session_idle_timeout_s.is_finite()
+            && args.session_idle_timeout_s <= 86_400.0,
+        "--session-idle-timeout-s must be a positive number of seconds (at most 86400)"
+    );
+    config.session_idle_timeout = Duration::from_secs_f64(args.session_idle_timeout_s);
     config.session = args.session.config()?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -112,6 +160,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
             queue = config.queue,
             lone_jobs = ?config.lone_jobs,
             token = config.token.is_some(),
+            admin_token = config.admin_token.is_some(),
+            max_sessions = config.max_sessions,
+            session_idle_timeout_s = config.session_idle_timeout.as_secs_f64(),
             "groundnav serving"
         );
         println!("groundnav listening on http://{local}");
