@@ -648,3 +648,62 @@ fn to_command(
     }
     serde_json::from_value(v)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metrics::Metrics;
+
+    /// Eight threads taking and giving back slots 20 000 times each against a limit of 1: the
+    /// count never passes 1, every slot comes back, and the gauge follows the count. (A
+    /// check-then-increment admission let two in on one run of three when tried.)
+    #[test]
+    fn slots_never_admit_more_than_max_under_contention() {
+        let slots = Arc::new(SessionSlots::new(1));
+        let metrics = Arc::new(Metrics::default());
+        let peak = Arc::new(AtomicUsize::new(0));
+        let admitted = Arc::new(AtomicUsize::new(0));
+        let threads: Vec<_> = (0..8)
+            .map(|_| {
+                let (slots, metrics, peak, admitted) = (
+                    slots.clone(),
+                    metrics.clone(),
+                    peak.clone(),
+                    admitted.clone(),
+                );
+                std::thread::spawn(move || {
+                    for _ in 0..20_000 {
+                        if let Some(guard) = slots.try_open(metrics.clone()) {
+                            admitted.fetch_add(1, Ordering::Relaxed);
+                            peak.fetch_max(slots.open(), Ordering::Relaxed);
+                            std::hint::spin_loop();
+                            peak.fetch_max(slots.open(), Ordering::Relaxed);
+                            drop(guard);
+                        }
+                    }
+                })
+            })
+            .collect();
+        for t in threads {
+            t.join().unwrap();
+        }
+        assert_eq!(peak.load(Ordering::Relaxed), 1);
+        assert!(admitted.load(Ordering::Relaxed) > 0);
+        assert_eq!(slots.open(), 0);
+        assert_eq!(metrics.sessions(), 0);
+    }
+
+    #[test]
+    fn a_full_set_of_slots_refuses_until_one_is_given_back() {
+        let slots = Arc::new(SessionSlots::new(2));
+        let metrics = Arc::new(Metrics::default());
+        let a = slots.try_open(metrics.clone()).expect("first");
+        let _b = slots.try_open(metrics.clone()).expect("second");
+        assert!(slots.try_open(metrics.clone()).is_none());
+        assert_eq!((slots.open(), metrics.sessions()), (2, 2));
+        drop(a);
+        assert_eq!((slots.open(), metrics.sessions()), (1, 1));
+        assert!(slots.try_open(metrics.clone()).is_some());
+        assert!(Arc::new(SessionSlots::new(0)).try_open(metrics).is_none());
+    }
+}
