@@ -268,7 +268,10 @@ paths:
         "101":
           description: Switching to the WebSocket protocol.
         "400":
-          description: Not a WebSocket upgrade request.
+          description: Not a WebSocket upgrade request (code `not_a_websocket_upgrade`; 426 when the Upgrade header names another protocol).
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Error"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "503": {$ref: "#/components/responses/TooManySessions"}
 components:

@@ -46,6 +46,7 @@ pub mod slot;
 use crate::AppState;
 use crate::error::ApiError;
 use axum::extract::State;
+use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
@@ -151,7 +152,25 @@ impl Drop for SessionGuard {
 
 /// `GET /v1/stream`: upgrades to a WebSocket session, or answers 503 `too_many_sessions`
 /// with `Retry-After` (before any upgrade) when `max_sessions` are open.
-pub async fn handler(State(state): State<AppState>, ws: WebSocketUpgrade) -> Response {
+pub async fn handler(
+    State(state): State<AppState>,
+    ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
+) -> Response {
+    // A request that is not a WebSocket upgrade gets the JSON error, as every other error.
+    let ws = match ws {
+        Ok(ws) => ws,
+        Err(rejection) => {
+            return ApiError::new(
+                rejection.status(),
+                "not_a_websocket_upgrade",
+                format!(
+                    "GET /v1/stream takes a WebSocket upgrade: {}",
+                    rejection.body_text()
+                ),
+            )
+            .into_response();
+        }
+    };
     let Some(guard) = state.sessions.try_open(state.metrics.clone()) else {
         state.metrics.count_session_refused();
         tracing::info!(
