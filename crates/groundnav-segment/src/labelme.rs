@@ -172,42 +172,28 @@ pub fn floor_mask(shapes: &[Shape], width: u32, height: u32) -> Result<GrayImage
     }))
 }
 
-/// Decodes standard base64 (RFC 4648 alphabet `+/`, also the URL-safe `-_`), ignoring ASCII
-/// whitespace; padding `=` is optional.
+/// Decodes standard base64 (RFC 4648 alphabet `+/`, or the URL-safe `-_`), ignoring ASCII
+/// whitespace; padding `=` is optional. The decoding is the `base64` crate's.
 pub fn decode_base64(text: &str) -> Result<Vec<u8>, String> {
-    let mut out = Vec::with_capacity(text.len() / 4 * 3);
-    let mut acc = 0u32;
-    let mut bits = 0u32;
-    let mut padding = false;
-    for (i, c) in text.bytes().enumerate() {
-        let v = match c {
-            b'A'..=b'Z' => c - b'A',
-            b'a'..=b'z' => c - b'a' + 26,
-            b'0'..=b'9' => c - b'0' + 52,
-            b'+' | b'-' => 62,
-            b'/' | b'_' => 63,
-            b'=' => {
-                padding = true;
-                continue;
-            }
-            b' ' | b'\t' | b'\r' | b'\n' => continue,
-            _ => return Err(format!("character {i} is not base64")),
-        };
-        if padding {
-            return Err(format!("data after padding at character {i}"));
-        }
-        acc = (acc << 6) | u32::from(v);
-        bits += 6;
-        if bits >= 8 {
-            bits -= 8;
-            out.push((acc >> bits) as u8);
-            acc &= (1 << bits) - 1;
-        }
-    }
-    if bits >= 6 {
-        return Err("truncated base64 (a single trailing character)".into());
-    }
-    Ok(out)
+    use base64::Engine;
+    use base64::alphabet;
+    use base64::engine::{DecodePaddingMode, GeneralPurpose, GeneralPurposeConfig};
+    let compact: String = text
+        .chars()
+        .filter(|c| !matches!(c, ' ' | '\t' | '\r' | '\n'))
+        .collect();
+    let config =
+        GeneralPurposeConfig::new().with_decode_padding_mode(DecodePaddingMode::Indifferent);
+    let url_safe = compact.contains(['-', '_']);
+    let engine = GeneralPurpose::new(
+        if url_safe {
+            &alphabet::URL_SAFE
+        } else {
+            &alphabet::STANDARD
+        },
+        config,
+    );
+    engine.decode(compact).map_err(|e| e.to_string())
 }
 
 /// One annotated image: the frame and its floor mask (255 = floor), same size.
@@ -409,6 +395,8 @@ mod tests {
         assert!(decode_base64("TQ=a").is_err());
         assert!(decode_base64("T").is_err());
         assert!(decode_base64("T*Q=").is_err());
+        assert_eq!(decode_base64("-_-_").unwrap(), vec![0xfb, 0xff, 0xbf]);
+        assert_eq!(decode_base64("TW\r\nFu").unwrap(), b"Man");
     }
 
     #[test]
