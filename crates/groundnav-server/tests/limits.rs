@@ -6,12 +6,8 @@
 mod support;
 
 use futures_util::{SinkExt, StreamExt};
-use groundnav_protocol::{
-    CameraSpec, ClientMessage, FrameHeader, Hello, MissionSpec, PROTOCOL_VERSION, Pose, Rect,
-    ServerMessage, encode_frame,
-};
+use groundnav_protocol::{ClientMessage, FrameHeader, Pose, ServerMessage, encode_frame};
 use groundnav_server::ServerConfig;
-use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::time::Duration;
 use support::{request, start};
@@ -21,44 +17,6 @@ use tokio_tungstenite::tungstenite::{Error as WsError, Message};
 use tokio_tungstenite::{MaybeTlsStream, WebSocketStream, connect_async};
 
 type Ws = WebSocketStream<MaybeTlsStream<TcpStream>>;
-
-fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Rect {
-    Rect {
-        min_x_m: x0,
-        min_y_m: y0,
-        max_x_m: x1,
-        max_y_m: y1,
-    }
-}
-
-/// A valid hello: a 64x48 camera looking down at the floor, start and goal in a 3 m room.
-fn hello() -> Hello {
-    let mut regions = BTreeMap::new();
-    regions.insert("s".to_string(), rect(0.2, 0.2, 0.6, 0.6));
-    regions.insert("g1".to_string(), rect(2.2, 2.2, 2.7, 2.7));
-    Hello {
-        protocol: PROTOCOL_VERSION,
-        car_id: "limits-car".into(),
-        camera: CameraSpec {
-            width: 64,
-            height: 48,
-            fx: 60.0,
-            fy: 60.0,
-            cx: 32.0,
-            cy: 24.0,
-            height_m: 0.12,
-            pitch_rad: 0.2,
-            max_pan_rad: None,
-        },
-        mission: MissionSpec {
-            formula: "<> g1 && [] !obs".into(),
-            regions,
-            area: rect(0.0, 0.0, 3.0, 3.0),
-            cell_m: None,
-        },
-        vehicle: None,
-    }
-}
 
 /// A frame: a flat grey 64x48 PNG at the start, tagged `seq`.
 fn frame(seq: u64) -> Vec<u8> {
@@ -107,7 +65,10 @@ async fn next(ws: &mut Ws) -> Result<ServerMessage, Option<(CloseCode, String)>>
 /// An upgraded session that sent its hello and got `ready`.
 async fn open(addr: SocketAddr) -> Ws {
     let mut ws = connect(addr).await.expect("the upgrade is admitted");
-    let hello = serde_json::to_string(&ClientMessage::Hello(Box::new(hello()))).unwrap();
+    let hello = serde_json::to_string(&ClientMessage::Hello(Box::new(support::small_hello(
+        "limits-car",
+    ))))
+    .unwrap();
     ws.send(Message::text(hello)).await.unwrap();
     match next(&mut ws).await {
         Ok(ServerMessage::Ready { .. }) => ws,

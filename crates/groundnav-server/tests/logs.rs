@@ -4,11 +4,8 @@
 mod support;
 
 use futures_util::{SinkExt, StreamExt};
-use groundnav_protocol::{
-    CameraSpec, ClientMessage, Hello, MissionSpec, PROTOCOL_VERSION, Rect, ServerMessage,
-};
+use groundnav_protocol::{ClientMessage, ServerMessage};
 use groundnav_server::ServerConfig;
-use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio_tungstenite::connect_async;
@@ -45,43 +42,6 @@ impl Captured {
             tokio::time::sleep(Duration::from_millis(10)).await;
         }
         panic!("no line with {parts:?} in\n{}", self.text());
-    }
-}
-
-fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Rect {
-    Rect {
-        min_x_m: x0,
-        min_y_m: y0,
-        max_x_m: x1,
-        max_y_m: y1,
-    }
-}
-
-fn hello(car_id: &str) -> Hello {
-    let mut regions = BTreeMap::new();
-    regions.insert("s".to_string(), rect(0.2, 0.2, 0.6, 0.6));
-    regions.insert("g1".to_string(), rect(2.2, 2.2, 2.7, 2.7));
-    Hello {
-        protocol: PROTOCOL_VERSION,
-        car_id: car_id.into(),
-        camera: CameraSpec {
-            width: 64,
-            height: 48,
-            fx: 60.0,
-            fy: 60.0,
-            cx: 32.0,
-            cy: 24.0,
-            height_m: 0.12,
-            pitch_rad: 0.2,
-            max_pan_rad: None,
-        },
-        mission: MissionSpec {
-            formula: "<> g1 && [] !obs".into(),
-            regions,
-            area: rect(0.0, 0.0, 3.0, 3.0),
-            cell_m: None,
-        },
-        vehicle: None,
     }
 }
 
@@ -126,7 +86,10 @@ async fn request_lines_carry_the_request_id_and_session_lines_the_car_id() {
     let (mut ws, _) = connect_async(format!("ws://{}/v1/stream", server.addr))
         .await
         .unwrap();
-    let hello = serde_json::to_string(&ClientMessage::Hello(Box::new(hello("car-log-7")))).unwrap();
+    let hello = serde_json::to_string(&ClientMessage::Hello(Box::new(support::small_hello(
+        "car-log-7",
+    ))))
+    .unwrap();
     ws.send(Message::text(hello)).await.unwrap();
     let ready = tokio::time::timeout(Duration::from_secs(20), ws.next())
         .await

@@ -204,3 +204,41 @@ pub fn held_out_scene(index: u64) -> std::path::PathBuf {
 /// The seed scenario of the report's planning map (the planner's own test data).
 #[allow(dead_code)]
 pub const SEED_SCENARIO: &str = include_str!("../../../groundnav-plan/tests/data/seed-map.json");
+
+/// A valid hello from car `car_id`: a 64x48 camera looking down at the floor, start `s` and
+/// goal `g1` in a 3 m room, the mission `<> g1 && [] !obs`.
+#[allow(dead_code)]
+pub fn small_hello(car_id: &str) -> groundnav_protocol::Hello {
+    use groundnav_protocol::{CameraSpec, Hello, MissionSpec, PROTOCOL_VERSION, Rect};
+    let rect = |x0, y0, x1, y1| Rect {
+        min_x_m: x0,
+        min_y_m: y0,
+        max_x_m: x1,
+        max_y_m: y1,
+    };
+    let mut regions = std::collections::BTreeMap::new();
+    regions.insert("s".to_string(), rect(0.2, 0.2, 0.6, 0.6));
+    regions.insert("g1".to_string(), rect(2.2, 2.2, 2.7, 2.7));
+    Hello {
+        protocol: PROTOCOL_VERSION,
+        car_id: car_id.into(),
+        camera: CameraSpec {
+            width: 64,
+            height: 48,
+            fx: 60.0,
+            fy: 60.0,
+            cx: 32.0,
+            cy: 24.0,
+            height_m: 0.12,
+            pitch_rad: 0.2,
+            max_pan_rad: None,
+        },
+        mission: MissionSpec {
+            formula: "<> g1 && [] !obs".into(),
+            regions,
+            area: rect(0.0, 0.0, 3.0, 3.0),
+            cell_m: None,
+        },
+        vehicle: None,
+    }
+}
