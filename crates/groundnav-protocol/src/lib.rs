@@ -251,8 +251,10 @@ pub struct Command {
     pub camera_pan_rad: Option<f64>,
     /// The session's map as the server has fused it so far (added for `groundnav sim drive`,
     /// which compares it with the simulator's true map). Optional and additive: a server
-    /// attaches it to every stop command and to one command in every [`MAP_SNAPSHOT_EVERY`]
-    /// frames; clients that do not need it ignore it.
+    /// attaches it to the first command, then only when the map changed since the last one it
+    /// sent: at most one command in [`MAP_SNAPSHOT_EVERY`] while the car drives, and at most
+    /// one in 3 while it stops; a client keeps the last map it got. Clients that do not need
+    /// it ignore it.
     ///
     /// Note to the `/v1/stream` handler: build it with [`MapSnapshot`]'s fields equal to
     /// `groundnav_core::grid::OccupancyGrid::to_json` (same names, same row order).

@@ -439,3 +439,49 @@ async fn the_token_is_required_on_the_upgrade() {
         "closed by the draining server"
     );
 }
+
+/// A car that keeps sending the same view: the first command carries the session's map, of
+/// the hello's area; later maps come only when the map changed (each differs from the one
+/// before it) and never closer than 3 answered frames apart.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_map_rides_on_the_first_command_then_only_when_it_changed() {
+    scene();
+    let server = support::start(ServerConfig::default()).await;
+    let mut ws = open(server.addr).await;
+    let mut maps = Vec::new();
+    for seq in 1..=24u64 {
+        ws.send(Message::binary(frame(seq, 0))).await.unwrap();
+        let c = command(&mut ws).await;
+        assert_eq!(c.seq, seq);
+        if let Some(m) = c.map {
+            maps.push((seq, m));
+        }
+    }
+    let (first, map) = &maps[0];
+    assert_eq!(*first, 1, "the first command carries the map");
+    let [w, d] = scene().extent;
+    let cell = map.resolution_m;
+    assert_eq!(map.rows.len(), map.height);
+    assert!(map.rows.iter().all(|r| r.chars().count() == map.width));
+    assert!(
+        (map.width as f64 * cell - w).abs() <= cell + 1e-9,
+        "{} cells",
+        map.width
+    );
+    assert!(
+        (map.height as f64 * cell - d).abs() <= cell + 1e-9,
+        "{} cells",
+        map.height
+    );
+    assert!(
+        map.rows.iter().any(|r| r.contains('.')),
+        "the first frame saw floor"
+    );
+    for pair in maps.windows(2) {
+        let ((a, ma), (b, mb)) = (&pair[0], &pair[1]);
+        assert!(b - a >= 3, "maps at {a} and {b}");
+        assert_ne!(ma, mb, "the map at {b} is the one sent at {a}");
+    }
+    assert!(maps.len() <= 24 / 3, "{} maps", maps.len());
+    server.stop().await;
+}

@@ -46,8 +46,9 @@ pub fn bytes(body: Body) -> Result<axum::body::Bytes, ApiError> {
     Ok(bytes)
 }
 
-/// Reads the body as JSON after checking its media type and size.
-pub fn json_body(headers: &HeaderMap, body: Body) -> Result<Value, ApiError> {
+/// The body's bytes after checking that its media type is JSON and its size; parse them with
+/// [`parse_json`] (inside a pool job: the parse is proportional to the body).
+pub fn json_bytes(headers: &HeaderMap, body: Body) -> Result<axum::body::Bytes, ApiError> {
     let ctype = content_type(headers);
     if ctype != "application/json" {
         return Err(ApiError::unsupported_media_type(format!(
@@ -55,8 +56,12 @@ pub fn json_body(headers: &HeaderMap, body: Body) -> Result<Value, ApiError> {
             if ctype.is_empty() { "nothing" } else { &ctype }
         )));
     }
-    let bytes = bytes(body)?;
-    serde_json::from_slice(&bytes).map_err(|e| {
+    bytes(body)
+}
+
+/// Parses a JSON body: 400 `malformed_json` when it is not JSON.
+pub fn parse_json(bytes: &[u8]) -> Result<Value, ApiError> {
+    serde_json::from_slice(bytes).map_err(|e| {
         ApiError::bad_request("malformed_json", format!("the body is not valid JSON: {e}"))
     })
 }

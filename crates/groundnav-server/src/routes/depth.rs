@@ -24,8 +24,7 @@
 use crate::AppState;
 use crate::error::ApiError;
 use crate::routes::body::decode_image;
-use crate::routes::encode::png;
-use axum::Json;
+use crate::routes::encode::{bytes_response, json_response, png};
 use axum::extract::multipart::MultipartRejection;
 use axum::extract::{Multipart, State};
 use axum::http::{HeaderMap, StatusCode, header};
@@ -36,7 +35,7 @@ use groundnav_core::camera::{CameraMount, Intrinsics};
 use groundnav_core::dataset::SceneMeta;
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_depth::motion::CameraMotion;
-use groundnav_depth::pair::{PairInput, PairParams, PriorCheck, depth_from_pair};
+use groundnav_depth::pair::{PairInput, PairParams, PairResult, PriorCheck, depth_from_pair};
 use serde::Deserialize;
 use serde_json::json;
 use std::time::Instant;
@@ -355,39 +354,45 @@ async fn depth_inner(
             let pair = depth_from_pair(&input, &params)
                 .map_err(|e| ApiError::unprocessable("depth_failed", e.to_string()))?;
             let depth_ms = t.elapsed().as_secs_f64() * 1e3;
-            Ok((
-                pair,
-                decode_ms,
-                segment_ms,
-                depth_ms,
-                models.info().version.clone(),
-            ))
+            // The answer is encoded here, in the pool, like the work that made it.
+            let resp = answer(&pair, want_png, [decode_ms, segment_ms, depth_ms], &models)?;
+            Ok((resp, decode_ms, segment_ms, depth_ms))
         })
         .await??;
-    let (pair, decode_ms, segment_ms, depth_ms, version) = result;
+    let (resp, decode_ms, segment_ms, depth_ms) = result;
     metrics.record_stage("decode", decode_ms / 1e3);
     metrics.record_stage("depth_floor_mask", segment_ms / 1e3);
     metrics.record_stage("depth_flow", depth_ms / 1e3);
+    Ok(resp)
+}
+
+/// The encoded answer: the depth PNG alone (`want_png`) or the JSON with both images in
+/// base64; `ms` is the decode, floor-mask and depth time.
+fn answer(
+    pair: &PairResult,
+    want_png: bool,
+    ms: [f64; 3],
+    models: &crate::models::LoadedModels,
+) -> Result<Response, ApiError> {
     let depth_png = png(&pair.depth.to_millimetres())?;
     if want_png {
-        return Ok(([(header::CONTENT_TYPE, "image/png")], depth_png).into_response());
+        return Ok(bytes_response("image/png", depth_png));
     }
     let d = &pair.depth;
     let confidence = image::GrayImage::from_fn(d.width() as u32, d.height() as u32, |x, y| {
         image::Luma([(d.confidence(x as usize, y as usize).clamp(0.0, 1.0) * 255.0).round() as u8])
     });
     let b64 = |bytes: Vec<u8>| base64::engine::general_purpose::STANDARD.encode(bytes);
-    Ok(Json(json!({
+    json_response(&json!({
         "width": d.width(),
         "height": d.height(),
         "valid_fraction": d.valid_fraction(),
         "depth_png_base64": b64(depth_png),
         "confidence_png_base64": b64(png(&confidence)?),
         "columns": pair.columns,
-        "timings_ms": {"decode": decode_ms, "floor_mask": segment_ms, "depth": depth_ms},
-        "model_version": version,
+        "timings_ms": {"decode": ms[0], "floor_mask": ms[1], "depth": ms[2]},
+        "model_version": models.info().version,
     }))
-    .into_response())
 }
 
 #[cfg(test)]

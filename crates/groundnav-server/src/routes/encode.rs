@@ -1,6 +1,8 @@
-//! Encoding response images.
+//! Encoding answers: response images and JSON bodies, done inside the CPU pool's jobs.
 
 use crate::error::ApiError;
+use axum::http::header;
+use axum::response::{IntoResponse, Response};
 use image::codecs::jpeg::JpegEncoder;
 use image::codecs::png::PngEncoder;
 use image::{
@@ -39,4 +41,17 @@ pub fn jpeg(img: &RgbImage, quality: u8) -> Result<Vec<u8>, ApiError> {
         )
         .map_err(|e| ApiError::internal(format!("encoding a JPEG: {e}")))?;
     Ok(out)
+}
+
+/// A JSON answer serialised to its bytes: called inside CPU pool jobs, so that large answers
+/// (base64 images, trajectories) are not serialised on the async runtime.
+pub fn json_response(value: &serde_json::Value) -> Result<Response, ApiError> {
+    let bytes = serde_json::to_vec(value)
+        .map_err(|e| ApiError::internal(format!("encoding the answer as JSON: {e}")))?;
+    Ok(([(header::CONTENT_TYPE, "application/json")], bytes).into_response())
+}
+
+/// An image answer of the given media type.
+pub fn bytes_response(content_type: &'static str, bytes: Vec<u8>) -> Response {
+    ([(header::CONTENT_TYPE, content_type)], bytes).into_response()
 }

@@ -12,20 +12,20 @@
 //! before the grid is built; then, on the CPU pool, the formula is translated and the product
 //! of the automaton's states and the grid's cells may be at most [`MAX_PLAN_PRODUCT_NODES`].
 //! Either limit answers 422 `too_large`, naming the limit and the value. Everything
-//! proportional to the request (the map, the world, the translation, the search) runs on the
-//! CPU pool, under the request's deadline.
+//! proportional to the request runs on the CPU pool, under the request's deadline: the JSON
+//! parse of the body, the map, the world, the translation, the search and the answer's JSON.
 
 use crate::AppState;
 use crate::error::ApiError;
-use crate::routes::body::{Body, json_body};
-use axum::Json;
+use crate::routes::body::{Body, json_bytes, parse_json};
+use crate::routes::encode::json_response;
 use axum::extract::State;
 use axum::http::HeaderMap;
 use axum::response::{IntoResponse, Response};
 use groundnav_core::grid::OccupancyGrid;
 use groundnav_plan::control::Vehicle;
 use groundnav_plan::mission::{Mission, MissionError};
-use groundnav_plan::report::{RunError, RunParams, run_scenario};
+use groundnav_plan::report::{RunError, RunParams, StageTimings, run_scenario};
 use groundnav_plan::search::Planner;
 use groundnav_plan::world::{Scenario, ScenarioSpec};
 use serde::Deserialize;
@@ -165,41 +165,50 @@ fn run_request(
 /// `POST /v1/plan`.
 pub async fn plan(State(state): State<AppState>, headers: HeaderMap, body: Body) -> Response {
     let result = async {
-        let request = parse_request(json_body(&headers, body)?)?;
-        check_cells(&request)?;
-        let vehicle = match request.vehicle.as_deref() {
-            None => None,
-            Some("turn") => Some(Vehicle::report_turn_model()),
-            Some("bicycle") => Some(Vehicle::real_car()),
-            Some(other) => {
-                return Err(ApiError::unprocessable(
-                    "invalid_scenario",
-                    format!("vehicle: {other:?} is not \"turn\" or \"bicycle\""),
-                ));
-            }
-        };
+        let bytes = json_bytes(&headers, body)?;
         let metrics = state.metrics.clone();
-        let run = state
+        let (resp, timings) = state
             .pool
-            .run(&state.metrics, move || run_request(request, vehicle))
+            .run(&state.metrics, move || plan_job(&bytes))
             .await??;
-        metrics.record_stage("plan_translate", run.report.timings.translate_ms / 1e3);
-        metrics.record_stage("plan_search", run.report.timings.search_ms / 1e3);
-        metrics.record_stage("plan_track", run.report.timings.track_ms / 1e3);
-        let cells = |steps: &[groundnav_plan::search::PlanStep]| {
-            steps.iter().map(|s| [s.col, s.row]).collect::<Vec<_>>()
-        };
-        Ok(Json(json!({
-            "report": run.report,
-            "path": {"prefix": cells(&run.plan.prefix), "cycle": cells(&run.plan.cycle)},
-            "controls": run.trajectory.controls,
-            "trajectory": run.trajectory.samples,
-            "automaton": run.mission.automaton.to_json_value(),
-        })))
+        metrics.record_stage("plan_translate", timings.translate_ms / 1e3);
+        metrics.record_stage("plan_search", timings.search_ms / 1e3);
+        metrics.record_stage("plan_track", timings.track_ms / 1e3);
+        Ok::<_, ApiError>(resp)
     }
     .await;
     match result {
-        Ok(json) => json.into_response(),
+        Ok(resp) => resp,
         Err(e) => e.into_response(),
     }
+}
+
+/// The whole of a plan request on the pool: the parse, the cost admission, the plan and the
+/// answer's JSON.
+fn plan_job(bytes: &[u8]) -> Result<(Response, StageTimings), ApiError> {
+    let request = parse_request(parse_json(bytes)?)?;
+    check_cells(&request)?;
+    let vehicle = match request.vehicle.as_deref() {
+        None => None,
+        Some("turn") => Some(Vehicle::report_turn_model()),
+        Some("bicycle") => Some(Vehicle::real_car()),
+        Some(other) => {
+            return Err(ApiError::unprocessable(
+                "invalid_scenario",
+                format!("vehicle: {other:?} is not \"turn\" or \"bicycle\""),
+            ));
+        }
+    };
+    let run = run_request(request, vehicle)?;
+    let cells = |steps: &[groundnav_plan::search::PlanStep]| {
+        steps.iter().map(|s| [s.col, s.row]).collect::<Vec<_>>()
+    };
+    let resp = json_response(&json!({
+        "report": run.report,
+        "path": {"prefix": cells(&run.plan.prefix), "cycle": cells(&run.plan.cycle)},
+        "controls": run.trajectory.controls,
+        "trajectory": run.trajectory.samples,
+        "automaton": run.mission.automaton.to_json_value(),
+    }))?;
+    Ok((resp, run.report.timings))
 }

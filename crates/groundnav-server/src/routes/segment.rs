@@ -8,13 +8,12 @@
 use crate::AppState;
 use crate::error::ApiError;
 use crate::routes::body::{Body, bytes, decode_image, require_image_type};
-use crate::routes::encode::{jpeg, png};
-use axum::Json;
+use crate::routes::encode::{bytes_response, jpeg, json_response, png};
 use axum::extract::{Query, State};
 use axum::http::{HeaderMap, HeaderValue, header};
 use axum::response::{IntoResponse, Response};
 use base64::Engine;
-use groundnav_segment::{StageTimings, tint_mask};
+use groundnav_segment::{Segmentation, StageTimings, tint_mask};
 use image::GrayImage;
 use serde_json::json;
 use std::collections::HashMap;
@@ -96,68 +95,67 @@ async fn segment_inner(
     let bytes = bytes(body)?;
     let limits = state.config.decode_limits;
     let models = state.models.current();
-    let job_models = models.clone();
-    let (frame, seg, decode_ms) = state
+    let version = models.info().version.clone();
+    let job_version = version.clone();
+    // Decoding, segmentation and the answer's encoding (PNG, JPEG, base64, JSON) all run in
+    // the pool: nothing proportional to the image runs on the async runtime.
+    let (resp, timings, decode_ms) = state
         .pool
         .run(&state.metrics, move || -> Result<_, ApiError> {
             let t = std::time::Instant::now();
             let frame = decode_image("body", &bytes, &limits)?;
             let decode_ms = t.elapsed().as_secs_f64() * 1e3;
-            let seg = job_models
+            let seg = models
                 .with_segmenter(|s| s.segment(&frame))
                 .map_err(ApiError::internal)?
                 .map_err(|e| ApiError::unprocessable("segmentation_failed", e.to_string()))?;
-            Ok((frame, seg, decode_ms))
+            let resp = answer(output, frame, &seg, decode_ms, &job_version)?;
+            Ok((resp, seg.timings, decode_ms))
         })
         .await??;
-    record_stages(&state, &seg.timings, decode_ms);
-    let mask = GrayImage::from_fn(seg.width, seg.height, |x, y| {
-        image::Luma([if seg.mask[(y * seg.width + x) as usize] {
-            255
-        } else {
-            0
-        }])
-    });
-    let version = models.info().version.clone();
-    let with_version = |mut resp: Response| {
-        if let Ok(v) = HeaderValue::from_str(&version) {
-            resp.headers_mut().insert("x-model-version", v);
-        }
-        resp
-    };
-    match output {
-        Output::MaskPng => {
-            let png = png(&mask)?;
-            Ok(with_version(
-                ([(header::CONTENT_TYPE, "image/png")], png).into_response(),
-            ))
-        }
-        Output::OverlayJpeg => {
-            let mut picture = frame;
-            tint_mask(&mut picture, &seg.mask, [40, 220, 60], 0.45);
-            let jpg = jpeg(&picture, 85)?;
-            Ok(with_version(
-                ([(header::CONTENT_TYPE, "image/jpeg")], jpg).into_response(),
-            ))
-        }
-        Output::Json => {
-            let png = png(&mask)?;
-            Ok(with_version(
-                Json(json!({
-                    "width": seg.width,
-                    "height": seg.height,
-                    "ground_fraction": seg.ground_fraction,
-                    "free_space_rows": seg.free_space_rows,
-                    "mask_png_base64": base64::engine::general_purpose::STANDARD.encode(png),
-                    "working_size": seg.working_size,
-                    "timings_ms": {
-                        "decode": decode_ms,
-                        "stages": seg.timings,
-                    },
-                    "model_version": version,
-                }))
-                .into_response(),
-            ))
-        }
+    record_stages(&state, &timings, decode_ms);
+    let mut resp = resp;
+    if let Ok(v) = HeaderValue::from_str(&version) {
+        resp.headers_mut().insert("x-model-version", v);
     }
+    Ok(resp)
+}
+
+/// The encoded answer of one segmented frame, as `output` asks.
+fn answer(
+    output: Output,
+    mut frame: image::RgbImage,
+    seg: &Segmentation,
+    decode_ms: f64,
+    version: &str,
+) -> Result<Response, ApiError> {
+    let mask = || {
+        GrayImage::from_fn(seg.width, seg.height, |x, y| {
+            image::Luma([if seg.mask[(y * seg.width + x) as usize] {
+                255
+            } else {
+                0
+            }])
+        })
+    };
+    Ok(match output {
+        Output::MaskPng => bytes_response("image/png", png(&mask())?),
+        Output::OverlayJpeg => {
+            tint_mask(&mut frame, &seg.mask, [40, 220, 60], 0.45);
+            bytes_response("image/jpeg", jpeg(&frame, 85)?)
+        }
+        Output::Json => json_response(&json!({
+            "width": seg.width,
+            "height": seg.height,
+            "ground_fraction": seg.ground_fraction,
+            "free_space_rows": seg.free_space_rows,
+            "mask_png_base64": base64::engine::general_purpose::STANDARD.encode(png(&mask())?),
+            "working_size": seg.working_size,
+            "timings_ms": {
+                "decode": decode_ms,
+                "stages": seg.timings,
+            },
+            "model_version": version,
+        }))?,
+    })
 }

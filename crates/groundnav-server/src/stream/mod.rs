@@ -8,7 +8,9 @@
 //!    ([`groundnav_nav::validate_hello`]): protocol version (`unsupported_protocol`), the formula with the
 //!    codes of `/v1/plan` (`invalid_formula`, `unsatisfiable_mission`, `unknown_region`),
 //!    regions inside the area and holding at least one cell, a sane camera and vehicle, an area
-//!    of at most 250 000 cells (`bad_hello` for the rest; `hello_timeout` when none comes). A
+//!    of at most 250 000 cells (`bad_hello` for the rest; `hello_timeout` when none comes). The
+//!    parse, the check and the session's construction (the mission's translation, the map) run
+//!    on the CPU pool; a hello that finds the pool full is refused with `overloaded`. A
 //!    refused hello is answered with an `error` (no `seq`) and the connection is closed (1008).
 //!    A good one is answered with `ready {session, protocol, models_version}`.
 //! 3. Binary frames (`"GNF1"`, header length, JSON header `{seq, pose}`, JPEG or PNG) are read
@@ -24,7 +26,8 @@
 //! 5. A processing task takes the newest frame and runs the CPU work on the server's shared
 //!    bounded pool, like the HTTP routes: decode (the server's decode limits), segmentation
 //!    with the models in service at that moment, then the [`Session`] step (map, mission
-//!    run, replanning, control). The answer is a `command` tagged with the frame's `seq`; an
+//!    run, replanning, control), the map when it is due ([`map_schedule`]) and the command's
+//!    JSON. The answer is a `command` tagged with the frame's `seq`; an
 //!    image that does not decode is answered with `error bad_frame` with its `seq`. When the pool
 //!    sheds the job (full), the task retries every 20 ms for up to 100 ms, switching to a newer
 //!    frame if one arrives (the older is counted as dropped); if the pool is still full the
@@ -41,6 +44,8 @@
 //! What the session does with a frame and when it stops the car is documented in
 //! [`groundnav_nav`].
 
+mod hello;
+pub mod map_schedule;
 pub mod slot;
 
 use crate::AppState;
@@ -52,10 +57,12 @@ use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use groundnav_core::image_io::{DecodeLimits, decode};
 use groundnav_depth::floor_geometry::FloorMask;
-use groundnav_nav::{Answer, HelloError, HelloLimits, Session, Setup};
+use groundnav_nav::{Answer, HelloError, HelloLimits, Session};
 use groundnav_protocol::{
     ClientMessage, Command, FrameHeader, PROTOCOL_VERSION, Reason, ServerMessage, decode_frame,
 };
+use hello::{Opened, open_session, read_hello, refuse};
+use map_schedule::MapSchedule;
 use slot::FrameSlot;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -77,9 +84,6 @@ const LOG_EVERY: u64 = 50;
 /// How far a frame's `camera_pan_rad` may lie beyond the hello's range (rounding of a
 /// servo's reading), radians.
 const PAN_TOLERANCE_RAD: f64 = 1e-3;
-/// The fused map rides on the first answered frame, every stop, and every this many frames
-/// (the protocol's `MAP_SNAPSHOT_EVERY`).
-const MAP_EVERY: u64 = 10;
 
 /// A frame accepted by the reader.
 struct Incoming {
@@ -219,59 +223,33 @@ fn error(code: &str, message: impl Into<String>, seq: Option<u64>) -> ServerMess
     }
 }
 
-/// Reads and checks the hello; gives the checked setup and the hello's `car_id`.
-async fn read_hello(
-    state: &AppState,
-    socket: &mut WebSocket,
-) -> Result<(Setup, String), HelloError> {
-    let deadline = tokio::time::Instant::now() + HELLO_TIMEOUT;
-    loop {
-        let msg = match tokio::time::timeout_at(deadline, socket.recv()).await {
-            Err(_) => {
-                return Err(HelloError {
-                    code: "hello_timeout",
-                    message: format!("no hello within {} s", HELLO_TIMEOUT.as_secs()),
-                });
-            }
-            Ok(None) | Ok(Some(Err(_))) | Ok(Some(Ok(Message::Close(_)))) => {
-                return Err(HelloError::bad("the connection closed before the hello"));
-            }
-            Ok(Some(Ok(m))) => m,
-        };
-        match msg {
-            Message::Text(t) => {
-                return match serde_json::from_str::<ClientMessage>(t.as_str()) {
-                    Ok(ClientMessage::Hello(h)) => {
-                        let limits = HelloLimits {
-                            max_image_side: state
-                                .config
-                                .decode_limits
-                                .max_width
-                                .max(state.config.decode_limits.max_height),
-                            ..HelloLimits::default()
-                        };
-                        groundnav_nav::validate_hello(&h, &limits).map(|s| (s, h.car_id.clone()))
-                    }
-                    Ok(ClientMessage::Bye) => Err(HelloError::bad("bye before hello")),
-                    Err(e) => Err(HelloError::bad(format!(
-                        "the first message is not a hello: {e}"
-                    ))),
-                };
-            }
-            Message::Binary(_) => {
-                return Err(HelloError::bad(
-                    "the first message must be a text hello, not a frame",
-                ));
-            }
-            _ => {}
-        }
-    }
-}
-
 /// One connection, from the upgrade to the end of the session; `_slot` is its admission slot,
 /// given back when the session ends.
 async fn connection(state: AppState, mut socket: WebSocket, _slot: SessionGuard) {
-    let (setup, car_id) = match read_hello(&state, &mut socket).await {
+    let limits = HelloLimits {
+        max_image_side: state
+            .config
+            .decode_limits
+            .max_width
+            .max(state.config.decode_limits.max_height),
+        ..HelloLimits::default()
+    };
+    let config = state.config.session.clone();
+    let opened = match read_hello(&mut socket).await {
+        Ok(text) => match state
+            .pool
+            .run(&state.metrics, move || open_session(&text, &limits, config))
+            .await
+        {
+            Ok(opened) => opened,
+            Err(e) => Err(HelloError {
+                code: e.code,
+                message: e.message,
+            }),
+        },
+        Err(e) => Err(e),
+    };
+    let opened = match opened {
         Ok(s) => s,
         Err(e) => {
             tracing::info!(code = e.code, message = %e.message, "stream hello refused");
@@ -280,22 +258,18 @@ async fn connection(state: AppState, mut socket: WebSocket, _slot: SessionGuard)
         }
     };
     // Every line the session logs from here on names its car.
-    let span = tracing::info_span!("stream", car_id = %car_id);
-    session_loop(state, socket, setup).instrument(span).await;
+    let span = tracing::info_span!("stream", car_id = %opened.car_id);
+    session_loop(state, socket, opened).instrument(span).await;
 }
 
 /// A session after its hello: ready, frames in, commands out, until it ends.
-async fn session_loop(state: AppState, mut socket: WebSocket, setup: Setup) {
-    let formula = setup.mission.text.clone();
-    let config = state.config.session.clone();
-    let max_pan_rad = setup.max_pan_rad;
-    let session = match Session::new(setup, config) {
-        Ok(s) => s,
-        Err(e) => {
-            refuse(&mut socket, e).await;
-            return;
-        }
-    };
+async fn session_loop(state: AppState, mut socket: WebSocket, opened: Opened) {
+    let Opened {
+        session,
+        formula,
+        max_pan_rad,
+        ..
+    } = opened;
     let id = session_id();
     let models_version = state.models.current().info().version.clone();
     let ready = ServerMessage::Ready {
@@ -309,7 +283,7 @@ async fn session_loop(state: AppState, mut socket: WebSocket, setup: Setup) {
     tracing::info!(session = %id, mission = %formula, "stream session opened");
     let session = Arc::new(Mutex::new(session));
     let slot = Arc::new(FrameSlot::<Incoming>::new());
-    let (tx, mut rx) = mpsc::channel::<ServerMessage>(16);
+    let (tx, mut rx) = mpsc::channel::<Message>(16);
     let worker = tokio::spawn(
         process(
             state.clone(),
@@ -353,7 +327,7 @@ async fn session_loop(state: AppState, mut socket: WebSocket, setup: Setup) {
                 Some(Err(_)) => break "transport error",
             },
             out = rx.recv() => match out {
-                Some(m) => if socket.send(text(&m)).await.is_err() { break "send failed" },
+                Some(m) => if socket.send(m).await.is_err() { break "send failed" },
                 None => break "processing ended",
             },
             _ = &mut idle => {
@@ -377,16 +351,6 @@ async fn session_loop(state: AppState, mut socket: WebSocket, setup: Setup) {
     worker.abort();
     drop(tx);
     tracing::info!(session = %id, frames, dropped = slot.dropped(), end, "stream session closed");
-}
-
-async fn refuse(socket: &mut WebSocket, e: HelloError) {
-    let _ = socket.send(text(&error(e.code, e.message, None))).await;
-    let _ = socket
-        .send(Message::Close(Some(CloseFrame {
-            code: 1008,
-            reason: e.code.into(),
-        })))
-        .await;
 }
 
 /// Reads a binary frame message; puts an acceptable frame into the slot, or returns the error
@@ -456,17 +420,29 @@ struct FrameFailure {
     message: String,
 }
 
-/// The CPU work of one frame: decode, segment, session step.
+/// A frame answered by its pool job: the session's answer (for metrics and logs), the
+/// command sent (without its map) and the command's text, map included, ready to send.
+struct Processed {
+    answer: Answer,
+    times: FrameMs,
+    command: Command,
+    text: Message,
+}
+
+/// The CPU work of one frame: decode, segment, session step, the map when it is due
+/// ([`map_schedule`]), the command and its JSON.
 fn process_frame(
     session: &Mutex<Session>,
+    schedule: &Mutex<MapSchedule>,
     models: &crate::models::LoadedModels,
     limits: &DecodeLimits,
-    header: &FrameHeader,
-    image: &[u8],
-) -> Result<(Answer, FrameMs), FrameFailure> {
+    frame: &Incoming,
+    frames_dropped: u64,
+) -> Result<Processed, FrameFailure> {
+    let header = &frame.header;
     let mut times = FrameMs::default();
     let t = Instant::now();
-    let rgb = decode(image, limits)
+    let rgb = decode(&frame.image, limits)
         .map_err(|e| FrameFailure {
             code: "bad_frame",
             message: format!("image: {e}"),
@@ -487,10 +463,7 @@ fn process_frame(
     let (w, h) = (seg.width as usize, seg.height as usize);
     let mask = FloorMask::from_fn(w, h, |x, y| seg.mask[y * w + x]);
     times.segment = ms(t);
-    let mut session = match session.lock() {
-        Ok(g) => g,
-        Err(poisoned) => poisoned.into_inner(),
-    };
+    let mut session = lock(session);
     let declared = *session.camera();
     let camera = if (declared.width, declared.height) == (seg.width, seg.height) {
         declared
@@ -498,10 +471,41 @@ fn process_frame(
         declared.scaled_to(seg.width, seg.height)
     };
     let pan_rad = header.camera_pan_rad.unwrap_or(0.0);
-    Ok((
-        session.step_looking(&header.pose, pan_rad, &mask, &camera),
+    let answer = session.step_looking(&header.pose, pan_rad, &mask, &camera);
+    let map = {
+        let mut schedule = lock(schedule);
+        if schedule.frame(answer.stop) {
+            schedule.offer(&session.map_grid())
+        } else {
+            None
+        }
+    };
+    drop(session);
+    let internal = |e: serde_json::Error| FrameFailure {
+        code: "internal",
+        message: format!("command: {e}"),
+    };
+    let mut command = to_command(frame, &answer, frames_dropped).map_err(internal)?;
+    command.map = map;
+    let text = serde_json::to_string(&ServerMessage::Command(command.clone()))
+        .map_err(internal)?
+        .into();
+    command.map = None;
+    Ok(Processed {
+        answer,
         times,
-    ))
+        command,
+        text: Message::Text(text),
+    })
+}
+
+/// The value behind a mutex, also when a job panicked while holding it (the session's state
+/// stays usable: each step starts from what the last one left).
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    match m.lock() {
+        Ok(g) => g,
+        Err(poisoned) => poisoned.into_inner(),
+    }
 }
 
 fn ms(t: Instant) -> f64 {
@@ -514,17 +518,21 @@ async fn process(
     id: String,
     session: Arc<Mutex<Session>>,
     slot: Arc<FrameSlot<Incoming>>,
-    tx: mpsc::Sender<ServerMessage>,
+    tx: mpsc::Sender<Message>,
 ) {
+    let schedule = Arc::new(Mutex::new(MapSchedule::default()));
     // Server time per answered frame, for one log line every LOG_EVERY frames.
     let (mut count, mut sum_ms, mut max_ms) = (0u64, 0.0f64, 0.0f64);
-    while let Some(mut frame) = slot.take().await {
+    while let Some(frame) = slot.take().await {
         let started = Instant::now();
+        let mut frame = Arc::new(frame);
         let outcome = loop {
             let models = state.models.current();
             let limits = state.config.decode_limits;
-            let (session, header, image) = (session.clone(), frame.header, frame.image.clone());
-            let job = move || process_frame(&session, &models, &limits, &header, &image);
+            let (session, schedule, job_frame) = (session.clone(), schedule.clone(), frame.clone());
+            let dropped = slot.dropped();
+            let job =
+                move || process_frame(&session, &schedule, &models, &limits, &job_frame, dropped);
             match state.pool.run(&state.metrics, job).await {
                 Ok(r) => break Some(r),
                 Err(e) if e.code == "overloaded" && started.elapsed() < SHED_PATIENCE => {
@@ -532,7 +540,7 @@ async fn process(
                     if let Some(newer) = slot.try_take() {
                         slot.count_dropped();
                         state.metrics.count_frame_dropped();
-                        frame = newer;
+                        frame = Arc::new(newer);
                     }
                 }
                 Err(e) if e.code == "overloaded" => break None,
@@ -546,7 +554,13 @@ async fn process(
         };
         let seq = frame.header.seq;
         let msg = match outcome {
-            Some(Ok((answer, times))) => {
+            Some(Ok(done)) => {
+                let Processed {
+                    answer,
+                    times,
+                    command,
+                    text: msg,
+                } = done;
                 let m = &state.metrics;
                 m.record_stage("stream_decode", times.decode / 1e3);
                 m.record_stage("stream_segment", times.segment / 1e3);
@@ -565,31 +579,7 @@ async fn process(
                     m.record_stage("stream_plan", answer.timings.plan / 1e3);
                 }
                 m.record_stage("stream_control", answer.timings.control / 1e3);
-                let answer_ms = (
-                    answer.timings.map,
-                    answer.timings.plan,
-                    answer.timings.control,
-                );
                 count += 1;
-                // The fused map (for `groundnav sim drive`), on every stop and every
-                // MAP_EVERY answered frames (the first included).
-                let map = (answer.stop || count % MAP_EVERY == 1).then(|| {
-                    let grid = match session.lock() {
-                        Ok(g) => g.map_grid(),
-                        Err(p) => p.into_inner().map_grid(),
-                    };
-                    serde_json::from_str::<serde_json::Value>(&grid.to_json())
-                        .unwrap_or(serde_json::Value::Null)
-                });
-                let command = match to_command(&frame, answer, slot.dropped(), map) {
-                    Ok(c) => c,
-                    Err(e) => {
-                        let _ = tx
-                            .send(error("internal", format!("command: {e}"), Some(seq)))
-                            .await;
-                        continue;
-                    }
-                };
                 m.record_stage("stream_frame", command.server_ms / 1e3);
                 sum_ms += command.server_ms;
                 max_ms = max_ms.max(command.server_ms);
@@ -603,9 +593,9 @@ async fn process(
                         max_ms = format!("{max_ms:.1}"),
                         decode_ms = format!("{:.1}", times.decode),
                         segment_ms = format!("{:.1}", times.segment),
-                        map_ms = format!("{:.1}", answer_ms.0),
-                        plan_ms = format!("{:.1}", answer_ms.1),
-                        control_ms = format!("{:.1}", answer_ms.2),
+                        map_ms = format!("{:.1}", answer.timings.map),
+                        plan_ms = format!("{:.1}", answer.timings.plan),
+                        control_ms = format!("{:.1}", answer.timings.control),
                         reason = %command.reason,
                         "stream frame times"
                     );
@@ -619,17 +609,14 @@ async fn process(
                     plan_version = command.plan_version,
                     "stream frame"
                 );
-                ServerMessage::Command(command)
+                msg
             }
-            Some(Err(f)) => error(f.code, f.message, Some(seq)),
+            Some(Err(f)) => text(&error(f.code, f.message, Some(seq))),
             None => {
-                let answer = match session.lock() {
-                    Ok(g) => g.stop_answer(Reason::Overloaded),
-                    Err(p) => p.into_inner().stop_answer(Reason::Overloaded),
-                };
-                match to_command(&frame, answer, slot.dropped(), None) {
-                    Ok(c) => ServerMessage::Command(c),
-                    Err(e) => error("internal", format!("command: {e}"), Some(seq)),
+                let answer = lock(&session).stop_answer(Reason::Overloaded);
+                match to_command(&frame, &answer, slot.dropped()) {
+                    Ok(c) => text(&ServerMessage::Command(c)),
+                    Err(e) => text(&error("internal", format!("command: {e}"), Some(seq))),
                 }
             }
         };
@@ -639,16 +626,14 @@ async fn process(
     }
 }
 
-/// The command answering `frame`. Built through JSON so that optional fields the protocol
-/// gains later (with serde defaults) need no change here; `map` (the fused map in the JSON
-/// form of an occupancy grid) is attached when given and ignored by a protocol without it.
+/// The command answering `frame`, without a map. Built through JSON so that optional fields
+/// the protocol gains later (with serde defaults) need no change here.
 fn to_command(
     frame: &Incoming,
-    a: Answer,
+    a: &Answer,
     frames_dropped: u64,
-    map: Option<serde_json::Value>,
 ) -> Result<Command, serde_json::Error> {
-    let mut v = serde_json::json!({
+    serde_json::from_value(serde_json::json!({
         "seq": frame.header.seq,
         "steering_rad": a.steering_rad,
         "speed_m_s": a.speed_m_s,
@@ -661,11 +646,7 @@ fn to_command(
         "server_ms": frame.arrived.elapsed().as_secs_f64() * 1e3,
         "captured_ms": frame.header.captured_ms,
         "camera_pan_rad": a.camera_pan_rad,
-    });
-    if let (Some(m), Some(obj)) = (map, v.as_object_mut()) {
-        obj.insert("map".into(), m);
-    }
-    serde_json::from_value(v)
+    }))
 }
 
 #[cfg(test)]
