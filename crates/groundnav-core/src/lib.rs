@@ -12,8 +12,10 @@
 
 pub mod camera;
 pub mod dataset;
+pub mod deadline;
 pub mod grid;
 pub mod image_io;
 mod plane;
 
+pub use deadline::Deadline;
 pub use plane::Plane;

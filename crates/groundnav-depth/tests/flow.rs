@@ -171,3 +171,18 @@ fn bad_inputs_are_errors() {
         Err(FlowError::InitialFlowSize(10, 10, 40, 40))
     );
 }
+
+/// A passed deadline stops the flow with `DeadlinePassed`; the same call without one gives
+/// the flow (the deadline is the only difference).
+#[test]
+fn a_passed_deadline_stops_the_flow() {
+    let a = Plane::from_fn(64, 48, |x, y| ((x * 7 + y * 3) % 17) as f32 / 17.0);
+    let b = Plane::from_fn(64, 48, |x, y| (((x + 1) * 7 + y * 3) % 17) as f32 / 17.0);
+    let open = FarnebackParams::default();
+    assert!(farneback(&a, &b, &open).is_ok());
+    let stopped = FarnebackParams {
+        deadline: groundnav_core::Deadline::at(std::time::Instant::now()),
+        ..open
+    };
+    assert_eq!(farneback(&a, &b, &stopped), Err(FlowError::DeadlinePassed));
+}

@@ -569,3 +569,95 @@ fn obligations_left_count_the_goals_still_to_visit() {
     assert!(all_goals > back, "{all_goals} {back}");
     assert_eq!(back, 0);
 }
+
+/// A 200 x 200 open grid with goals in three corners (the start in the fourth), the last one
+/// walled in: the search
+/// for `F g1 && F g2 && F g3` expands every reachable node (far more than the deadline's poll
+/// interval of 1024) before it finds that no plan exists.
+fn corners_world() -> World {
+    let n = 200;
+    let mut blocked = vec![false; n * n];
+    for (c, r) in [(0, n - 3), (1, n - 3), (2, n - 3), (2, n - 2), (2, n - 1)] {
+        blocked[r * n + c] = true;
+    }
+    // Cells as (i, j), j counted from the south: g3 is (col 1, row n - 2), inside the walls.
+    let regions = vec![
+        cell_region("g1", vec![[n - 2, n - 2]]),
+        cell_region("g2", vec![[n - 2, 1]]),
+        cell_region("g3", vec![[1, 1]]),
+    ];
+    World::new(n, n, 0.05, [0.0, 0.0], blocked, regions, 0.0).unwrap()
+}
+
+/// A deadline that has passed stops the search with `DeadlinePassed` after at most one poll
+/// interval of expansions, where the same search without one finds its plan; the planner
+/// searches again normally once the deadline is lifted.
+#[test]
+fn a_passed_deadline_stops_the_search_within_one_poll_interval() {
+    let world = corners_world();
+    let mission = Mission::parse("F g1 && F g2 && F g3").unwrap();
+    let mut planner = Planner::new();
+    assert_eq!(
+        planner.plan(&world, &mission.automaton, (1, 1)),
+        Err(SearchError::NoLasso)
+    );
+    let full = planner
+        .plan_progress(&world, &mission.automaton, (1, 1), None)
+        .unwrap();
+    assert!(
+        full.expansions > 10 * 1024,
+        "{} expansions",
+        full.expansions
+    );
+
+    planner.set_deadline(groundnav_core::Deadline::at(std::time::Instant::now()));
+    match planner.plan(&world, &mission.automaton, (1, 1)) {
+        Err(SearchError::DeadlinePassed { expansions }) => {
+            assert!(expansions < 1024, "{expansions} expansions")
+        }
+        other => panic!("expected DeadlinePassed, got {other:?}"),
+    }
+    // Dijkstra to the nearest progress stops too.
+    let partial = planner.plan_progress(&world, &mission.automaton, (1, 1), None);
+    assert!(
+        matches!(partial, Err(SearchError::DeadlinePassed { .. })),
+        "{partial:?}"
+    );
+
+    planner.set_deadline(groundnav_core::Deadline::NEVER);
+    let again = planner
+        .plan_progress(&world, &mission.automaton, (1, 1), None)
+        .unwrap();
+    assert_eq!(again.expansions, full.expansions);
+    assert_eq!(again.prefix, full.prefix);
+}
+
+/// After a large search, a search of fewer than half the nodes shrinks the buffers to its
+/// own size, and the plans are the same as a fresh planner's.
+#[test]
+fn buffers_shrink_after_a_search_of_a_much_smaller_product() {
+    let mission = Mission::parse("F g1 && F g2 && F g3").unwrap();
+    let mut planner = Planner::new();
+    planner
+        .plan_progress(&corners_world(), &mission.automaton, (1, 1), None)
+        .unwrap();
+    let large = planner.buffer_bytes();
+    let small_world = {
+        let regions = vec![
+            cell_region("g1", vec![[8, 8]]),
+            cell_region("g2", vec![[8, 1]]),
+            cell_region("g3", vec![[1, 8]]),
+        ];
+        World::new(10, 10, 0.05, [0.0, 0.0], vec![false; 100], regions, 0.0).unwrap()
+    };
+    let plan = planner
+        .plan(&small_world, &mission.automaton, (1, 1))
+        .unwrap();
+    let small = planner.buffer_bytes();
+    assert!(small * 50 < large, "{large} bytes, then {small}");
+    let fresh = Planner::new()
+        .plan(&small_world, &mission.automaton, (1, 1))
+        .unwrap();
+    assert_eq!(plan.prefix, fresh.prefix);
+    assert_eq!(plan.cycle, fresh.cycle);
+}

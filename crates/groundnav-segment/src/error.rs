@@ -48,6 +48,12 @@ pub enum SegmentError {
     /// A trained model does not fit the features (wrong dimension, version, ...).
     #[error("model problem: {0}")]
     Model(String),
+    /// The deadline of [`crate::Segmenter::segment_within`] passed before the mask was done.
+    #[error("segmentation stopped at its deadline ({stage})")]
+    DeadlinePassed {
+        /// The stage it stopped before.
+        stage: &'static str,
+    },
 }
 
 /// Shorthand for results of this crate.

@@ -75,6 +75,7 @@ use crate::geometry::{cue_from_edges, frame_edges};
 use crate::hough::HoughWorkspace;
 use crate::models::{Models, position_cue};
 use crate::superpixels::slic;
+use groundnav_core::Deadline;
 use groundnav_learn::Gmm;
 use groundnav_maxflow::{GridGraph, Quantizer};
 use image::RgbImage;
@@ -101,6 +102,8 @@ pub struct Segmenter {
     params: PipelineParams,
     hough: HoughWorkspace,
     graph: Option<GridGraph<i32>>,
+    /// The deadline of the frame being segmented ([`Segmenter::segment_within`]).
+    deadline: Deadline,
 }
 
 impl Segmenter {
@@ -122,6 +125,7 @@ impl Segmenter {
             params,
             hough: HoughWorkspace::default(),
             graph: None,
+            deadline: Deadline::NEVER,
         })
     }
 
@@ -174,6 +178,14 @@ impl Segmenter {
 
     /// Segments one frame of any size.
     pub fn segment(&mut self, frame: &RgbImage) -> Result<Segmentation> {
+        self.segment_within(frame, Deadline::NEVER)
+    }
+
+    /// Segments one frame, giving up with [`SegmentError::DeadlinePassed`] once `deadline`
+    /// has passed: polled after the superpixels and after the features, and before each round
+    /// of mixture fit and cut.
+    pub fn segment_within(&mut self, frame: &RgbImage, deadline: Deadline) -> Result<Segmentation> {
+        self.deadline = deadline;
         let t_total = Instant::now();
         let mut timings = StageTimings::default();
         let (in_w, in_h) = frame.dimensions();
@@ -199,10 +211,12 @@ impl Segmenter {
         let t = Instant::now();
         let sp = slic(img, &self.params.slic)?;
         timings.slic_ms = ms(t);
+        self.check_deadline("features")?;
 
         let t = Instant::now();
         let features = compute_features(img, &sp)?;
         timings.features_ms = ms(t);
+        self.check_deadline("cues")?;
         debug_assert_eq!(
             features.rows().first().map_or(FEATURE_COUNT, |r| r.len()),
             FEATURE_COUNT
@@ -296,6 +310,15 @@ impl Segmenter {
         })
     }
 
+    /// [`SegmentError::DeadlinePassed`] before `stage` when the frame's deadline has passed.
+    fn check_deadline(&self, stage: &'static str) -> Result<()> {
+        if self.deadline.passed() {
+            Err(SegmentError::DeadlinePassed { stage })
+        } else {
+            Ok(())
+        }
+    }
+
     /// The GMM + cut rounds, starting from `seed_mask`.
     fn refine(
         &mut self,
@@ -322,6 +345,10 @@ impl Segmenter {
         // `(k, right, down)`: the quantised pairwise weights of the last round.
         let mut edge_weights: Option<(f64, Vec<i32>, Vec<i32>)> = None;
         for round in 0..cp.iterations {
+            if let Err(e) = self.check_deadline("cut") {
+                self.graph = Some(graph);
+                return Err(e);
+            }
             let t = Instant::now();
             let fg = subset(&data, &mask, true);
             let fit = Gmm::fit(&fg, 5, &cp.gmm, warm.as_ref())

@@ -79,6 +79,18 @@ impl ApiError {
         }
     }
 
+    /// 503 `timeout`: the request took longer than `limit`; retry after a second.
+    pub fn timeout(limit: std::time::Duration) -> Self {
+        Self {
+            retry_after_s: Some(1),
+            ..Self::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "timeout",
+                format!("the request took longer than {:.1} s", limit.as_secs_f64()),
+            )
+        }
+    }
+
     /// 500: a fault of the server, not of the request.
     pub fn internal(message: impl Into<String>) -> Self {
         Self::new(StatusCode::INTERNAL_SERVER_ERROR, "internal", message)

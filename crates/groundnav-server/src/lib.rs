@@ -55,7 +55,35 @@ pub struct AppState {
     pub sessions: Arc<stream::SessionSlots>,
 }
 
+/// A request's deadline, handed to its CPU job: the search, the flow and the cuts poll
+/// [`at`](Self::at) and stop once it has passed.
+#[derive(Debug, Clone)]
+pub struct RequestDeadline {
+    /// When the request times out (`request_timeout` after its handler started).
+    pub at: groundnav_core::Deadline,
+    limit: std::time::Duration,
+    metrics: Arc<Metrics>,
+}
+
+impl RequestDeadline {
+    /// The answer of a job that stopped at the deadline: 503 `timeout`, counted in
+    /// `groundnav_jobs_stopped_at_deadline_total`.
+    pub fn stopped(&self) -> ApiError {
+        self.metrics.count_stopped_at_deadline();
+        ApiError::timeout(self.limit)
+    }
+}
+
 impl AppState {
+    /// The deadline of a request whose handler starts now.
+    pub fn request_deadline(&self) -> RequestDeadline {
+        RequestDeadline {
+            at: groundnav_core::Deadline::after(self.config.request_timeout),
+            limit: self.config.request_timeout,
+            metrics: self.metrics.clone(),
+        }
+    }
+
     /// State for a configuration and the loaded models.
     pub fn new(config: ServerConfig, models: ModelStore) -> Self {
         let pool = CpuPool::with_lone_jobs(config.workers, config.queue, config.lone_jobs);
@@ -106,22 +134,13 @@ async fn track(State(state): State<AppState>, req: Request, next: Next) -> Respo
     resp
 }
 
-/// Answers 503 `timeout` when a request takes longer than the configured timeout.
+/// Answers 503 `timeout` when a request takes longer than the configured timeout. The CPU job
+/// of a timed-out request stops too: each route hands its job the same deadline
+/// ([`AppState::deadline`]), which the search, the flow and the cuts poll.
 async fn deadline(State(state): State<AppState>, req: Request, next: Next) -> Response {
     match tokio::time::timeout(state.config.request_timeout, next.run(req)).await {
         Ok(resp) => resp,
-        Err(_) => ApiError {
-            retry_after_s: Some(1),
-            ..ApiError::new(
-                axum::http::StatusCode::SERVICE_UNAVAILABLE,
-                "timeout",
-                format!(
-                    "the request took longer than {:.1} s",
-                    state.config.request_timeout.as_secs_f64()
-                ),
-            )
-        }
-        .into_response(),
+        Err(_) => ApiError::timeout(state.config.request_timeout).into_response(),
     }
 }
 

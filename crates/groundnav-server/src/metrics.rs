@@ -77,6 +77,7 @@ pub struct Metrics {
     stages: HistogramFamily<StageLabels>,
     in_flight: Gauge,
     shed: Counter,
+    stopped_at_deadline: Counter,
     frames_dropped: Counter,
     map_clears: Counter,
     contact_cells: Counter,
@@ -139,6 +140,11 @@ impl Metrics {
             &mut registry,
             "groundnav_requests_shed",
             "Requests refused with 503 at capacity",
+        );
+        let stopped_at_deadline = counter(
+            &mut registry,
+            "groundnav_jobs_stopped_at_deadline",
+            "CPU jobs that stopped early because their request's deadline passed",
         );
         let frames_dropped = counter(
             &mut registry,
@@ -215,6 +221,7 @@ impl Metrics {
             stages,
             in_flight,
             shed,
+            stopped_at_deadline,
             frames_dropped,
             map_clears,
             contact_cells,
@@ -264,6 +271,12 @@ impl Metrics {
     /// A request was refused with 503 because the pool and its queue were full.
     pub fn count_shed(&self) {
         self.shed.inc();
+    }
+
+    /// A CPU job stopped early at its request's deadline (the search, the flow or the cuts
+    /// saw it pass).
+    pub fn count_stopped_at_deadline(&self) {
+        self.stopped_at_deadline.inc();
     }
 
     /// A stream frame was dropped because a newer one arrived first.

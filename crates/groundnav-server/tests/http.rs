@@ -354,3 +354,54 @@ async fn a_burst_is_shed_with_503_and_retry_after() {
     );
     server.stop().await;
 }
+
+/// A plan that outlives its request's deadline is answered 503 `timeout`, and its job stops
+/// at the deadline instead of running to the end: the search counts the stop in
+/// `groundnav_jobs_stopped_at_deadline_total`, and the one worker takes the next request.
+#[tokio::test]
+async fn a_timed_out_plan_stops_its_search_and_frees_the_worker() {
+    let config = ServerConfig {
+        workers: 1,
+        queue: 0,
+        request_timeout: std::time::Duration::from_millis(30),
+        ..ServerConfig::default()
+    };
+    let server = start(config).await;
+    // A large all-free grid with far goals: the search alone takes far longer than 30 ms.
+    let big = r#"{"formula": "[]<> a && <> b && <> c", "grid": {"width": 1000, "height": 1000},
+        "regions": {"a": {"rect": [0, 0, 3, 3]}, "b": {"rect": [990, 990, 5, 5]}, "c": {"rect": [990, 0, 5, 5]}},
+        "start": {"x": 1, "y": 1, "heading_rad": 0.0}}"#;
+    let r = request(server.addr, "POST", "/v1/plan", &[JSON], big.as_bytes()).await;
+    assert_eq!(r.status, 503, "{}", String::from_utf8_lossy(&r.body));
+    assert_eq!(r.json()["error"]["code"], "timeout");
+    let stopped = || {
+        server
+            .state
+            .metrics
+            .render()
+            .lines()
+            .find_map(|l| {
+                l.strip_prefix("groundnav_jobs_stopped_at_deadline_total ")
+                    .and_then(|v| v.trim().parse::<f64>().ok())
+            })
+            .unwrap_or(-1.0)
+    };
+    let mut waited = 0;
+    while stopped() != 1.0 && waited < 600 {
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+        waited += 1;
+    }
+    assert_eq!(stopped(), 1.0, "the job never saw its deadline");
+    while server.state.pool.running() > 0 && waited < 600 {
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+        waited += 1;
+    }
+    assert_eq!(server.state.pool.running(), 0);
+    assert_eq!(
+        request(server.addr, "GET", "/healthz", &[], b"")
+            .await
+            .status,
+        200
+    );
+    server.stop().await;
+}

@@ -37,6 +37,9 @@ pub enum FlowError {
     /// The frames are too small to work on.
     #[error("the frames are {0}x{1} pixels; at least 8x8 are needed")]
     TooSmall(usize, usize),
+    /// The parameters' deadline passed before the flow was done.
+    #[error("the flow stopped at its deadline")]
+    DeadlinePassed,
     /// A parameter is out of range.
     #[error("invalid Farneback parameters: {0}")]
     Params(String),
@@ -107,6 +110,9 @@ fn calc_with(
     let mut m_buf = vec![[0f32; 5]; w * h];
     let mut prev_level: Option<(Vec<[f32; 2]>, usize, usize)> = None;
     for k in (0..=levels).rev() {
+        if params.deadline.passed() {
+            return Err(FlowError::DeadlinePassed);
+        }
         let scale = params.pyr_scale.powi(k as i32);
         let sigma = (1.0 / scale - 1.0) * 0.5;
         let smooth = ((resample::cv_round(sigma * 5.0) | 1) as usize).max(3);
@@ -138,6 +144,9 @@ fn calc_with(
         let m = &mut m_buf[..lw * lh];
         update_matrices(r0, r1, &pairs, lw, lh, m, params.incremental());
         for it in 0..params.iterations {
+            if params.deadline.passed() {
+                return Err(FlowError::DeadlinePassed);
+            }
             if params.gaussian_window() {
                 solve::flow_from_gaussian(m, lw, lh, winsize, &mut pairs, params.incremental());
             } else {

@@ -1,5 +1,6 @@
 //! The parameters of `calcOpticalFlowFarneback`, with OpenCV's names, defaults and flags.
 
+use groundnav_core::Deadline;
 use serde::{Deserialize, Serialize};
 
 /// OpenCV's `OPTFLOW_USE_INITIAL_FLOW`: start from the flow passed in instead of zero.
@@ -42,6 +43,12 @@ pub struct FarnebackParams {
     /// Bit set of [`OPTFLOW_USE_INITIAL_FLOW`] and [`OPTFLOW_FARNEBACK_GAUSSIAN`] (and the
     /// extension [`FARNEBACK_INCREMENTAL`]).
     pub flags: u32,
+    /// When to give up ([`FlowError::DeadlinePassed`]): polled before each pyramid level and
+    /// each iteration. Not serialised; [`Deadline::NEVER`] by default.
+    ///
+    /// [`FlowError::DeadlinePassed`]: crate::flow::FlowError::DeadlinePassed
+    #[serde(skip)]
+    pub deadline: Deadline,
 }
 
 impl Default for FarnebackParams {
@@ -55,6 +62,7 @@ impl Default for FarnebackParams {
             poly_n: 5,
             poly_sigma: 1.2,
             flags: 0,
+            deadline: Deadline::NEVER,
         }
     }
 }

@@ -91,6 +91,10 @@ pub fn heuristic_fields(
         }
     }
     work.resize(cells, f32::INFINITY);
+    if work.capacity() > 2 * cells {
+        // Kept between searches: not at the size of a much larger earlier map.
+        work.shrink_to_fit();
+    }
     // Which states exit to which, and an order by automaton distance to acceptance.
     let mut preds: Vec<Vec<usize>> = vec![Vec::new(); num_states];
     for (q, per_class) in exits.iter().enumerate() {

@@ -36,6 +36,7 @@ pub use heuristic::{heuristic_fields, octile_transform};
 
 use crate::buchi::Buchi;
 use crate::world::World;
+use groundnav_core::Deadline;
 use serde::Serialize;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -66,7 +67,16 @@ pub enum SearchError {
     /// No accepting lasso exists in the product.
     #[error("no path satisfies the mission on this map")]
     NoLasso,
+    /// The planner's deadline ([`Planner::set_deadline`]) passed before the search ended.
+    #[error("the search stopped at its deadline after {expansions} expansions")]
+    DeadlinePassed {
+        /// Nodes expanded before it stopped.
+        expansions: usize,
+    },
 }
+
+/// The search polls its deadline once in this many closed nodes (about 50 µs of search).
+const DEADLINE_POLL_EVERY: u32 = 1024;
 
 /// One node of the plan: a cell and the automaton state after reading its letter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -136,6 +146,10 @@ impl Ord for Item {
 
 /// The arrays of one A* search, reused between searches: `mark` holds `2 * generation` for an
 /// open node and `2 * generation + 1` for a closed one, so nothing is cleared between runs.
+///
+/// The arrays are sized to the largest product searched since they were last shrunk: a
+/// search of fewer than half as many nodes shrinks them to its own size, so a planner that
+/// once searched a large product does not keep its memory for the small ones that follow.
 #[derive(Default)]
 struct Buffers {
     g: Vec<f32>,
@@ -143,6 +157,10 @@ struct Buffers {
     mark: Vec<u32>,
     generation: u32,
     heap: BinaryHeap<Item>,
+    deadline: Deadline,
+    pops: u32,
+    /// The deadline passed during the current search: every pop now finds nothing.
+    stopped: bool,
 }
 
 impl Buffers {
@@ -151,7 +169,17 @@ impl Buffers {
             self.g.resize(n, f32::INFINITY);
             self.parent.resize(n, u32::MAX);
             self.mark.resize(n, 0);
+        } else if n < self.g.len() / 2 {
+            self.g.truncate(n);
+            self.g.shrink_to_fit();
+            self.parent.truncate(n);
+            self.parent.shrink_to_fit();
+            self.mark.truncate(n);
+            self.mark.shrink_to_fit();
+            self.heap = BinaryHeap::new();
         }
+        self.stopped = false;
+        self.pops = 0;
         self.generation += 1;
         if self.generation >= u32::MAX / 2 - 1 {
             self.mark.fill(0);
@@ -177,8 +205,18 @@ impl Buffers {
     }
     /// Pops the cheapest open node, closes it and returns it with its cost (stale heap
     /// entries are skipped); `None` when the heap is empty.
+    /// Once the deadline has passed (polled every [`DEADLINE_POLL_EVERY`] pops), it gives
+    /// `None` and sets `stopped`.
     #[inline]
     fn pop_closing(&mut self) -> Option<(u32, f32)> {
+        if self.stopped {
+            return None;
+        }
+        self.pops = self.pops.wrapping_add(1);
+        if self.pops.is_multiple_of(DEADLINE_POLL_EVERY) && self.deadline.passed() {
+            self.stopped = true;
+            return None;
+        }
         while let Some(Item { g, node: v, .. }) = self.heap.pop() {
             let vu = v as usize;
             if self.closed(vu) || g > self.g[vu] {
@@ -289,6 +327,28 @@ impl Planner {
     /// A planner with empty buffers.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// Searches from now on stop with [`SearchError::DeadlinePassed`] once `deadline` has
+    /// passed (polled every 1024 closed nodes); [`Deadline::NEVER`] (the default) lets them
+    /// run to the end.
+    pub fn set_deadline(&mut self, deadline: Deadline) {
+        self.prefix.deadline = deadline;
+        self.cycle.deadline = deadline;
+    }
+
+    /// Bytes held by the search buffers (what a session's planner keeps between frames).
+    pub fn buffer_bytes(&self) -> usize {
+        [&self.prefix, &self.cycle]
+            .iter()
+            .map(|b| {
+                b.g.capacity() * 4
+                    + b.parent.capacity() * 4
+                    + b.mark.capacity() * 4
+                    + b.heap.capacity() * std::mem::size_of::<Item>()
+            })
+            .sum::<usize>()
+            + self.work.capacity() * 4
     }
 
     /// Searches the product of `world` and `automaton` for a lasso from cell `start`
@@ -441,6 +501,9 @@ impl Planner {
                 pre.relax(u as usize, g + cost, v, 0.0);
             }
         }
+        if pre.stopped {
+            return Err(SearchError::DeadlinePassed { expansions });
+        }
         let (_, v, g) = best.ok_or(SearchError::NoLasso)?;
         let prefix = pre.path_to(v, u32::MAX);
         Ok(Plan {
@@ -520,6 +583,9 @@ impl Planner {
                         cyc.relax(x as usize, gu + cost, u, octile(x as usize / q_count));
                     }
                 }
+                if cyc.stopped {
+                    return Err(SearchError::DeadlinePassed { expansions });
+                }
                 if found {
                     let steps = |ids: Vec<u32>| ids.into_iter().map(|id| product.step(id));
                     return Ok(Plan {
@@ -540,6 +606,9 @@ impl Planner {
                     pre.relax(uu, g + cost, v, hu);
                 }
             }
+        }
+        if pre.stopped {
+            return Err(SearchError::DeadlinePassed { expansions });
         }
         Err(SearchError::NoLasso)
     }

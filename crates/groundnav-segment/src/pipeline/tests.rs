@@ -225,3 +225,27 @@ fn resampling_keeps_blocks() {
     assert!(r[15]);
     assert!(!r[12]);
 }
+
+/// A passed deadline stops the segmentation before its second stage, and the segmenter
+/// still gives the same mask as a fresh one afterwards (its reused buffers are intact).
+#[test]
+fn a_passed_deadline_stops_the_segmentation_and_leaves_the_segmenter_usable() {
+    let models = crate::default_models().unwrap();
+    let mut seg = Segmenter::new(models.clone(), PipelineParams::default()).unwrap();
+    let (img, _) = synthetic_frame(3, 320, 240);
+    let stopped = seg.segment_within(&img, Deadline::at(std::time::Instant::now()));
+    assert!(
+        matches!(
+            stopped,
+            Err(SegmentError::DeadlinePassed { stage: "features" })
+        ),
+        "{:?}",
+        stopped.map(|s| s.ground_fraction)
+    );
+    let after = seg.segment(&img).unwrap();
+    let fresh = Segmenter::new(models, PipelineParams::default())
+        .unwrap()
+        .segment(&img)
+        .unwrap();
+    assert_eq!(after.mask, fresh.mask);
+}

@@ -34,8 +34,12 @@ use groundnav_core::Plane;
 use groundnav_core::camera::{CameraMount, Intrinsics};
 use groundnav_core::dataset::SceneMeta;
 use groundnav_depth::floor_geometry::FloorMask;
+use groundnav_depth::flow::{FarnebackParams, FlowError};
 use groundnav_depth::motion::CameraMotion;
-use groundnav_depth::pair::{PairInput, PairParams, PairResult, PriorCheck, depth_from_pair};
+use groundnav_depth::pair::{
+    PairError, PairInput, PairParams, PairResult, PriorCheck, depth_from_pair,
+};
+use groundnav_segment::SegmentError;
 use serde::Deserialize;
 use serde_json::json;
 use std::time::Instant;
@@ -265,6 +269,7 @@ async fn depth_inner(
     let limits = state.config.decode_limits;
     let models = state.models.current();
     let metrics = state.metrics.clone();
+    let deadline = state.request_deadline();
     let result = state
         .pool
         .run(&state.metrics, move || -> Result<_, ApiError> {
@@ -325,10 +330,11 @@ async fn depth_inner(
                 }
                 (None, Some(_)) => {
                     let seg = models
-                        .with_segmenter(|s| s.segment(&img0))
+                        .with_segmenter(|s| s.segment_within(&img0, deadline.at))
                         .map_err(ApiError::internal)?
-                        .map_err(|e| {
-                            ApiError::unprocessable("segmentation_failed", e.to_string())
+                        .map_err(|e| match e {
+                            SegmentError::DeadlinePassed { .. } => deadline.stopped(),
+                            e => ApiError::unprocessable("segmentation_failed", e.to_string()),
                         })?;
                     Some(FloorMask::from_fn(w as usize, h as usize, |x, y| {
                         seg.mask[y * w as usize + x]
@@ -347,12 +353,19 @@ async fn depth_inner(
                 mount,
                 floor: mask.as_ref(),
             };
+            let defaults = PairParams::default();
             let params = PairParams {
                 prior_check: Some(PriorCheck::default()),
-                ..PairParams::default()
+                farneback: FarnebackParams {
+                    deadline: deadline.at,
+                    ..defaults.farneback
+                },
+                ..defaults
             };
-            let pair = depth_from_pair(&input, &params)
-                .map_err(|e| ApiError::unprocessable("depth_failed", e.to_string()))?;
+            let pair = depth_from_pair(&input, &params).map_err(|e| match e {
+                PairError::Flow(FlowError::DeadlinePassed) => deadline.stopped(),
+                e => ApiError::unprocessable("depth_failed", e.to_string()),
+            })?;
             let depth_ms = t.elapsed().as_secs_f64() * 1e3;
             // The answer is encoded here, in the pool, like the work that made it.
             let resp = answer(&pair, want_png, [decode_ms, segment_ms, depth_ms], &models)?;

@@ -15,10 +15,10 @@
 //! proportional to the request runs on the CPU pool, under the request's deadline: the JSON
 //! parse of the body, the map, the world, the translation, the search and the answer's JSON.
 
-use crate::AppState;
 use crate::error::ApiError;
 use crate::routes::body::{Body, json_bytes, parse_json};
 use crate::routes::encode::json_response;
+use crate::{AppState, RequestDeadline};
 use axum::extract::State;
 use axum::http::HeaderMap;
 use axum::response::{IntoResponse, Response};
@@ -26,7 +26,7 @@ use groundnav_core::grid::OccupancyGrid;
 use groundnav_plan::control::Vehicle;
 use groundnav_plan::mission::{Mission, MissionError};
 use groundnav_plan::report::{RunError, RunParams, StageTimings, run_scenario};
-use groundnav_plan::search::Planner;
+use groundnav_plan::search::{Planner, SearchError};
 use groundnav_plan::world::{Scenario, ScenarioSpec};
 use serde::Deserialize;
 use serde_json::{Value, json};
@@ -132,6 +132,7 @@ fn mission_error(e: RunError) -> ApiError {
 fn run_request(
     request: PlanRequest,
     vehicle: Option<Vehicle>,
+    deadline: &RequestDeadline,
 ) -> Result<groundnav_plan::report::ScenarioRun, ApiError> {
     let map = match &request.map {
         Some(v) => Some(
@@ -159,7 +160,14 @@ fn run_request(
         vehicle,
         ..RunParams::default()
     };
-    run_scenario(&scenario, &options, &mut Planner::new()).map_err(mission_error)
+    let mut planner = Planner::new();
+    planner.set_deadline(deadline.at);
+    run_scenario(&scenario, &options, &mut planner).map_err(|e| match e {
+        RunError::Mission(MissionError::Search(SearchError::DeadlinePassed { .. })) => {
+            deadline.stopped()
+        }
+        e => mission_error(e),
+    })
 }
 
 /// `POST /v1/plan`.
@@ -167,9 +175,10 @@ pub async fn plan(State(state): State<AppState>, headers: HeaderMap, body: Body)
     let result = async {
         let bytes = json_bytes(&headers, body)?;
         let metrics = state.metrics.clone();
+        let deadline = state.request_deadline();
         let (resp, timings) = state
             .pool
-            .run(&state.metrics, move || plan_job(&bytes))
+            .run(&state.metrics, move || plan_job(&bytes, &deadline))
             .await??;
         metrics.record_stage("plan_translate", timings.translate_ms / 1e3);
         metrics.record_stage("plan_search", timings.search_ms / 1e3);
@@ -185,7 +194,10 @@ pub async fn plan(State(state): State<AppState>, headers: HeaderMap, body: Body)
 
 /// The whole of a plan request on the pool: the parse, the cost admission, the plan and the
 /// answer's JSON.
-fn plan_job(bytes: &[u8]) -> Result<(Response, StageTimings), ApiError> {
+fn plan_job(
+    bytes: &[u8],
+    deadline: &RequestDeadline,
+) -> Result<(Response, StageTimings), ApiError> {
     let request = parse_request(parse_json(bytes)?)?;
     check_cells(&request)?;
     let vehicle = match request.vehicle.as_deref() {
@@ -199,7 +211,7 @@ fn plan_job(bytes: &[u8]) -> Result<(Response, StageTimings), ApiError> {
             ));
         }
     };
-    let run = run_request(request, vehicle)?;
+    let run = run_request(request, vehicle, deadline)?;
     let cells = |steps: &[groundnav_plan::search::PlanStep]| {
         steps.iter().map(|s| [s.col, s.row]).collect::<Vec<_>>()
     };

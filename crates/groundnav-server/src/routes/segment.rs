@@ -13,7 +13,7 @@ use axum::extract::{Query, State};
 use axum::http::{HeaderMap, HeaderValue, header};
 use axum::response::{IntoResponse, Response};
 use base64::Engine;
-use groundnav_segment::{Segmentation, StageTimings, tint_mask};
+use groundnav_segment::{SegmentError, Segmentation, StageTimings, tint_mask};
 use image::GrayImage;
 use serde_json::json;
 use std::collections::HashMap;
@@ -97,6 +97,7 @@ async fn segment_inner(
     let models = state.models.current();
     let version = models.info().version.clone();
     let job_version = version.clone();
+    let deadline = state.request_deadline();
     // Decoding, segmentation and the answer's encoding (PNG, JPEG, base64, JSON) all run in
     // the pool: nothing proportional to the image runs on the async runtime.
     let (resp, timings, decode_ms) = state
@@ -106,9 +107,12 @@ async fn segment_inner(
             let frame = decode_image("body", &bytes, &limits)?;
             let decode_ms = t.elapsed().as_secs_f64() * 1e3;
             let seg = models
-                .with_segmenter(|s| s.segment(&frame))
+                .with_segmenter(|s| s.segment_within(&frame, deadline.at))
                 .map_err(ApiError::internal)?
-                .map_err(|e| ApiError::unprocessable("segmentation_failed", e.to_string()))?;
+                .map_err(|e| match e {
+                    SegmentError::DeadlinePassed { .. } => deadline.stopped(),
+                    e => ApiError::unprocessable("segmentation_failed", e.to_string()),
+                })?;
             let resp = answer(output, frame, &seg, decode_ms, &job_version)?;
             Ok((resp, seg.timings, decode_ms))
         })
