@@ -16,6 +16,7 @@ pub mod deadline;
 pub mod grid;
 pub mod image_io;
 mod plane;
+pub mod rng;
 
 pub use deadline::Deadline;
 pub use plane::Plane;

@@ -1,55 +1,34 @@
-//! A tiny deterministic pseudo-random generator (xoshiro256** seeded by SplitMix64).
-//!
-//! Written here rather than taken from `rand` so that results for a seed never change with a
-//! dependency's version. Not cryptographic.
+//! The learning crate's random numbers: distributions over the project's one generator
+//! ([`groundnav_core::rng::Xoshiro256`]), with the sampling methods its models were trained
+//! with (Lemire's unbiased integers, Marsaglia's polar normals). Not cryptographic.
 
+use groundnav_core::rng::Xoshiro256;
 use serde::{Deserialize, Serialize};
 
-/// SplitMix64 step: used to expand a 64-bit seed into the xoshiro state.
-fn splitmix64(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-/// xoshiro256** generator (Blackman and Vigna). The same seed gives the same sequence on every
-/// platform.
+/// Deterministic pseudo-random numbers (xoshiro256** seeded by SplitMix64). The same seed
+/// gives the same sequence on every platform.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(transparent)]
 pub struct Rng {
-    s: [u64; 4],
+    g: Xoshiro256,
 }
 
 impl Rng {
     /// A generator whose state is expanded from `seed` by SplitMix64.
     pub fn new(seed: u64) -> Self {
-        let mut sm = seed;
-        let s = [
-            splitmix64(&mut sm),
-            splitmix64(&mut sm),
-            splitmix64(&mut sm),
-            splitmix64(&mut sm),
-        ];
-        Self { s }
+        Self {
+            g: Xoshiro256::new(seed),
+        }
     }
 
     /// Next 64 uniformly distributed bits.
     pub fn next_u64(&mut self) -> u64 {
-        let result = self.s[1].wrapping_mul(5).rotate_left(7).wrapping_mul(9);
-        let t = self.s[1] << 17;
-        self.s[2] ^= self.s[0];
-        self.s[3] ^= self.s[1];
-        self.s[1] ^= self.s[2];
-        self.s[0] ^= self.s[3];
-        self.s[2] ^= t;
-        self.s[3] = self.s[3].rotate_left(45);
-        result
+        self.g.next_u64()
     }
 
     /// Uniform in [0, 1) with 53 random bits.
     pub fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+        self.g.next_f64()
     }
 
     /// Uniform integer in `0..n` (unbiased, Lemire's multiply-and-reject). `n` must be > 0;
@@ -105,24 +84,6 @@ impl Rng {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn xoshiro_matches_reference_sequence() {
-        // Reference: xoshiro256** with state {1, 2, 3, 4} gives 11520, 0, 1509978240,
-        // 1215971899390074240 (values of the reference C implementation).
-        let mut r = Rng { s: [1, 2, 3, 4] };
-        assert_eq!(r.next_u64(), 11520);
-        assert_eq!(r.next_u64(), 0);
-        assert_eq!(r.next_u64(), 1509978240);
-        assert_eq!(r.next_u64(), 1215971899390074240);
-    }
-
-    #[test]
-    fn splitmix_matches_reference() {
-        // SplitMix64 from seed 0: first output 0xE220A8397B1DCDAF (reference implementation).
-        let mut s = 0u64;
-        assert_eq!(splitmix64(&mut s), 0xE220_A839_7B1D_CDAF);
-    }
 
     #[test]
     fn below_is_uniform() {

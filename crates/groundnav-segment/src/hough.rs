@@ -29,6 +29,7 @@
 use crate::edges::EdgeMap;
 use crate::error::{Result, invalid};
 use crate::simd::dispatch_avx2;
+use groundnav_core::rng::splitmix64;
 
 /// A line segment between two pixel centres (`x` right, `y` down, pixels).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -85,15 +86,11 @@ pub struct HoughParams {
     pub seed: u64,
 }
 
-/// SplitMix64: a small, well-mixed deterministic generator.
+/// The point order's generator: the project's SplitMix64 ([`splitmix64`]).
 struct SplitMix(u64);
 impl SplitMix {
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        splitmix64(&mut self.0)
     }
     fn below(&mut self, n: usize) -> usize {
         (((self.next() >> 32) * n as u64) >> 32) as usize

@@ -1,58 +1,42 @@
-//! A small deterministic random number generator (SplitMix64 seeding xoshiro256**).
+//! The simulator's random numbers: distributions over the project's one generator
+//! ([`groundnav_core::rng::Xoshiro256`]).
 //!
 //! The simulator's output must be byte-identical for a seed across machines and crate versions,
-//! so it does not depend on `rand`'s algorithms, which may change between releases.
+//! so it does not depend on `rand`'s algorithms, which may change between releases; its sampling
+//! methods (`below` by scaling a unit draw, Box–Muller normals) are the ones its scenes were
+//! made with.
+
+use groundnav_core::rng::Xoshiro256;
 
 /// Deterministic pseudo-random numbers.
 #[derive(Debug, Clone)]
 pub struct Rng {
-    s: [u64; 4],
-}
-
-fn splitmix(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    g: Xoshiro256,
 }
 
 impl Rng {
     /// A generator seeded from `seed`.
     pub fn new(seed: u64) -> Self {
-        let mut st = seed;
         Self {
-            s: [
-                splitmix(&mut st),
-                splitmix(&mut st),
-                splitmix(&mut st),
-                splitmix(&mut st),
-            ],
+            g: Xoshiro256::new(seed),
         }
     }
 
     /// An independent generator for sub-stream `stream` of `seed` (e.g. one per scene).
     pub fn derive(seed: u64, stream: u64) -> Self {
-        let mut st = seed ^ stream.wrapping_mul(0xD1B5_4A32_D192_ED03);
-        Self::new(splitmix(&mut st))
+        Self {
+            g: Xoshiro256::derive(seed, stream),
+        }
     }
 
     /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        let result = self.s[1].wrapping_mul(5).rotate_left(7).wrapping_mul(9);
-        let t = self.s[1] << 17;
-        self.s[2] ^= self.s[0];
-        self.s[3] ^= self.s[1];
-        self.s[1] ^= self.s[2];
-        self.s[0] ^= self.s[3];
-        self.s[2] ^= t;
-        self.s[3] = self.s[3].rotate_left(45);
-        result
+        self.g.next_u64()
     }
 
     /// Uniform in `[0, 1)`.
     pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+        self.g.next_f64()
     }
 
     /// Uniform in `[lo, hi)`.
