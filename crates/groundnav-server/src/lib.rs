@@ -4,6 +4,12 @@
 //! models loaded and shared, runs CPU work in a bounded pool ([`pool`]) that sheds load with 503
 //! instead of queueing without bound, answers every error in one JSON shape ([`error`]), counts
 //! what it does ([`metrics`]) and stops gracefully, finishing requests in flight.
+//!
+//! Middleware: request ids and CORS are tower-http's layers. The deadline and the declared-size
+//! refusal are two small axum middlewares here instead of tower-http's `TimeoutLayer` and
+//! `RequestBodyLimitLayer`, because those answer with bodies of their own (an empty 408, a
+//! plain-text 413) and every answer of this API carries the JSON error; the body limit while
+//! reading is axum's `DefaultBodyLimit`.
 #![warn(missing_docs)]
 
 pub mod config;

@@ -579,7 +579,7 @@ async fn models_are_reported_and_reloaded_without_failing_requests_in_flight() {
     std::fs::write(&path, MODELS_JSON).unwrap();
     let config = ServerConfig {
         token: Some("admin-secret".into()),
-        workers: 2,
+        workers: 1,
         queue: 8,
         ..ServerConfig::default()
     };
@@ -596,14 +596,11 @@ async fn models_are_reported_and_reloaded_without_failing_requests_in_flight() {
         path.display().to_string()
     );
 
-    // A valid but different model file: same models, other training note.
-    let mut changed: serde_json::Value = serde_json::from_str(MODELS_JSON).unwrap();
-    changed["metadata"]["created_by"] = "reload test".into();
+    // The mask of the models in service before the reload.
     let frame = read("frame0.png");
-    let mut in_flight = Vec::new();
-    for _ in 0..4 {
-        let (addr, frame) = (server.addr, frame.clone());
-        in_flight.push(tokio::spawn(async move {
+    let segment = |addr| {
+        let frame = frame.clone();
+        async move {
             request(
                 addr,
                 "POST",
@@ -612,9 +609,37 @@ async fn models_are_reported_and_reloaded_without_failing_requests_in_flight() {
                 &frame,
             )
             .await
-        }));
+        }
+    };
+    let mask_of = |r: &support::Resp| {
+        assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+        (
+            r.header("x-model-version").unwrap().to_string(),
+            r.json()["mask_png_base64"].as_str().unwrap().to_string(),
+        )
+    };
+    let (v, old_mask) = mask_of(&segment(server.addr).await);
+    assert_eq!(v, before);
+
+    // Other models: the fusion's threshold lowered from 0.48 to 0.05 (more superpixels pass
+    // as floor before the cut), and another training note.
+    let mut changed: serde_json::Value = serde_json::from_str(MODELS_JSON).unwrap();
+    changed["metadata"]["created_by"] = "reload test".into();
+    changed["fusion"]["weights"]["threshold"] = 0.05.into();
+    // Four requests on one worker: one runs, three wait. All four took their snapshot of the
+    // models when they started, before the reload.
+    let mut in_flight = Vec::new();
+    for _ in 0..4 {
+        in_flight.push(tokio::spawn(segment(server.addr)));
     }
-    tokio::time::sleep(std::time::Duration::from_millis(30)).await;
+    let pool = &server.state.pool;
+    for _ in 0..400 {
+        if pool.running() + pool.waiting() == 4 {
+            break;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(5)).await;
+    }
+    assert_eq!(pool.running() + pool.waiting(), 4, "the four are in flight");
     std::fs::write(&path, serde_json::to_string(&changed).unwrap()).unwrap();
     let r = request(server.addr, "POST", "/v1/models/reload", &[auth], b"").await;
     assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
@@ -623,10 +648,16 @@ async fn models_are_reported_and_reloaded_without_failing_requests_in_flight() {
         .unwrap()
         .to_string();
     assert_ne!(before, after);
+    // The requests in flight finish with the old models: their version and their mask.
     for t in in_flight {
-        let r = t.await.unwrap();
-        assert_eq!(r.status, 200, "a request in flight during the reload");
+        let (v, mask) = mask_of(&t.await.unwrap());
+        assert_eq!(v, before, "a request in flight during the reload");
+        assert_eq!(mask, old_mask, "a request in flight during the reload");
     }
+    // A request after the reload uses the new ones: another version and another mask.
+    let (v, new_mask) = mask_of(&segment(server.addr).await);
+    assert_eq!(v, after);
+    assert_ne!(new_mask, old_mask, "the new models give another mask");
     let r = request(server.addr, "GET", "/v1/models", &[auth], b"").await;
     assert_eq!(r.json()["segmentation"]["version"], after.as_str());
     assert_eq!(r.json()["segmentation"]["created_by"], "reload test");
