@@ -65,7 +65,9 @@ paths:
         `groundnav_stream_partial_plans_total` (plans made for part of a mission because
         nothing on the session's map satisfied all of it), `groundnav_stream_approach_plans_total`
         (plans made only to bring a car nearer the goals closed off on its map),
-        `groundnav_stream_sessions` (open), `groundnav_stream_sessions_refused_total`,
+        `groundnav_stream_sessions` (open), `groundnav_stream_session_memory_bytes` (the open
+        sessions' maps and planners), `groundnav_jobs_stopped_at_deadline_total` (CPU jobs
+        stopped early at their request's deadline), `groundnav_stream_sessions_refused_total`,
         `groundnav_stream_sessions_idle_closed_total`, `groundnav_pool_queue_depth`,
         `groundnav_pool_running`, `groundnav_build_info{version}`,
         `groundnav_models_info{version}`, and on Linux `process_resident_memory_bytes`,

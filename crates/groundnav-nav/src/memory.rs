@@ -98,6 +98,15 @@ impl MapMemory {
         })
     }
 
+    /// Bytes of the per-cell buffers: the log-odds map (a cell state and an `f32` each) and
+    /// the fixed, contact and seen-near flags.
+    pub fn buffer_bytes(&self) -> usize {
+        self.width * self.height * (1 + 4)
+            + self.fixed.capacity()
+            + self.contacts.capacity()
+            + self.seen_near.capacity()
+    }
+
     /// The map as an occupancy grid with the contacts occupied (row 0 north).
     pub fn grid(&self) -> OccupancyGrid {
         let mut grid = self.map.to_grid();

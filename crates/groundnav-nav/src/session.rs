@@ -107,6 +107,12 @@ impl Session {
         })
     }
 
+    /// Bytes held by the session's map and planner: the map's per-cell buffers and the
+    /// planner's search buffers (the large allocations; a few small ones are not counted).
+    pub fn memory_bytes(&self) -> usize {
+        self.memory.buffer_bytes() + self.plan.planner.buffer_bytes()
+    }
+
     /// The camera's intrinsics at the size the hello declared.
     pub fn camera(&self) -> &Intrinsics {
         &self.camera

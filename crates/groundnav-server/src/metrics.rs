@@ -84,6 +84,7 @@ pub struct Metrics {
     partial_plans: Counter,
     approach_plans: Counter,
     sessions: Gauge,
+    session_memory: Gauge,
     sessions_refused: Counter,
     sessions_idle_closed: Counter,
     models: Family<VersionLabels, Gauge>,
@@ -176,6 +177,11 @@ impl Metrics {
             "groundnav_stream_sessions",
             "Open stream sessions",
         );
+        let session_memory = gauge(
+            &mut registry,
+            "groundnav_stream_session_memory_bytes",
+            "Bytes held by the open sessions' maps and planners (their per-cell and search buffers)",
+        );
         let sessions_refused = counter(
             &mut registry,
             "groundnav_stream_sessions_refused",
@@ -228,6 +234,7 @@ impl Metrics {
             partial_plans,
             approach_plans,
             sessions,
+            session_memory,
             sessions_refused,
             sessions_idle_closed,
             models,
@@ -307,6 +314,16 @@ impl Metrics {
     /// A stream session opened (+1) or closed (-1).
     pub fn add_sessions(&self, delta: i64) {
         self.sessions.inc_by(delta);
+    }
+
+    /// Adds `delta` bytes to the open sessions' memory.
+    pub fn add_session_memory(&self, delta: i64) {
+        self.session_memory.inc_by(delta);
+    }
+
+    /// The open sessions' memory, bytes.
+    pub fn session_memory(&self) -> i64 {
+        self.session_memory.get()
     }
 
     /// A stream upgrade was refused because `max_sessions` were open.

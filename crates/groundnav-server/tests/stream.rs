@@ -483,5 +483,26 @@ async fn the_map_rides_on_the_first_command_then_only_when_it_changed() {
         assert_ne!(ma, mb, "the map at {b} is the one sent at {a}");
     }
     assert!(maps.len() <= 24 / 3, "{} maps", maps.len());
+    // The session's memory is in the metrics: at least its map's per-cell buffers (5 bytes a
+    // cell) and its planner's (12 bytes per product node), and nothing once it has closed.
+    let cells = (map.width * map.height) as f64;
+    let held = metric(
+        &server.state.metrics.render(),
+        "groundnav_stream_session_memory_bytes",
+    );
+    assert!(
+        held >= cells * (5.0 + 12.0),
+        "{held} bytes for {cells} cells"
+    );
+    send_json(&mut ws, &ClientMessage::Bye).await;
+    assert!(next(&mut ws).await.is_none());
+    wait_for_sessions(&server, 0.0).await;
+    for _ in 0..200 {
+        if server.state.metrics.session_memory() == 0 {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    assert_eq!(server.state.metrics.session_memory(), 0);
     server.stop().await;
 }

@@ -425,6 +425,8 @@ struct FrameFailure {
 struct Processed {
     answer: Answer,
     times: FrameMs,
+    /// The session's memory after the frame ([`Session::memory_bytes`]).
+    memory_bytes: usize,
     command: Command,
     text: Message,
 }
@@ -480,6 +482,7 @@ fn process_frame(
             None
         }
     };
+    let memory_bytes = session.memory_bytes();
     drop(session);
     let internal = |e: serde_json::Error| FrameFailure {
         code: "internal",
@@ -494,6 +497,7 @@ fn process_frame(
     Ok(Processed {
         answer,
         times,
+        memory_bytes,
         command,
         text: Message::Text(text),
     })
@@ -521,6 +525,9 @@ async fn process(
     tx: mpsc::Sender<Message>,
 ) {
     let schedule = Arc::new(Mutex::new(MapSchedule::default()));
+    // This session's share of `groundnav_stream_session_memory_bytes`, taken back however the
+    // task ends (it is aborted when the session closes).
+    let mut memory = MemoryShare::new(state.metrics.clone());
     // Server time per answered frame, for one log line every LOG_EVERY frames.
     let (mut count, mut sum_ms, mut max_ms) = (0u64, 0.0f64, 0.0f64);
     while let Some(frame) = slot.take().await {
@@ -558,9 +565,11 @@ async fn process(
                 let Processed {
                     answer,
                     times,
+                    memory_bytes,
                     command,
                     text: msg,
                 } = done;
+                memory.set(memory_bytes);
                 let m = &state.metrics;
                 m.record_stage("stream_decode", times.decode / 1e3);
                 m.record_stage("stream_segment", times.segment / 1e3);
@@ -623,6 +632,31 @@ async fn process(
         if tx.send(msg).await.is_err() {
             return;
         }
+    }
+}
+
+/// One session's bytes in `groundnav_stream_session_memory_bytes`: updated after each frame,
+/// taken back when dropped.
+struct MemoryShare {
+    metrics: Arc<crate::metrics::Metrics>,
+    bytes: i64,
+}
+
+impl MemoryShare {
+    fn new(metrics: Arc<crate::metrics::Metrics>) -> Self {
+        Self { metrics, bytes: 0 }
+    }
+
+    fn set(&mut self, bytes: usize) {
+        let bytes = i64::try_from(bytes).unwrap_or(i64::MAX);
+        self.metrics.add_session_memory(bytes - self.bytes);
+        self.bytes = bytes;
+    }
+}
+
+impl Drop for MemoryShare {
+    fn drop(&mut self) {
+        self.metrics.add_session_memory(-self.bytes);
     }
 }
 
