@@ -8,8 +8,9 @@
 //! # Pieces
 //!
 //! - Frames come from a [`FrameSource`]: [`FolderSource`] (a folder of JPEG/PNG files with
-//!   optional `poses.json`/`poses.csv`), `V4l2Source` (feature `v4l2`), or the caller's own
-//!   (the root crate's simulator).
+//!   optional `poses.json`/`poses.csv`), [`TubSource`] (a Donkey Car tub, poses dead-reckoned
+//!   from its steering and throttle by [`odometry`]), `V4l2Source` (feature `v4l2`), or the
+//!   caller's own (the root crate's simulator).
 //! - Commands go to an [`Actuator`]: [`LogActuator`] (JSON lines),
 //!   [`actuator::pca9685::PiCarActuator`] (the SunFounder PiCar's PCA9685 board; the Linux I2C
 //!   bus behind feature `pca9685`), or the caller's own.
@@ -49,6 +50,7 @@ pub mod backoff;
 mod connect;
 mod error;
 pub mod mission;
+pub mod odometry;
 pub mod seq_filter;
 pub mod session;
 pub mod slot;
@@ -58,4 +60,4 @@ pub mod watchdog;
 pub use actuator::{Actuator, ActuatorError, DriveCommand, LogActuator, StopReason};
 pub use error::ClientError;
 pub use session::{RunEnd, RunReport, SessionConfig, run};
-pub use source::{FolderSource, Frame, FrameSource, SourceError};
+pub use source::{FolderSource, Frame, FrameSource, SourceError, TubSource};

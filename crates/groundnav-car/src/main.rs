@@ -26,9 +26,19 @@ struct Cli {
     #[arg(long, value_name = "ID")]
     car_id: Option<String>,
     /// Frames: a folder of .jpg/.png (file-name order; poses.json or poses.csv beside them),
-    /// or v4l2:/dev/videoN (needs the `v4l2` feature).
-    #[arg(long, value_name = "DIR|v4l2:DEVICE")]
+    /// tub:DIR (a Donkey Car tub: images/ and records.jsonl, poses dead-reckoned from its
+    /// steering and throttle), or v4l2:/dev/videoN (needs the `v4l2` feature).
+    #[arg(long, value_name = "DIR|tub:DIR|v4l2:DEVICE")]
     source: String,
+    /// tub: the car's speed at throttle 1.0, metres per second (measure it).
+    #[arg(long, value_name = "M_S", default_value_t = 2.0)]
+    tub_full_speed_m_s: f64,
+    /// tub: the front wheels' angle at steering 1.0, radians.
+    #[arg(long, value_name = "RAD", default_value_t = 0.4)]
+    tub_full_steer_rad: f64,
+    /// tub: positive steering turns left (the default is Donkey Car's: positive turns right).
+    #[arg(long)]
+    tub_positive_steering_left: bool,
     /// Pose of every frame of a folder that has no poses file: X_M,Y_M,YAW_RAD.
     #[arg(long, value_name = "X,Y,YAW", default_value = "0,0,0")]
     pose: String,
@@ -101,7 +111,22 @@ fn open_source(cli: &Cli, hello: &groundnav_protocol::Hello) -> Result<Box<dyn F
             );
         }
     }
-    let _ = hello;
+    if let Some(dir) = cli.source.strip_prefix("tub:") {
+        let finite_positive = |v: f64| v.is_finite() && v > 0.0;
+        if !finite_positive(cli.tub_full_speed_m_s) || !finite_positive(cli.tub_full_steer_rad) {
+            bail!("--tub-full-speed-m-s and --tub-full-steer-rad must be positive numbers");
+        }
+        let calibration = groundnav_car::odometry::MotionCalibration {
+            speed_at_full_throttle_m_s: cli.tub_full_speed_m_s,
+            steer_at_full_rad: cli.tub_full_steer_rad,
+            positive_steering_turns_right: !cli.tub_positive_steering_left,
+            // The server assumes 0.16 m when the hello names no vehicle (groundnav-nav).
+            wheelbase_m: hello.vehicle.as_ref().map_or(0.16, |v| v.wheelbase_m),
+        };
+        let s = groundnav_car::TubSource::open(dir.as_ref(), parse_pose(&cli.pose)?, &calibration)
+            .with_context(|| format!("--source tub:{dir}"))?;
+        return Ok(Box::new(s));
+    }
     let dir = PathBuf::from(&cli.source);
     let s = FolderSource::open(&dir, parse_pose(&cli.pose)?, cli.repeat)
         .with_context(|| format!("--source {}", dir.display()))?;

@@ -2,16 +2,20 @@
 //!
 //! - [`FolderSource`]: the images of a folder in file-name order, with poses from a
 //!   `poses.json` / `poses.csv` beside them ([`poses`]) or one fixed pose.
+//! - [`TubSource`]: a Donkey Car tub (`images/` + `records.jsonl`), poses dead-reckoned from
+//!   its recorded steering and throttle.
 //! - `V4l2Source` (feature `v4l2`): a Video4Linux2 camera that delivers MJPEG.
 //!
 //! The root crate's simulator implements [`FrameSource`] itself.
 
 mod folder;
 pub mod poses;
+pub mod tub;
 #[cfg(feature = "v4l2")]
 mod v4l2;
 
 pub use folder::FolderSource;
+pub use tub::TubSource;
 #[cfg(feature = "v4l2")]
 pub use v4l2::V4l2Source;
 
