@@ -27,6 +27,26 @@ pub struct DriveArgs {
     /// (`frame-NNNN.jpg`, `floor-NNNN.png`), to look at what the server saw.
     #[arg(long)]
     pub keep_frames: bool,
+    /// Record the drive to this MCAP file (camera, floor mask, map, pose, path, plan,
+    /// commands; see docs/guide.md), for Foxglove and `groundnav replay`.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// Size bound of one recording file, MiB: past it the recording goes on in FILE-001.mcap,
+    /// FILE-002.mcap, ...
+    #[arg(long, default_value_t = 1024, value_name = "MIB", requires = "record")]
+    pub record_max_mib: u64,
+}
+
+/// The recording settings of `--record FILE` with files of at most `max_mib` MiB.
+pub(super) fn record_settings(path: PathBuf, max_mib: u64) -> anyhow::Result<drive::record::RecordSettings> {
+    anyhow::ensure!(max_mib >= 1, "--record-max-mib must be at least 1");
+    Ok(drive::record::RecordSettings {
+        path,
+        options: groundnav_record::RecordOptions {
+            max_file_bytes: max_mib.saturating_mul(1 << 20),
+            ..groundnav_record::RecordOptions::default()
+        },
+    })
 }
 
 /// The flags of a drive other than its room and outputs (`sim drive`, `eval-drive`).
@@ -123,8 +143,14 @@ pub fn run(args: DriveArgs) -> anyhow::Result<ExitCode> {
     if args.keep_frames {
         cfg.keep_frames = Some(out.join("frames"));
     }
+    if let Some(path) = args.record {
+        cfg.record = Some(record_settings(path, args.record_max_mib)?);
+    }
     let outcome = drive::run(&cfg).context("running the drive")?;
     drive::write_outputs(&outcome, &out).context("writing the drive's outputs")?;
+    if let Some(r) = &outcome.recording {
+        report_recording(r);
+    }
     let s = &outcome.summary;
     if args.json {
         println!("{}", serde_json::to_string_pretty(s)?);
@@ -151,4 +177,16 @@ pub fn run(args: DriveArgs) -> anyhow::Result<ExitCode> {
         println!("wrote {}", out.display());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// One line on stderr for the recording, and a warning when its shadow disagreed.
+pub(super) fn report_recording(r: &drive::record::RecordOutcome) {
+    let files: Vec<String> = r.summary.files.iter().map(|f| f.display().to_string()).collect();
+    eprintln!("recorded {} frames to {}", r.summary.frames, files.join(", "));
+    if let Some(seq) = r.first_shadow_differing {
+        eprintln!(
+            "warning: the recording's shadow session answered {} frames differently from the server (first: seq {seq}); its masks and maps may not be the server's",
+            r.shadow_differing
+        );
+    }
 }

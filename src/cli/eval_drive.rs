@@ -32,6 +32,9 @@ pub struct EvalDriveArgs {
     /// Also keep every frame sent and its true floor mask in each `room-<N>/frames`.
     #[arg(long)]
     pub keep_frames: bool,
+    /// Also record each drive to MCAP, `room-<N>/drive.mcap` (as `sim drive --record`).
+    #[arg(long)]
+    pub record: bool,
     /// Exit with 1 unless at least this many rooms are clean (every goal, no collision): a
     /// bar for scripts and CI, e.g. `--rooms 1-5 --require-clean 4`.
     #[arg(long)]
@@ -71,6 +74,10 @@ pub fn run(args: EvalDriveArgs) -> anyhow::Result<ExitCode> {
             let mut cfg = args.settings.config(room)?;
             if args.keep_frames {
                 cfg.keep_frames = Some(room_dir(&args.out, room).join("frames"));
+            }
+            if args.record {
+                let path = room_dir(&args.out, room).join("drive.mcap");
+                cfg.record = Some(super::drive::record_settings(path, 1024)?);
             }
             Ok(cfg)
         })

@@ -11,6 +11,7 @@ mod http;
 mod loadtest;
 mod map;
 mod plan;
+mod replay;
 pub(crate) mod segment;
 mod serve;
 mod session_args;
@@ -61,6 +62,9 @@ pub enum Command {
     Healthcheck(healthcheck::HealthcheckArgs),
     /// Closed-loop HTTP load on a local server: throughput, p50/p99 latency, share shed.
     Loadtest(loadtest::LoadtestArgs),
+    /// Replay an MCAP recording through today's pipeline; report how masks and commands
+    /// differ from the recorded ones (exit 1 beyond the tolerance).
+    Replay(replay::ReplayArgs),
 }
 
 /// Runs a parsed command line; the exit code says whether it succeeded.
@@ -79,5 +83,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Eval(args) => eval::run(args),
         Command::Healthcheck(args) => healthcheck::run(args),
         Command::Loadtest(args) => loadtest::run(args),
+        Command::Replay(args) => replay::run(args),
     }
 }

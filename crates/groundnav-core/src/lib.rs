@@ -4,6 +4,8 @@
 //!   radians) and the floor-plane geometry that every stage agrees on.
 //! - [`grid`]: occupancy grids (free / occupied / unknown cells of a fixed size in metres), the
 //!   form in which the mapper writes maps and the planner reads them.
+//! - [`ros_map`]: those grids in ROS's conventions (`nav_msgs/OccupancyGrid` values and
+//!   order, map_server's YAML + PGM).
 //! - [`dataset`]: the scene folder format of `DATASET.md`: reading, writing, checking.
 //! - [`image_io`]: image decoding with explicit size and allocation limits.
 //! - [`Plane`]: the single-channel `f32` image of the segmentation's filters and the optical
@@ -14,6 +16,7 @@ pub mod camera;
 pub mod dataset;
 pub mod grid;
 pub mod image_io;
+pub mod ros_map;
 mod plane;
 
 pub use plane::Plane;

@@ -8,6 +8,8 @@
 //! - [`link`]: the simulator as the client's `FrameSource` and `Actuator`, in simulated time;
 //! - [`server`]: a real server in this process (started, killed, restarted by tests);
 //! - [`summary`] and [`picture`]: what the drive writes;
+//! - [`record`]: the drive as an MCAP recording (`--record`), with a shadow pipeline for
+//!   the masks, maps and plans the server does not send;
 //! - [`rooms`]: many drives at once and their tally (`groundnav eval-drive`).
 //!
 //! Every frame stands for [`DriveConfig::dt_s`] seconds of driving; the car moves by the
@@ -19,6 +21,7 @@ pub mod car;
 pub mod link;
 pub mod mission;
 pub mod picture;
+pub mod record;
 pub mod rooms;
 pub mod server;
 pub mod summary;
@@ -81,6 +84,8 @@ pub struct DriveConfig {
     pub progress: Option<Arc<Progress>>,
     /// Keep every frame sent and its true floor mask in this folder (created if missing).
     pub keep_frames: Option<std::path::PathBuf>,
+    /// Record the drive to MCAP ([`record`]).
+    pub record: Option<record::RecordSettings>,
 }
 
 impl DriveConfig {
@@ -105,6 +110,7 @@ impl DriveConfig {
             noise_seed: room,
             progress: None,
             keep_frames: None,
+            record: None,
         }
     }
 }
@@ -121,6 +127,9 @@ pub enum DriveError {
     /// A setting is out of range.
     #[error("bad setting: {0}")]
     Config(String),
+    /// The recording could not be made.
+    #[error("recording the drive: {0}")]
+    Record(String),
     /// Writing the outputs failed.
     #[error("writing {path}: {message}")]
     Write {
@@ -185,6 +194,8 @@ pub struct DriveOutcome {
     pub summary: Summary,
     /// The settings it ran with.
     pub config: DriveConfig,
+    /// What the recording wrote, when the drive was recorded.
+    pub recording: Option<record::RecordOutcome>,
 }
 
 /// The server's snapshot as an occupancy grid (`None` if malformed).
@@ -248,19 +259,21 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
         .filter(|(n, _)| goal_names.contains(n))
         .map(|(n, r)| (n.clone(), *r))
         .collect();
-    let local = match (&cfg.server, &cfg.models) {
-        (Some(_), Some(_)) => {
-            return Err(DriveError::Config(
-                "models are for the server started in this process, not for a given server".into(),
-            ));
-        }
-        (Some(_), None) => None,
-        (None, models) => {
-            let models = models
-                .as_ref()
-                .map_or_else(server::LocalServer::default_models, |f| {
-                    groundnav_server::ModelSource::File(f.clone())
-                });
+    if cfg.server.is_some() && cfg.models.is_some() {
+        return Err(DriveError::Config(
+            "models are for the server started in this process, not for a given server".into(),
+        ));
+    }
+    let models = cfg
+        .models
+        .as_ref()
+        .map_or_else(server::LocalServer::default_models, |f| {
+            groundnav_server::ModelSource::File(f.clone())
+        });
+    let local = match &cfg.server {
+        Some(_) => None,
+        None => {
+            let models = models.clone();
             let config = groundnav_server::ServerConfig {
                 session: cfg.session.clone(),
                 ..groundnav_server::ServerConfig::default()
@@ -307,6 +320,17 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
     session.max_attempts = Some(cfg.max_attempts);
     session.jitter_seed = Some(cfg.room);
     let hello = hello(cfg, &world, &regions);
+    if let Some(settings) = &cfg.record {
+        if let Some(dir) = settings.path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| write_err(dir, e))?;
+        }
+        let loaded = groundnav_replay::load_models(models.clone())
+            .map_err(|e| DriveError::Record(e.to_string()))?;
+        let start_ns = groundnav_record::unix_ns_now();
+        let tap = record::Tap::start(settings, &hello, &cfg.session, loaded, start_ns)
+            .map_err(DriveError::Record)?;
+        shared.set_tap(tap);
+    }
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -320,6 +344,11 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
     ));
     drop(runtime);
     drop(local);
+    let recording = shared
+        .take_tap()
+        .map(record::Tap::finish)
+        .transpose()
+        .map_err(DriveError::Record)?;
     let record = std::mem::take(&mut *shared.lock());
     let (frames_sent, error) = match &result {
         Ok(report) => (report.frames_sent, None),
@@ -344,6 +373,7 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
         built,
         summary,
         config: cfg.clone(),
+        recording,
     })
 }
 
@@ -354,8 +384,9 @@ fn write_err(path: &Path, e: impl std::fmt::Display) -> DriveError {
     }
 }
 
-/// Writes `trajectory.json`, `summary.json`, `map_true.png`, `map_built.png` (when the server
-/// sent a map) and `drive.png` into `dir`.
+/// Writes `trajectory.json`, `summary.json`, `map_true.png`, `drive.png` and, when the server
+/// sent a map, `map_built.png`, `map_built.json` (the occupancy grid's JSON form) and the
+/// same map for ROS's map_server, `map.yaml` + `map.pgm`, into `dir`.
 pub fn write_outputs(o: &DriveOutcome, dir: &Path) -> Result<(), DriveError> {
     std::fs::create_dir_all(dir).map_err(|e| write_err(dir, e))?;
     let e = o.world.sim.room.extent;
@@ -389,6 +420,10 @@ pub fn write_outputs(o: &DriveOutcome, dir: &Path) -> Result<(), DriveError> {
     if let Some(b) = &o.built {
         let path = dir.join("map_built.png");
         b.to_image().save(&path).map_err(|e| write_err(&path, e))?;
+        let path = dir.join("map_built.json");
+        b.save_json(&path).map_err(|e| write_err(&path, e))?;
+        let path = dir.join("map.yaml");
+        groundnav_core::ros_map::write_map_server(b, &path).map_err(|e| write_err(&path, e))?;
     }
     let path = dir.join("drive.png");
     picture::drive_picture(&o.world, &o.record, &o.regions, o.built.as_ref())

@@ -10,6 +10,7 @@
 //! watchdog or link-down stop left it. Real latencies are measured separately.
 
 use super::car::{Control, SimCar};
+use super::record::Tap;
 use super::world::World;
 use groundnav_car::{
     Actuator, ActuatorError, DriveCommand, Frame, FrameSource, SourceError, StopReason,
@@ -194,6 +195,8 @@ pub struct Shared {
     record: Mutex<Record>,
     signal: Condvar,
     progress: Arc<Progress>,
+    /// The MCAP recording of the drive, when there is one.
+    tap: Mutex<Option<Tap>>,
 }
 
 impl Shared {
@@ -203,7 +206,24 @@ impl Shared {
             record: Mutex::new(Record::default()),
             signal: Condvar::new(),
             progress,
+            tap: Mutex::new(None),
         })
+    }
+
+    /// Records the drive through `tap` from now on.
+    pub fn set_tap(&self, tap: Tap) {
+        *self.tap.lock().unwrap_or_else(|p| p.into_inner()) = Some(tap);
+    }
+
+    /// The recording's tap, taken out (to finish it).
+    pub fn take_tap(&self) -> Option<Tap> {
+        self.tap.lock().unwrap_or_else(|p| p.into_inner()).take()
+    }
+
+    fn with_tap(&self, f: impl FnOnce(&mut Tap)) {
+        if let Some(t) = self.tap.lock().unwrap_or_else(|p| p.into_inner()).as_mut() {
+            f(t);
+        }
     }
 
     /// The record (a poisoned lock is still read: the data stays consistent per field).
@@ -306,6 +326,7 @@ impl Actuator for SimActuator {
         if let Some(m) = &c.map {
             r.map = Some(m.clone());
         }
+        self.shared.with_tap(|t| t.command(c));
         let frames = r.frames;
         r.commands.push(ObservedCommand {
             real_ms: now,
@@ -353,6 +374,8 @@ pub struct SimSource {
     in_contact: bool,
     stuck: u64,
     frames: u64,
+    /// The last frame's `captured_ms` (each frame's is larger, so commands echo a unique one).
+    last_captured_ms: u64,
 }
 
 impl SimSource {
@@ -373,6 +396,7 @@ impl SimSource {
             in_contact,
             stuck: 0,
             frames: 0,
+            last_captured_ms: 0,
         }
     }
 
@@ -533,16 +557,28 @@ impl FrameSource for SimSource {
         }
         self.frames += 1;
         self.shared.progress.frames.fetch_add(1, Ordering::SeqCst);
+        let pose = Pose {
+            x_m: odo.x_m,
+            y_m: odo.y_m,
+            yaw_rad: odo.heading_rad,
+        };
+        let captured_ms = groundnav_car::source::unix_ms().max(self.last_captured_ms + 1);
+        self.last_captured_ms = captured_ms;
+        let camera_pan_rad =
+            (self.car.params.camera_max_pan_rad > 0.0).then_some(self.car.camera_pan_rad);
+        let truth = Pose {
+            x_m: self.car.truth.x_m,
+            y_m: self.car.truth.y_m,
+            yaw_rad: self.car.truth.heading_rad,
+        };
+        self.shared.with_tap(|tap| {
+            tap.frame(captured_ms, &image, pose, camera_pan_rad, truth, t_s);
+        });
         Ok(Some(Frame {
             image,
-            pose: Pose {
-                x_m: odo.x_m,
-                y_m: odo.y_m,
-                yaw_rad: odo.heading_rad,
-            },
-            captured_ms: groundnav_car::source::unix_ms(),
-            camera_pan_rad: (self.car.params.camera_max_pan_rad > 0.0)
-                .then_some(self.car.camera_pan_rad),
+            pose,
+            captured_ms,
+            camera_pan_rad,
         }))
     }
 }

@@ -124,6 +124,21 @@ impl Session {
         map.cell_at(x, y).and_then(|(c, r)| map.log_odds(c, r))
     }
 
+    /// The plan being followed, from the vertex the car is heading for to its end: room
+    /// metres (the map's frame). Empty without a plan.
+    pub fn plan_path_m(&self) -> Vec<[f64; 2]> {
+        let Some(active) = &self.plan.active else {
+            return Vec::new();
+        };
+        let [x0, y0] = self.memory.origin_m;
+        let cell = self.memory.cell_m;
+        let from = active.progress.vertex.min(active.track.points.len());
+        active.track.points[from..]
+            .iter()
+            .map(|p| [x0 + p[0] * cell, y0 + p[1] * cell])
+            .collect()
+    }
+
     /// Plans made so far.
     pub fn plan_version(&self) -> u64 {
         self.plan.version
