@@ -60,7 +60,9 @@ fn drive() -> &'static Drive {
 fn the_recording_holds_every_topic_once_per_frame_for_the_official_reader() {
     let d = drive();
     let bytes = std::fs::read(&d.mcap).unwrap();
-    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary at close");
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a summary at close");
     let stats = summary.stats.as_ref().unwrap();
     let mut counts = BTreeMap::new();
     for (id, ch) in &summary.channels {
@@ -69,7 +71,10 @@ fn the_recording_holds_every_topic_once_per_frame_for_the_official_reader() {
             .iter()
             .find(|t| t.0 == ch.topic)
             .unwrap_or_else(|| panic!("unexpected topic {}", ch.topic));
-        assert_eq!((schema.name.as_str(), ch.message_encoding.as_str()), (*name, *encoding));
+        assert_eq!(
+            (schema.name.as_str(), ch.message_encoding.as_str()),
+            (*name, *encoding)
+        );
         counts.insert(ch.topic.as_str(), stats.channel_message_counts[id]);
     }
     let per_frame = [
@@ -99,7 +104,11 @@ fn the_recording_holds_every_topic_once_per_frame_for_the_official_reader() {
     }
     let rec = groundnav_record::read_files(std::slice::from_ref(&d.mcap)).unwrap();
     assert_eq!(rec.session.source, "sim drive");
-    assert!(rec.frames.iter().all(|f| f.image.starts_with(&[0xFF, 0xD8])));
+    assert!(
+        rec.frames
+            .iter()
+            .all(|f| f.image.starts_with(&[0xFF, 0xD8]))
+    );
     let seqs: Vec<u64> = rec.frames.iter().map(|f| f.header.seq).collect();
     assert_eq!(seqs, (1..=d.frames).collect::<Vec<_>>());
 }
@@ -109,7 +118,11 @@ fn replay_reproduces_the_drive_exactly() {
     let d = drive();
     let run = groundnav().arg("replay").arg(&d.mcap).output().unwrap();
     let stdout = String::from_utf8_lossy(&run.stdout);
-    assert!(run.status.success(), "{stdout}{}", String::from_utf8_lossy(&run.stderr));
+    assert!(
+        run.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
     let want = format!("commands {0} of {0} identical", d.frames);
     assert!(stdout.contains(&want), "{stdout}");
     assert!(stdout.contains("masks IoU min 1.0000"), "{stdout}");
@@ -155,7 +168,11 @@ fn replay_reports_an_altered_command_and_fails() {
     let run = groundnav().arg("replay").arg(&altered).output().unwrap();
     let stdout = String::from_utf8_lossy(&run.stdout);
     assert_eq!(run.status.code(), Some(1), "{stdout}");
-    let want = format!("commands {} of {} identical, first differing at seq 5", d.frames - 1, d.frames);
+    let want = format!(
+        "commands {} of {} identical, first differing at seq 5",
+        d.frames - 1,
+        d.frames
+    );
     assert!(stdout.contains(&want), "{stdout}");
     assert!(stdout.contains("DIFFERENT"), "{stdout}");
     // Within a tolerance larger than the change it passes.
@@ -164,7 +181,11 @@ fn replay_reports_an_altered_command_and_fails() {
         .arg(&altered)
         .output()
         .unwrap();
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stdout));
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stdout)
+    );
 }
 
 /// Reads a map_server map as map_server does (trinary, negate 0): the YAML's fields and the
@@ -234,19 +255,32 @@ fn check_map_server(yaml: &Path, map: &OccupancyGrid) {
     let (fields, w, h, cells) = load_map_server(yaml);
     assert_eq!(fields["mode"], "trinary");
     assert_eq!(fields["negate"], "0");
-    assert_eq!(fields["resolution"].parse::<f64>().unwrap(), map.resolution_m());
+    assert_eq!(
+        fields["resolution"].parse::<f64>().unwrap(),
+        map.resolution_m()
+    );
     let [x, y] = map.origin_m();
     let half = map.resolution_m() / 2.0;
-    assert_eq!(fields["origin"], format!("{:?}", vec![x - half, y - half, 0.0]));
+    assert_eq!(
+        fields["origin"],
+        format!("{:?}", vec![x - half, y - half, 0.0])
+    );
     assert_eq!((w, h), (map.width(), map.height()));
     // Grid row j (from the bottom) is the map's row h - 1 - j (from the top).
     for j in 0..h {
         for i in 0..w {
-            assert_eq!(cells[j * w + i], map.get(i, h - 1 - j).unwrap(), "cell {i},{j}");
+            assert_eq!(
+                cells[j * w + i],
+                map.get(i, h - 1 - j).unwrap(),
+                "cell {i},{j}"
+            );
         }
     }
     let (f, o, u) = map.counts();
-    assert!(f > 0 && o > 0 && u > 0, "the drive's map has every state: {f} {o} {u}");
+    assert!(
+        f > 0 && o > 0 && u > 0,
+        "the drive's map has every state: {f} {o} {u}"
+    );
 }
 
 #[test]
@@ -282,4 +316,29 @@ fn map_export_writes_a_saved_map_and_a_recordings_last_map_for_map_server() {
         .success();
     let rec = groundnav_record::read_files(std::slice::from_ref(&d.mcap)).unwrap();
     check_map_server(&yaml, &rec.last_map().unwrap().unwrap());
+}
+
+#[test]
+fn a_recording_cut_off_mid_file_replays_its_complete_frames() {
+    let d = drive();
+    let bytes = std::fs::read(&d.mcap).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let cut = dir.path().join("cut.mcap");
+    // Three fifths of the file: past the session and some frames, inside a later frame's chunk.
+    std::fs::write(&cut, &bytes[..bytes.len() * 3 / 5]).unwrap();
+    let rec = groundnav_record::read_files(std::slice::from_ref(&cut)).unwrap();
+    let n = rec.frames.len() as u64;
+    assert!(n > 0 && n < d.frames, "{n} of {} frames", d.frames);
+    assert_eq!(rec.cut_off.len(), 1);
+    let run = groundnav().arg("replay").arg(&cut).output().unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr),
+    );
+    assert!(run.status.success(), "{stdout}{stderr}");
+    assert!(stderr.contains("ends early"), "{stderr}");
+    assert!(
+        stdout.contains(&format!("commands {n} of {n} identical")),
+        "{stdout}"
+    );
 }

@@ -38,7 +38,10 @@ pub struct DriveArgs {
 }
 
 /// The recording settings of `--record FILE` with files of at most `max_mib` MiB.
-pub(super) fn record_settings(path: PathBuf, max_mib: u64) -> anyhow::Result<drive::record::RecordSettings> {
+pub(super) fn record_settings(
+    path: PathBuf,
+    max_mib: u64,
+) -> anyhow::Result<drive::record::RecordSettings> {
     anyhow::ensure!(max_mib >= 1, "--record-max-mib must be at least 1");
     Ok(drive::record::RecordSettings {
         path,
@@ -181,8 +184,17 @@ pub fn run(args: DriveArgs) -> anyhow::Result<ExitCode> {
 
 /// One line on stderr for the recording, and a warning when its shadow disagreed.
 pub(super) fn report_recording(r: &drive::record::RecordOutcome) {
-    let files: Vec<String> = r.summary.files.iter().map(|f| f.display().to_string()).collect();
-    eprintln!("recorded {} frames to {}", r.summary.frames, files.join(", "));
+    let files: Vec<String> = r
+        .summary
+        .files
+        .iter()
+        .map(|f| f.display().to_string())
+        .collect();
+    eprintln!(
+        "recorded {} frames to {}",
+        r.summary.frames,
+        files.join(", ")
+    );
     if let Some(seq) = r.first_shadow_differing {
         eprintln!(
             "warning: the recording's shadow session answered {} frames differently from the server (first: seq {seq}); its masks and maps may not be the server's",

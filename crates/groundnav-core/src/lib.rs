@@ -16,7 +16,7 @@ pub mod camera;
 pub mod dataset;
 pub mod grid;
 pub mod image_io;
-pub mod ros_map;
 mod plane;
+pub mod ros_map;
 
 pub use plane::Plane;

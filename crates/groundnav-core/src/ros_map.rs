@@ -138,7 +138,10 @@ mod tests {
     #[test]
     fn the_origin_is_the_south_west_corner() {
         let [x, y] = corner_origin(&grid());
-        assert!((x - 0.95).abs() < 1e-12 && (y - 1.95).abs() < 1e-12, "{x} {y}");
+        assert!(
+            (x - 0.95).abs() < 1e-12 && (y - 1.95).abs() < 1e-12,
+            "{x} {y}"
+        );
     }
 
     #[test]

@@ -17,6 +17,7 @@ use groundnav_record::{
     FrameRecord, MaskView, RecordOptions, RecordSummary, Recorder, SessionInfo,
 };
 use groundnav_replay::Pipeline;
+use groundnav_replay::compare::{answer_command, same_command};
 use groundnav_server::models::LoadedModels;
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -154,7 +155,10 @@ impl Tap {
             return;
         };
         // Frames before it were never answered.
-        let p = self.pending.drain(..=at).last().expect("at is in range");
+        self.pending.drain(..at);
+        let Some(p) = self.pending.pop_front() else {
+            return;
+        };
         let job = Job {
             header: FrameHeader {
                 seq: c.seq,
@@ -197,12 +201,9 @@ fn write_job(
         .then(|| pipeline.step(&job.header, &job.image).ok())
         .flatten();
     let c = &job.command;
-    let same = step.as_ref().is_some_and(|s| {
-        let a = &s.answer;
-        (a.steering_rad, a.speed_m_s, a.stop, a.reason, a.plan_version)
-            == (c.steering_rad, c.speed_m_s, c.stop, c.reason, c.plan_version)
-            && a.goals_reached == c.goals_reached
-    });
+    let same = step
+        .as_ref()
+        .is_some_and(|s| same_command(&answer_command(&s.answer, c.seq), c, 0.0));
     if !same && c.reason != Reason::Overloaded {
         differing.0 += 1;
         differing.1.get_or_insert(c.seq);

@@ -155,7 +155,12 @@ pub fn transforms(pose: &Pose, camera: &CameraSpec, pan_rad: f64, ns: u64) -> Fr
 pub fn calibration(camera: &CameraSpec, width: u32, height: u32, ns: u64) -> CameraCalibration {
     let sx = width as f64 / camera.width.max(1) as f64;
     let sy = height as f64 / camera.height.max(1) as f64;
-    let (fx, fy, cx, cy) = (camera.fx * sx, camera.fy * sy, camera.cx * sx, camera.cy * sy);
+    let (fx, fy, cx, cy) = (
+        camera.fx * sx,
+        camera.fy * sy,
+        camera.cx * sx,
+        camera.cy * sy,
+    );
     CameraCalibration {
         timestamp: Some(timestamp(ns)),
         frame_id: FRAME_OPTICAL.to_string(),
@@ -181,7 +186,11 @@ pub fn compressed_image(data: Vec<u8>, format: &str, ns: u64) -> CompressedImage
 
 /// The PNG (8-bit grey, 255 floor, 0 not) of a floor mask.
 pub fn mask_png(mask: &MaskView<'_>) -> Result<Vec<u8>, image::ImageError> {
-    let pixels: Vec<u8> = mask.floor.iter().map(|&f| if f { 255 } else { 0 }).collect();
+    let pixels: Vec<u8> = mask
+        .floor
+        .iter()
+        .map(|&f| if f { 255 } else { 0 })
+        .collect();
     let img = image::GrayImage::from_raw(mask.width, mask.height, pixels).ok_or_else(|| {
         image::ImageError::Parameter(image::error::ParameterError::from_kind(
             image::error::ParameterErrorKind::DimensionMismatch,
@@ -284,7 +293,10 @@ mod tests {
         );
         // Pitched 0.5 rad down, panned 90 degrees left: the axis points to +y and down.
         let axis = rotate(&mount, [1.0, 0.0, 0.0]);
-        assert!(close(axis, [0.0, 0.5f64.cos(), -(0.5f64.sin())]), "{axis:?}");
+        assert!(
+            close(axis, [0.0, 0.5f64.cos(), -(0.5f64.sin())]),
+            "{axis:?}"
+        );
     }
 
     #[test]

@@ -192,7 +192,8 @@ pub fn decode_grid(data: &[u8]) -> Result<OccupancyGrid, String> {
     }
     let h = g.data.len() / w;
     let origin = [corner[0] + cell / 2.0, corner[1] + cell / 2.0];
-    let mut grid = OccupancyGrid::new(w, h, cell, origin, Cell::Unknown).map_err(|e| e.to_string())?;
+    let mut grid =
+        OccupancyGrid::new(w, h, cell, origin, Cell::Unknown).map_err(|e| e.to_string())?;
     for (i, &v) in g.data.iter().enumerate() {
         let (col, row_from_south) = (i % w, i / w);
         let state = match v as i8 {

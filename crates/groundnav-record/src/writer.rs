@@ -214,9 +214,11 @@ impl Recorder {
             self.open_part()?;
         }
         let pose = f.header.pose;
-        if self.path.last().is_none_or(|l| {
-            (l.x_m - pose.x_m).hypot(l.y_m - pose.y_m) >= PATH_STEP_M
-        }) {
+        if self
+            .path
+            .last()
+            .is_none_or(|l| (l.x_m - pose.x_m).hypot(l.y_m - pose.y_m) >= PATH_STEP_M)
+        {
             self.path.push(pose);
             if self.path.len() > PATH_MAX_POSES {
                 let kept: Vec<Pose> = self.path.iter().step_by(2).copied().collect();
@@ -320,7 +322,8 @@ impl Part {
             &T::get_message_encoding(),
         )?;
         let mut buf = Vec::with_capacity(msg.encoded_len().unwrap_or(256));
-        msg.encode(&mut buf).map_err(|e| encode_err(e.to_string()))?;
+        msg.encode(&mut buf)
+            .map_err(|e| encode_err(e.to_string()))?;
         self.write(id, &buf, ns, seq)
     }
 

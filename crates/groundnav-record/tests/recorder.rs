@@ -142,7 +142,11 @@ fn the_official_reader_finds_every_topic_once_per_frame_with_its_schema() {
             .unwrap_or_else(|| panic!("unexpected topic {}", channel.topic));
         assert_eq!(schema.name, want.1, "{}", channel.topic);
         assert_eq!(channel.message_encoding, want.2, "{}", channel.topic);
-        let schema_encoding = if want.2 == "json" { "jsonschema" } else { "protobuf" };
+        let schema_encoding = if want.2 == "json" {
+            "jsonschema"
+        } else {
+            "protobuf"
+        };
         assert_eq!(schema.encoding, schema_encoding);
         per_topic.insert(channel.topic.clone(), stats.channel_message_counts[id]);
     }
@@ -161,7 +165,11 @@ fn the_official_reader_finds_every_topic_once_per_frame_with_its_schema() {
         assert_eq!(per_topic.get(t), Some(&5), "{t}: {per_topic:?}");
     }
     assert_eq!(per_topic.get(topics::SESSION), Some(&1));
-    assert_eq!(per_topic.get(topics::TRUE_POSE), None, "no true pose was given");
+    assert_eq!(
+        per_topic.get(topics::TRUE_POSE),
+        None,
+        "no true pose was given"
+    );
     // Every message of every frame is read back as written.
     let rec = read_files(&[path]).unwrap();
     assert!(rec.cut_off.is_empty());
@@ -172,7 +180,9 @@ fn the_official_reader_finds_every_topic_once_per_frame_with_its_schema() {
         assert_eq!(f.header.seq, seq);
         assert_eq!(f.image, png(seq));
         assert_eq!(f.command.as_ref(), Some(&command(seq)));
-        let mask = image::load_from_memory(f.mask_png.as_ref().unwrap()).unwrap().to_luma8();
+        let mask = image::load_from_memory(f.mask_png.as_ref().unwrap())
+            .unwrap()
+            .to_luma8();
         assert_eq!((mask.get_pixel(0, 5)[0], mask.get_pixel(0, 6)[0]), (0, 255));
     }
     assert_eq!(rec.last_map().unwrap().unwrap(), map());
@@ -184,7 +194,10 @@ fn a_file_cut_off_mid_chunk_yields_every_complete_frame() {
     let path = dir.path().join("rec.mcap");
     let (lengths, _) = record(&path, 6, RecordOptions::default());
     let bytes = std::fs::read(&path).unwrap();
-    assert!(bytes.len() as u64 > lengths[5], "the summary follows the last frame");
+    assert!(
+        bytes.len() as u64 > lengths[5],
+        "the summary follows the last frame"
+    );
     let cut_path = dir.path().join("cut.mcap");
     // Cuts in the middle of frame 4's chunk, a byte into frame 3's, ten bytes into frame 6's.
     for (cut, whole) in [

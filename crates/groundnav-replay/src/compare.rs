@@ -31,70 +31,41 @@ impl Default for ReplayTolerance {
     }
 }
 
-/// The part of a command a replay compares.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct CommandFacts {
-    /// Steering, radians.
-    pub steering_rad: f64,
-    /// Speed, m/s.
-    pub speed_m_s: f64,
-    /// Stop now.
-    pub stop: bool,
-    /// Why.
-    pub reason: Reason,
-    /// Regions reached so far.
-    pub goals_reached: Vec<String>,
-    /// The region heading for.
-    pub next_goal: Option<String>,
-    /// Plans made so far.
-    pub plan_version: u64,
-    /// Where to point the camera.
-    pub camera_pan_rad: Option<f64>,
+/// The command the server would send for `answer` to frame `seq` (the transport's own
+/// fields, drops, timing and the map, left empty).
+pub fn answer_command(answer: &Answer, seq: u64) -> Command {
+    Command {
+        seq,
+        steering_rad: answer.steering_rad,
+        speed_m_s: answer.speed_m_s,
+        stop: answer.stop,
+        reason: answer.reason,
+        goals_reached: answer.goals_reached.clone(),
+        next_goal: answer.next_goal.clone(),
+        plan_version: answer.plan_version,
+        frames_dropped: 0,
+        server_ms: 0.0,
+        captured_ms: None,
+        camera_pan_rad: answer.camera_pan_rad,
+        map: None,
+    }
 }
 
-impl CommandFacts {
-    fn of_command(c: &Command) -> Self {
-        Self {
-            steering_rad: c.steering_rad,
-            speed_m_s: c.speed_m_s,
-            stop: c.stop,
-            reason: c.reason,
-            goals_reached: c.goals_reached.clone(),
-            next_goal: c.next_goal.clone(),
-            plan_version: c.plan_version,
-            camera_pan_rad: c.camera_pan_rad,
-        }
-    }
-
-    fn of_answer(a: &Answer) -> Self {
-        Self {
-            steering_rad: a.steering_rad,
-            speed_m_s: a.speed_m_s,
-            stop: a.stop,
-            reason: a.reason,
-            goals_reached: a.goals_reached.clone(),
-            next_goal: a.next_goal.clone(),
-            plan_version: a.plan_version,
-            camera_pan_rad: a.camera_pan_rad,
-        }
-    }
-
-    /// The same command within `tol` (see [`ReplayTolerance::command`]).
-    pub fn matches(&self, other: &Self, tol: f64) -> bool {
-        let near = |a: f64, b: f64| a == b || (a - b).abs() <= tol;
-        let pan = match (self.camera_pan_rad, other.camera_pan_rad) {
-            (Some(a), Some(b)) => near(a, b),
-            (a, b) => a == b,
-        };
-        near(self.steering_rad, other.steering_rad)
-            && near(self.speed_m_s, other.speed_m_s)
-            && pan
-            && self.stop == other.stop
-            && self.reason == other.reason
-            && self.goals_reached == other.goals_reached
-            && self.next_goal == other.next_goal
-            && self.plan_version == other.plan_version
-    }
+/// Whether two commands say the same: steering, speed and camera pan within `tol`, and the
+/// same stop, reason, goals reached, next goal and plan version (the transport's fields, seq,
+/// drops, timings, echo and map, are not compared).
+pub fn same_command(a: &Command, b: &Command, tol: f64) -> bool {
+    let near = |x: f64, y: f64| x == y || (x - y).abs() <= tol;
+    let pan = match (a.camera_pan_rad, b.camera_pan_rad) {
+        (Some(x), Some(y)) => near(x, y),
+        (x, y) => x == y,
+    };
+    near(a.steering_rad, b.steering_rad)
+        && near(a.speed_m_s, b.speed_m_s)
+        && pan
+        && (a.stop, a.reason, a.plan_version) == (b.stop, b.reason, b.plan_version)
+        && a.goals_reached == b.goals_reached
+        && a.next_goal == b.next_goal
 }
 
 /// One frame of a replay.
@@ -104,10 +75,10 @@ pub struct FrameReplay {
     pub seq: u64,
     /// Why it was not stepped, if it was not.
     pub skipped: Option<&'static str>,
-    /// The recorded command.
-    pub recorded: Option<CommandFacts>,
-    /// The replayed answer.
-    pub replayed: Option<CommandFacts>,
+    /// The recorded command (without its map).
+    pub recorded: Option<Command>,
+    /// The replayed answer, as a command.
+    pub replayed: Option<Command>,
     /// Whether they are the same command (within the tolerance); `None` when not compared.
     pub same_command: Option<bool>,
     /// IoU of the replayed floor mask with the recorded one (`None`: no recorded mask).
@@ -179,7 +150,10 @@ fn recorded_mask(png: &[u8]) -> Result<(u32, u32, Vec<bool>), String> {
 }
 
 fn replay_frame(f: &RecordedFrame, pipeline: &mut Pipeline, tol: &ReplayTolerance) -> FrameReplay {
-    let recorded = f.command.as_ref().map(CommandFacts::of_command);
+    let recorded = f.command.as_ref().map(|c| Command {
+        map: None,
+        ..c.clone()
+    });
     let mut out = FrameReplay {
         seq: f.header.seq,
         skipped: None,
@@ -208,11 +182,11 @@ fn replay_frame(f: &RecordedFrame, pipeline: &mut Pipeline, tol: &ReplayToleranc
             return out;
         }
     };
-    let replayed = CommandFacts::of_answer(&step.answer);
+    let replayed = answer_command(&step.answer, f.header.seq);
     out.same_command = out
         .recorded
         .as_ref()
-        .map(|r| r.matches(&replayed, tol.command));
+        .map(|r| same_command(r, &replayed, tol.command));
     out.replayed = Some(replayed);
     if let Some(png) = &f.mask_png {
         match recorded_mask(png) {
@@ -286,7 +260,8 @@ mod tests {
 
     #[test]
     fn commands_match_within_the_tolerance_only() {
-        let a = CommandFacts {
+        let a = Command {
+            seq: 3,
             steering_rad: 0.1,
             speed_m_s: 0.25,
             stop: false,
@@ -294,15 +269,33 @@ mod tests {
             goals_reached: vec!["g1".into()],
             next_goal: Some("g2".into()),
             plan_version: 3,
+            frames_dropped: 0,
+            server_ms: 10.0,
+            captured_ms: Some(7),
             camera_pan_rad: None,
+            map: None,
         };
-        let mut b = a.clone();
-        assert!(a.matches(&b, 0.0));
+        let mut b = Command {
+            server_ms: 99.0,
+            frames_dropped: 2,
+            ..a.clone()
+        };
+        assert!(
+            same_command(&a, &b, 0.0),
+            "timings and drops are not compared"
+        );
         b.steering_rad += 1e-12;
-        assert!(!a.matches(&b, 0.0));
-        assert!(a.matches(&b, 1e-9));
-        let mut c = a.clone();
-        c.reason = Reason::Replanned;
-        assert!(!a.matches(&c, 1.0));
+        assert!(!same_command(&a, &b, 0.0));
+        assert!(same_command(&a, &b, 1e-9));
+        let c = Command {
+            reason: Reason::Replanned,
+            ..a.clone()
+        };
+        assert!(!same_command(&a, &c, 1.0));
+        let d = Command {
+            camera_pan_rad: Some(0.0),
+            ..a.clone()
+        };
+        assert!(!same_command(&a, &d, 1.0));
     }
 }
