@@ -145,3 +145,29 @@ fn a_pose_outside_the_area_stops_the_car() {
     let a = s.step(&pose(-1.0, 1.0, 0.0), &mask_from_row(&k, 0), &k);
     assert_eq!((a.stop, a.reason), (true, Reason::OutsideArea));
 }
+
+#[test]
+fn the_plan_is_given_in_room_metres_from_the_car_on() {
+    let mut s = session();
+    assert!(s.plan_path_m().is_empty(), "no plan before the first frame");
+    let k = *s.camera();
+    let at = pose(0.4, 0.4, std::f64::consts::FRAC_PI_2);
+    s.step(&at, &mask_from_row(&k, 0), &k);
+    let plan = s.plan_path_m();
+    let world = s.world(&at, false).unwrap();
+    let active = s.plan.active.as_ref().expect("a plan on open floor");
+    let want: Vec<[f64; 2]> = active.track.points[active.progress.vertex..]
+        .iter()
+        .map(|&p| world.to_metres(p))
+        .collect();
+    assert_eq!(plan.len(), want.len());
+    assert!(plan.len() > 5, "{plan:?}");
+    for (p, w) in plan.iter().zip(&want) {
+        assert!(
+            (p[0] - w[0]).abs() < 1e-9 && (p[1] - w[1]).abs() < 1e-9,
+            "{p:?} {w:?}"
+        );
+    }
+    let d = (plan[0][0] - at.x_m).hypot(plan[0][1] - at.y_m);
+    assert!(d < 0.2, "the plan starts {d} m from the car");
+}
