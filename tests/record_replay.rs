@@ -77,20 +77,9 @@ fn the_recording_holds_every_topic_once_per_frame_for_the_official_reader() {
         );
         counts.insert(ch.topic.as_str(), stats.channel_message_counts[id]);
     }
-    let per_frame = [
-        topics::CAR_FRAME,
-        topics::CAMERA_IMAGE,
-        topics::CAMERA_CALIBRATION,
-        topics::FLOOR_MASK,
-        topics::MAP,
-        topics::POSE,
-        topics::TF,
-        topics::PATH,
-        topics::PLAN,
-        topics::COMMAND,
-        topics::TRUE_POSE,
-    ];
-    for t in per_frame {
+    // Every topic but the session's once a frame.
+    let per_frame: Vec<&str> = topics::TOPICS[1..].iter().map(|t| t.0).collect();
+    for &t in &per_frame {
         assert_eq!(counts.get(t), Some(&d.frames), "{t}: {counts:?}");
     }
     assert_eq!(counts.get(topics::SESSION), Some(&1));

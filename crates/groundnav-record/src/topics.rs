@@ -48,7 +48,8 @@ pub const FRAME_CAMERA: &str = "camera";
 /// The camera's optical frame (z forward, x right, y down).
 pub const FRAME_OPTICAL: &str = "camera_optical";
 
-/// Every topic with its schema name and message encoding, in the order a frame writes them.
+/// Every topic with its schema name and message encoding: the session first (once a file),
+/// then the frame's topics in the order a frame writes them, the simulator's last.
 pub const TOPICS: [(&str, &str, &str); 12] = [
     (SESSION, "groundnav.Session", "json"),
     (CAR_FRAME, "groundnav.FrameHeader", "json"),

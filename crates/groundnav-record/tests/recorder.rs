@@ -150,18 +150,8 @@ fn the_official_reader_finds_every_topic_once_per_frame_with_its_schema() {
         assert_eq!(schema.encoding, schema_encoding);
         per_topic.insert(channel.topic.clone(), stats.channel_message_counts[id]);
     }
-    for t in [
-        topics::CAR_FRAME,
-        topics::CAMERA_IMAGE,
-        topics::CAMERA_CALIBRATION,
-        topics::FLOOR_MASK,
-        topics::MAP,
-        topics::POSE,
-        topics::TF,
-        topics::PATH,
-        topics::PLAN,
-        topics::COMMAND,
-    ] {
+    // Every topic but the session's once a frame, and no true pose (none was given).
+    for &(t, _, _) in &topics::TOPICS[1..topics::TOPICS.len() - 1] {
         assert_eq!(per_topic.get(t), Some(&5), "{t}: {per_topic:?}");
     }
     assert_eq!(per_topic.get(topics::SESSION), Some(&1));
