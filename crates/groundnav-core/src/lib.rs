@@ -8,6 +8,8 @@
 //!   order, map_server's YAML + PGM).
 //! - [`dataset`]: the scene folder format of `DATASET.md`: reading, writing, checking.
 //! - [`image_io`]: image decoding with explicit size and allocation limits.
+//! - [`Deadline`]: when long work stops early (polled by the search, the flow and the cuts).
+//! - [`rng`]: the project's one seeded generator (xoshiro256** seeded by SplitMix64).
 //! - [`Plane`]: the single-channel `f32` image of the segmentation's filters and the optical
 //!   flow.
 #![warn(missing_docs)]
