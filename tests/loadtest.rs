@@ -1,5 +1,6 @@
 //! `groundnav loadtest` against a tiny axum app of the test's own on 127.0.0.1, whose handlers
-//! count what they see: requests, requests in flight at once, client connections.
+//! count what they see: requests, requests in flight at once, client connections (closed and
+//! open loop); and the stream mode against a real groundnav server in this process.
 
 use assert_cmd::Command;
 use axum::Router;
@@ -21,6 +22,8 @@ struct Seen {
     in_flight: AtomicUsize,
     max_in_flight: AtomicUsize,
     peers: Mutex<HashSet<SocketAddr>>,
+    /// Held by `/serial20` while it sleeps: one request at a time.
+    serial: tokio::sync::Mutex<()>,
 }
 
 impl Seen {
@@ -47,6 +50,33 @@ async fn sleep20(
     tokio::time::sleep(Duration::from_millis(20)).await;
     seen.in_flight.fetch_sub(1, Ordering::SeqCst);
     "slept"
+}
+
+/// Sleeps 20 ms holding a lock, so requests are served one at a time (a server that does
+/// 50 requests/s at most, queueing the rest).
+async fn serial20(
+    State(seen): State<Shared>,
+    ConnectInfo(peer): ConnectInfo<SocketAddr>,
+) -> &'static str {
+    count(&seen, peer);
+    let _one = seen.serial.lock().await;
+    tokio::time::sleep(Duration::from_millis(20)).await;
+    "slept"
+}
+
+/// Never answers (for a minute): the client's timeout ends the request.
+async fn hang(State(seen): State<Shared>, ConnectInfo(peer): ConnectInfo<SocketAddr>) {
+    count(&seen, peer);
+    tokio::time::sleep(Duration::from_secs(60)).await;
+}
+
+/// 200 at once.
+async fn ok(
+    State(seen): State<Shared>,
+    ConnectInfo(peer): ConnectInfo<SocketAddr>,
+) -> &'static str {
+    count(&seen, peer);
+    "ok"
 }
 
 /// Always sheds, as the server does past its queue.
@@ -110,6 +140,9 @@ fn serve() -> (String, Shared) {
     let seen: Shared = Arc::default();
     let app = Router::new()
         .route("/sleep20", get(sleep20))
+        .route("/serial20", get(serial20))
+        .route("/hang", get(hang))
+        .route("/ok", get(ok))
         .route("/shed", get(shed))
         .route("/alternate", get(alternate))
         .route("/close", get(close))
@@ -201,7 +234,31 @@ fn closed_loop_keeps_at_most_n_in_flight_on_n_keep_alive_connections() {
 }
 
 #[test]
-fn one_second_at_concurrency_2_of_a_20_ms_handler_is_about_100_requests() {
+fn max_requests_ends_the_window_at_exactly_that_count() {
+    let (base, seen) = serve();
+    let url = format!("{base}/sleep20");
+    // 37 over 3 workers: no worker's share is whole, so only a shared budget gives 37.
+    let levels = report(&[
+        "--url",
+        &url,
+        "--concurrency",
+        "3",
+        "--warmup-s",
+        "0",
+        "--duration-s",
+        "600",
+        "--max-requests",
+        "37",
+    ]);
+    let r = &levels[0];
+    assert_eq!(r["requests"], 37);
+    assert_eq!(r["status"], serde_json::json!({"200": 37}));
+    assert_eq!(seen.requests.load(Ordering::SeqCst), 37);
+    assert_eq!(seen.peers(), 3);
+}
+
+#[test]
+fn a_timed_window_reports_every_request_the_server_saw_and_no_more_than_fit() {
     let (base, seen) = serve();
     let url = format!("{base}/sleep20");
     let levels = report(&[
@@ -216,13 +273,14 @@ fn one_second_at_concurrency_2_of_a_20_ms_handler_is_about_100_requests() {
     ]);
     let r = &levels[0];
     let n = r["requests"].as_u64().unwrap();
-    // Known answer 2 * 1000 / 20 = 100. It cannot be more: each worker starts its requests
-    // inside the 1 s window and each takes at least 20 ms. The lower bound is deliberately
-    // generous (a loaded machine delays the sleeps), so this checks the count, not the speed.
-    assert!((25..=100).contains(&n), "{n} requests");
+    // Exact: with no warm-up every request sent is measured, so the report's count is the
+    // app's. Bounds that hold however slow the machine: each worker starts its first request
+    // inside the window (at least 2), and each request starts inside the 1 s window and
+    // takes at least 20 ms (at most 2 x 1000 / 20 = 100).
+    assert_eq!(seen.requests.load(Ordering::SeqCst), n);
+    assert!((2..=100).contains(&n), "{n} requests");
     assert_eq!(r["ok"], n);
     assert_eq!(r["status"]["200"], n);
-    assert_eq!(seen.requests.load(Ordering::SeqCst), n);
     assert!(seen.max_in_flight.load(Ordering::SeqCst) <= 2);
 }
 
@@ -442,10 +500,314 @@ fn bad_flags_are_refused_with_a_reason() {
             ],
             "reading the body",
         ),
+        (
+            vec!["--url", "http://127.0.0.1:1/", "--rate", "0"],
+            "--rate values must be",
+        ),
+        (
+            vec![
+                "--url",
+                "http://127.0.0.1:1/",
+                "--concurrency",
+                "1",
+                "--rate",
+                "5",
+            ],
+            "cannot be used with",
+        ),
+        (
+            vec![
+                "--url",
+                "http://127.0.0.1:1/",
+                "--concurrency",
+                "1",
+                "--max-in-flight",
+                "5",
+            ],
+            "--max-in-flight is a flag of the open loop",
+        ),
+        (
+            vec!["--url", "http://127.0.0.1:1/", "--rate", "5", "--fps", "5"],
+            "--fps is a flag of the stream mode",
+        ),
+        (
+            vec!["--url", "http://127.0.0.1:1/v1/stream", "--cars", "1"],
+            "needs a plain ws://",
+        ),
+        (
+            vec!["--url", "ws://127.0.0.1:1/v1/stream", "--cars", "0"],
+            "--cars values must be",
+        ),
+        (
+            vec![
+                "--url",
+                "ws://127.0.0.1:1/v1/stream",
+                "--cars",
+                "1",
+                "--mission",
+                "<>kitchen",
+            ],
+            "--mission",
+        ),
+        (
+            vec![
+                "--url",
+                "ws://127.0.0.1:1/v1/stream",
+                "--cars",
+                "1",
+                "--max-requests",
+                "5",
+            ],
+            "cannot be used with",
+        ),
+        (vec!["--url", "http://127.0.0.1:1/"], "--concurrency"),
     ] {
         let out = loadtest(&args);
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(why), "{args:?}: {err}");
     }
+}
+
+// ---- Open loop ----
+
+#[test]
+fn open_loop_latency_counts_the_queue_of_a_server_slower_than_the_rate() {
+    let (base, seen) = serve();
+    let url = format!("{base}/serial20");
+    // 20 requests scheduled 10 ms apart (100/s) to a server that serves one at a time in at
+    // least 20 ms (50/s at most).
+    let levels = report(&[
+        "--url",
+        &url,
+        "--rate",
+        "100",
+        "--warmup-s",
+        "0",
+        "--duration-s",
+        "60",
+        "--max-requests",
+        "20",
+    ]);
+    let r = &levels[0];
+    assert_eq!(r["rate_per_s"], 100.0);
+    assert_eq!(r["scheduled"], 20);
+    assert_eq!(r["requests"], 20);
+    assert_eq!(r["not_sent"], 0);
+    assert_eq!(r["status"], serde_json::json!({"200": 20}));
+    assert_eq!(seen.requests.load(Ordering::SeqCst), 20);
+    // Known answer: serving all 20 takes at least 20 x 20 = 400 ms from the first intended
+    // send, and the request served last was meant to be sent at 190 ms at the latest, so
+    // measured from intended send times the largest latency is at least 210 ms however the
+    // machine runs. A client that waited for answers (or timed from the server's start of
+    // work) would see about 20 ms.
+    let max = r["latency_ok"]["max_ms"].as_f64().unwrap();
+    assert!(max >= 210.0, "max latency {max} ms");
+    let lat = &r["latency_ok"];
+    assert!(lat["p50_ms"].as_f64() <= lat["p99_ms"].as_f64());
+    assert!(lat["p99_ms"].as_f64() <= lat["max_ms"].as_f64());
+    // The client did not wait for answers: it had more than one request out at a time.
+    assert!(r["peak_in_flight"].as_u64().unwrap() >= 2, "{r}");
+}
+
+#[test]
+fn open_loop_skips_and_counts_sends_beyond_the_in_flight_cap() {
+    let (base, seen) = serve();
+    let url = format!("{base}/hang");
+    // 20 sends over 190 ms; the first two hang until the 3 s timeout, so every later send
+    // finds the cap of 2 full.
+    let levels = report(&[
+        "--url",
+        &url,
+        "--rate",
+        "100",
+        "--max-in-flight",
+        "2",
+        "--timeout-ms",
+        "3000",
+        "--warmup-s",
+        "0",
+        "--max-requests",
+        "20",
+    ]);
+    let r = &levels[0];
+    assert_eq!(r["scheduled"], 20);
+    assert_eq!(r["requests"], 2);
+    assert_eq!(r["not_sent"], 18);
+    assert_eq!(r["peak_in_flight"], 2);
+    assert_eq!(r["errors"], serde_json::json!({"timeout": 2}));
+    assert_eq!(r["status"], serde_json::json!({}));
+    assert!(r["latency_all"].is_null());
+    assert_eq!(seen.requests.load(Ordering::SeqCst), 2);
+}
+
+#[test]
+fn open_loop_warm_up_is_sent_but_not_counted_and_connections_are_reused() {
+    let (base, seen) = serve();
+    let url = format!("{base}/ok");
+    // 0.2 s of warm-up at 50/s is 10 sends, then 15 measured.
+    let levels = report(&[
+        "--url",
+        &url,
+        "--rate",
+        "50",
+        "--warmup-s",
+        "0.2",
+        "--max-requests",
+        "15",
+    ]);
+    let r = &levels[0];
+    assert_eq!(
+        (r["scheduled"].as_u64(), r["requests"].as_u64()),
+        (Some(15), Some(15))
+    );
+    assert_eq!(r["status"], serde_json::json!({"200": 15}));
+    assert_eq!(seen.requests.load(Ordering::SeqCst), 25);
+    // A connection is opened only when every pooled one is busy: never more connections
+    // than requests in flight at once.
+    let peak = r["peak_in_flight"].as_u64().unwrap() as usize;
+    let connections = seen.peers();
+    assert!(
+        (1..=peak).contains(&connections),
+        "{connections} connections, peak {peak}"
+    );
+    let lag = &r["send_lag"];
+    assert!(lag["p50_ms"].as_f64() <= lag["max_ms"].as_f64(), "{lag}");
+}
+
+#[test]
+fn the_open_loop_text_report_has_one_row_per_rate() {
+    let (base, _) = serve();
+    let url = format!("{base}/alternate");
+    let out = loadtest(&[
+        "--url",
+        &url,
+        "--rate",
+        "100,200",
+        "--warmup-s",
+        "0",
+        "--max-requests",
+        "6",
+    ]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 3, "{text}");
+    assert!(lines[0].contains("not sent") && lines[0].contains("lag p99"));
+    let first: Vec<&str> = lines[1].split_whitespace().collect();
+    // rate, scheduled, sent, not sent, 2xx req/s, 200, 503, other, shed%
+    assert_eq!(
+        (
+            first[0], first[1], first[2], first[3], first[5], first[6], first[8]
+        ),
+        ("100", "6", "6", "0", "3", "3", "50.0")
+    );
+    assert_eq!(lines[2].split_whitespace().next(), Some("200"));
+}
+
+// ---- Stream ----
+
+/// Frames the server answered with an error, of every code.
+fn frame_errors(r: &Value) -> u64 {
+    r["frame_errors"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum()
+}
+
+/// A real groundnav server in this process (embedded models) taking `max_sessions` sessions.
+fn stream_server(max_sessions: usize) -> groundnav_drive::server::LocalServer {
+    let config = groundnav_server::ServerConfig {
+        max_sessions,
+        ..groundnav_server::ServerConfig::default()
+    };
+    groundnav_drive::server::LocalServer::start_with(
+        ([127, 0, 0, 1], 0).into(),
+        groundnav_drive::server::LocalServer::default_models(),
+        config,
+    )
+    .unwrap()
+}
+
+/// The stream flags of `cars` cars sending `frames` frames each with no warm-up; a deadline
+/// long enough that every frame of an unoptimised server gets its answer.
+fn stream_report(url: &str, cars: &str, frames: &str) -> Value {
+    let levels = report(&[
+        "--url",
+        url,
+        "--cars",
+        cars,
+        "--fps",
+        "10",
+        "--max-frames",
+        frames,
+        "--warmup-s",
+        "0",
+        "--duration-s",
+        "600",
+        "--deadline-ms",
+        "30000",
+    ]);
+    assert_eq!(levels.len(), 1);
+    levels[0].clone()
+}
+
+#[test]
+fn stream_cars_get_one_command_per_frame() {
+    let server = stream_server(16);
+    let r = stream_report(&server.stream_url(), "2", "5");
+    assert_eq!(r["cars"], 2);
+    // 5 frames each, one in flight, each answered by one command (or, should the loaded
+    // server fail on one, by an error naming it). Five frames (1.25 s of simulated driving)
+    // cannot finish the mission, so each car had one session.
+    assert_eq!(r["frames"], 10, "{r}");
+    assert_eq!(
+        r["answered"].as_u64().unwrap() + frame_errors(&r),
+        10,
+        "{r}"
+    );
+    assert_eq!(r["commands"], r["answered"], "{r}");
+    let by_reason: u64 = r["reasons"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(r["commands"], by_reason);
+    assert_eq!(r["sessions"], 2);
+    assert_eq!(r["refused"], 0);
+    assert_eq!(r["ended"], serde_json::json!({"max_frames": 2}));
+    assert_eq!(r["errors"], serde_json::json!({}));
+    assert_eq!(
+        (r["watchdog_stops"].as_u64(), r["link_down_stops"].as_u64()),
+        (Some(0), Some(0))
+    );
+    let lat = &r["latency"];
+    assert!(lat["p50_ms"].as_f64().unwrap() > 0.0, "{lat}");
+    assert!(lat["p50_ms"].as_f64() <= lat["p90_ms"].as_f64());
+    assert!(lat["p99_ms"].as_f64() <= lat["max_ms"].as_f64());
+}
+
+#[test]
+fn a_car_beyond_max_sessions_is_refused_while_the_others_stream() {
+    let server = stream_server(2);
+    // Each admitted session lasts at least 19 frame intervals (1.9 s) at 10 fps; the third
+    // car asks within a few hundred ms of the others.
+    let r = stream_report(&server.stream_url(), "3", "20");
+    assert_eq!(r["sessions"], 3, "{r}");
+    assert_eq!(r["refused"], 1, "{r}");
+    assert_eq!(
+        r["ended"],
+        serde_json::json!({"max_frames": 2, "refused": 1})
+    );
+    assert_eq!(r["frames"], 40, "{r}");
+    assert_eq!(
+        r["answered"].as_u64().unwrap() + frame_errors(&r),
+        40,
+        "{r}"
+    );
+    assert_eq!(r["commands"], r["answered"], "{r}");
+    assert_eq!(r["errors"], serde_json::json!({}));
 }

@@ -304,6 +304,7 @@ async fn drive<S: Future<Output = ()>>(
                                 seq: Some(seq),
                             }) => {
                                 tracing::warn!(seq, code, message, "server could not use a frame");
+                                driver.actuator.observe_error(seq, &code);
                                 if in_flight.is_some_and(|(s, _)| seq >= s) {
                                     in_flight = None;
                                 }

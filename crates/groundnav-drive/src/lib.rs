@@ -6,6 +6,7 @@
 //! - [`mission`]: the start and the regions `s`, `g1`, `g2`, `g3`, placed from the seed;
 //! - [`car`]: the kinematic bicycle with noise, and odometry with drift;
 //! - [`link`]: the simulator as the client's `FrameSource` and `Actuator`, in simulated time;
+//! - [`rig`]: one simulated car's source, actuator and hello, before its session;
 //! - [`server`]: a real server in this process (started, killed, restarted by tests);
 //! - [`summary`] and [`picture`]: what the drive writes;
 //! - [`rooms`]: many drives at once and their tally (`groundnav eval-drive`).
@@ -19,20 +20,20 @@ pub mod car;
 pub mod link;
 pub mod mission;
 pub mod picture;
+pub mod rig;
 pub mod rooms;
 pub mod server;
 pub mod summary;
 pub mod world;
 
-use car::{CarParams, SimCar};
-use groundnav_car::SessionConfig as CarSessionConfig;
+use car::CarParams;
 use groundnav_core::camera::Intrinsics;
 use groundnav_core::grid::OccupancyGrid;
 use groundnav_nav::SessionConfig;
 use groundnav_protocol::{
     CameraSpec, Hello, MapSnapshot, MissionSpec, PROTOCOL_VERSION, Rect, VehicleSpec,
 };
-use link::{Progress, Record, Shared, SimActuator, SimSource, SourceSettings};
+use link::{Progress, Record};
 use mission::MissionLayout;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -233,21 +234,16 @@ pub fn hello(cfg: &DriveConfig, world: &World, regions: &BTreeMap<String, Rect>)
 
 /// Runs one drive to its end (mission done, frame budget, stuck, or the client gave up).
 pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
-    if !(cfg.dt_s > 0.0 && cfg.dt_s <= 1.0) {
-        return Err(DriveError::Config("dt must be in (0, 1] s".into()));
-    }
-    if cfg.max_frames == 0 {
-        return Err(DriveError::Config("max frames must be at least 1".into()));
-    }
-    let goal_names = mission::formula_regions(&cfg.formula)?;
-    let world = Arc::new(World::new(cfg.room));
-    let layout = mission::place(&world, 0.35, cfg.car.radius_m + 0.06, 0.3)?;
-    let regions: BTreeMap<String, Rect> = layout
-        .regions
-        .iter()
-        .filter(|(n, _)| goal_names.contains(n))
-        .map(|(n, r)| (n.clone(), *r))
-        .collect();
+    let rig::SimRig {
+        world,
+        layout,
+        goal_names,
+        regions,
+        hello,
+        shared,
+        source,
+        actuator,
+    } = rig::SimRig::new(cfg)?;
     let local = match (&cfg.server, &cfg.models) {
         (Some(_), Some(_)) => {
             return Err(DriveError::Config(
@@ -277,36 +273,7 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
         (None, Some(l)) => l.stream_url(),
         (None, None) => return Err(DriveError::Config("no server".into())),
     };
-    let progress = cfg.progress.clone().unwrap_or_default();
-    let shared = Shared::new(progress);
-    let car = SimCar::new(cfg.car, layout.start, cfg.noise_seed);
-    let settings = SourceSettings {
-        dt_s: cfg.dt_s,
-        max_frames: cfg.max_frames,
-        max_stuck_frames: cfg.max_stuck_frames,
-        answer_grace: cfg.answer_grace,
-        intrinsics: Intrinsics::raspberry_pi_640x480(),
-        jpeg_quality: 90,
-        noise_sigma: 1.5,
-        keep_frames: cfg.keep_frames.clone(),
-    };
-    if let Some(dir) = &cfg.keep_frames {
-        std::fs::create_dir_all(dir).map_err(|e| DriveError::Write {
-            path: dir.display().to_string(),
-            message: e.to_string(),
-        })?;
-    }
-    let source = SimSource::new(world.clone(), car, settings, shared.clone());
-    let actuator = SimActuator::new(shared.clone());
-    let mut session = CarSessionConfig::new(url);
-    session.token = cfg.token.clone();
-    session.deadline = cfg.deadline;
-    session.frame_interval = Duration::from_millis(5);
-    session.link_timeout = cfg.deadline.max(Duration::from_secs(5));
-    session.backoff_max = cfg.backoff_max;
-    session.max_attempts = Some(cfg.max_attempts);
-    session.jitter_seed = Some(cfg.room);
-    let hello = hello(cfg, &world, &regions);
+    let session = rig::session_config(cfg, url);
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()

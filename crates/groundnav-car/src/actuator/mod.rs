@@ -76,6 +76,10 @@ pub trait Actuator: Send {
     /// into a stop (goals reached, next goal, timings, an attached map). Does nothing by
     /// default; the simulated drive (`groundnav sim drive`) records from it.
     fn observe(&mut self, _command: &groundnav_protocol::Command) {}
+    /// Sees a server error about one frame (`seq`, the error's `code`), which answers that
+    /// frame instead of a command. Does nothing by default; `groundnav loadtest --cars`
+    /// counts them.
+    fn observe_error(&mut self, _seq: u64, _code: &str) {}
     /// Points a pan-mounted camera `pan_rad` from the car's heading (radians, positive to the
     /// left), when a command carries a pan (the hello declared `camera.max_pan_rad`). Called
     /// before the command is applied or turned into a stop. Does nothing by default (a fixed
@@ -94,6 +98,9 @@ impl<A: Actuator + ?Sized> Actuator for Box<A> {
     }
     fn observe(&mut self, command: &groundnav_protocol::Command) {
         (**self).observe(command)
+    }
+    fn observe_error(&mut self, seq: u64, code: &str) {
+        (**self).observe_error(seq, code)
     }
     fn point_camera(&mut self, pan_rad: f64) -> Result<(), ActuatorError> {
         (**self).point_camera(pan_rad)
