@@ -59,7 +59,8 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// One HTTP GET for container health checks: exit 0 on 200, else 1 with the reason.
     Healthcheck(healthcheck::HealthcheckArgs),
-    /// Closed-loop HTTP load on a local server: throughput, p50/p99 latency, share shed.
+    /// Load on a local server: HTTP in a closed or open loop, or simulated cars over the
+    /// stream; throughput, latency percentiles, share shed, commands.
     Loadtest(loadtest::LoadtestArgs),
 }
 

@@ -234,16 +234,9 @@ pub fn hello(cfg: &DriveConfig, world: &World, regions: &BTreeMap<String, Rect>)
 
 /// Runs one drive to its end (mission done, frame budget, stuck, or the client gave up).
 pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
-    let rig::SimRig {
-        world,
-        layout,
-        goal_names,
-        regions,
-        hello,
-        shared,
-        source,
-        actuator,
-    } = rig::SimRig::new(cfg)?;
+    let rig = rig::SimRig::new(cfg)?;
+    let (world, layout, goal_names, regions) = (rig.world, rig.layout, rig.goal_names, rig.regions);
+    let (hello, shared, source, actuator) = (rig.hello, rig.shared, rig.source, rig.actuator);
     let local = match (&cfg.server, &cfg.models) {
         (Some(_), Some(_)) => {
             return Err(DriveError::Config(
