@@ -195,6 +195,21 @@ fn report(args: &[&str]) -> Vec<Value> {
     v.as_array().unwrap().clone()
 }
 
+/// Runs a loadtest on `--url args[0]` with `args[1..]` and no warm-up, and returns its text
+/// report's lines.
+fn text_report(args: &[&str]) -> Vec<String> {
+    let mut all = vec!["--url", args[0], "--warmup-s", "0"];
+    all.extend_from_slice(&args[1..]);
+    let out = loadtest(&all);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    text.lines().map(str::to_string).collect()
+}
+
 #[test]
 fn closed_loop_keeps_at_most_n_in_flight_on_n_keep_alive_connections() {
     let (base, seen) = serve();
@@ -361,20 +376,8 @@ fn every_other_answer_shed_is_a_half() {
 fn the_text_report_has_one_row_per_level() {
     let (base, _) = serve();
     let url = format!("{base}/alternate");
-    let out = loadtest(&[
-        "--url",
-        &url,
-        "--concurrency",
-        "1,3",
-        "--warmup-s",
-        "0",
-        "--max-requests",
-        "6",
-    ]);
-    assert!(out.status.success());
-    let text = String::from_utf8(out.stdout).unwrap();
-    let lines: Vec<&str> = text.lines().collect();
-    assert_eq!(lines.len(), 3, "{text}");
+    let lines = text_report(&[&url, "--concurrency", "1,3", "--max-requests", "6"]);
+    assert_eq!(lines.len(), 3, "{lines:?}");
     assert!(lines[0].contains("2xx req/s") && lines[0].contains("shed%"));
     let first: Vec<&str> = lines[1].split_whitespace().collect();
     // conc, requests, 2xx req/s, x1st, 200, 503, other, shed%
@@ -679,20 +682,8 @@ fn open_loop_warm_up_is_sent_but_not_counted_and_connections_are_reused() {
 fn the_open_loop_text_report_has_one_row_per_rate() {
     let (base, _) = serve();
     let url = format!("{base}/alternate");
-    let out = loadtest(&[
-        "--url",
-        &url,
-        "--rate",
-        "100,200",
-        "--warmup-s",
-        "0",
-        "--max-requests",
-        "6",
-    ]);
-    assert!(out.status.success());
-    let text = String::from_utf8(out.stdout).unwrap();
-    let lines: Vec<&str> = text.lines().collect();
-    assert_eq!(lines.len(), 3, "{text}");
+    let lines = text_report(&[&url, "--rate", "100,200", "--max-requests", "6"]);
+    assert_eq!(lines.len(), 3, "{lines:?}");
     assert!(lines[0].contains("not sent") && lines[0].contains("lag p99"));
     let first: Vec<&str> = lines[1].split_whitespace().collect();
     // rate, scheduled, sent, not sent, 2xx req/s, 200, 503, other, shed%

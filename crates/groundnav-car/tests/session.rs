@@ -149,6 +149,8 @@ enum Behaviour {
     ResendOld,
     /// Answer every frame with a camera pan of `seq / 10` radians.
     Pan,
+    /// Answer frames of even `seq` with an error naming the frame instead of a command.
+    FailEven,
 }
 
 #[derive(Default)]
@@ -286,7 +288,16 @@ async fn serve(
                 };
                 tokio::time::sleep(Duration::from_millis(delay)).await;
                 let pan = matches!(behaviour, Behaviour::Pan).then_some(header.seq as f64 / 10.0);
-                let text = serde_json::to_string(&command_panned(header.seq, pan)).unwrap();
+                let reply = if matches!(behaviour, Behaviour::FailEven) && header.seq % 2 == 0 {
+                    ServerMessage::Error {
+                        code: "bad_image".into(),
+                        message: "not an image".into(),
+                        seq: Some(header.seq),
+                    }
+                } else {
+                    command_panned(header.seq, pan)
+                };
+                let text = serde_json::to_string(&reply).unwrap();
                 if ws.send(Message::text(text)).await.is_err() {
                     return;
                 }
@@ -385,6 +396,57 @@ async fn commands_are_applied_in_order_and_frames_carry_seq_and_pose() {
     for w in t.windows(2) {
         assert!((w[1] - w[0] - 100.0).abs() < 1.0, "{t:?}");
     }
+}
+
+/// What [`Observed`] kept: the `seq` of every command seen, and every frame error.
+#[derive(Clone, Default)]
+struct ObservedLog {
+    commands: Vec<u64>,
+    errors: Vec<(u64, String)>,
+}
+
+/// An actuator that keeps what the session tells it: commands seen and frame errors.
+#[derive(Clone, Default)]
+struct Observed(Arc<Mutex<ObservedLog>>);
+impl groundnav_car::Actuator for Observed {
+    fn apply(
+        &mut self,
+        _: &groundnav_car::DriveCommand,
+    ) -> Result<(), groundnav_car::ActuatorError> {
+        Ok(())
+    }
+    fn stop(&mut self, _: &groundnav_car::StopReason) -> Result<(), groundnav_car::ActuatorError> {
+        Ok(())
+    }
+    fn observe(&mut self, c: &Command) {
+        self.0.lock().unwrap().commands.push(c.seq);
+    }
+    fn observe_error(&mut self, seq: u64, code: &str) {
+        self.0.lock().unwrap().errors.push((seq, code.to_string()));
+    }
+}
+
+#[tokio::test(flavor = "current_thread", start_paused = true)]
+async fn a_server_error_about_a_frame_reaches_the_actuator_and_the_next_frame_follows() {
+    let server = FakeServer::start("127.0.0.1:0", Behaviour::FailEven, u64::MAX).await;
+    let seen = Observed::default();
+    let report = run(
+        config(server.url()),
+        hello(),
+        CountingSource::finite(5),
+        Box::new(seen.clone()),
+        std::future::pending(),
+    )
+    .await
+    .unwrap();
+    assert_eq!(report.frames_sent, 5);
+    assert_eq!(report.commands_applied, 3);
+    let log = seen.0.lock().unwrap().clone();
+    assert_eq!(log.commands, [1, 3, 5]);
+    assert_eq!(
+        log.errors,
+        [(2, "bad_image".to_string()), (4, "bad_image".to_string())]
+    );
 }
 
 #[tokio::test(flavor = "current_thread", start_paused = true)]

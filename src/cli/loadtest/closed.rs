@@ -2,7 +2,7 @@
 //! connection and sends its next request as soon as the previous answer has arrived, so at
 //! most N requests are ever in flight. Latency runs from a request's start to its answer.
 
-use super::report::{HttpTally, Latency, Sample};
+use super::report::{HttpTally, Sample};
 use super::{LoadtestArgs, Plan, render};
 use serde::Serialize;
 use std::fmt::Write;
@@ -166,35 +166,24 @@ fn table(reports: &[LevelReport]) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "{:>4} {:>8} {:>9} {:>6} {:>6} {:>6} {:>6} {:>6}  {:>24}  {:>24}",
+        "{:>4} {:>8} {:>9} {:>6} {}",
         "conc",
         "requests",
         "2xx req/s",
         "x1st",
-        "200",
-        "503",
-        "other",
-        "shed%",
-        "2xx p50/p90/p99/max ms",
-        "all p50/p90/p99/max ms"
+        HttpTally::headings()
     );
     for r in reports {
         let t = &r.tally;
-        let (s200, s503) = (t.with_status(200), t.with_status(503));
         let _ = writeln!(
             out,
-            "{:>4} {:>8} {:>9.1} {:>6} {:>6} {:>6} {:>6} {:>6.1}  {:>24}  {:>24}",
+            "{:>4} {:>8} {:>9.1} {:>6} {}",
             r.concurrency,
             t.requests,
             t.throughput_ok_per_s,
             r.throughput_vs_first
                 .map_or("-".to_string(), |x| format!("{x:.2}")),
-            s200,
-            s503,
-            t.requests - s200 - s503,
-            t.shed_share * 100.0,
-            Latency::text(&t.latency_ok),
-            Latency::text(&t.latency_all)
+            t.cells()
         );
         if let Some(errors) = t.errors_text() {
             let _ = writeln!(out, "     errors: {errors}");

@@ -190,37 +190,26 @@ fn table(reports: &[OpenReport]) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "{:>7} {:>9} {:>8} {:>8} {:>9} {:>6} {:>6} {:>6} {:>6}  {:>24}  {:>24}  {:>8}",
+        "{:>7} {:>9} {:>8} {:>8} {:>9} {}  {:>8}",
         "rate/s",
         "scheduled",
         "sent",
         "not sent",
         "2xx req/s",
-        "200",
-        "503",
-        "other",
-        "shed%",
-        "2xx p50/p90/p99/max ms",
-        "all p50/p90/p99/max ms",
+        HttpTally::headings(),
         "lag p99"
     );
     for r in reports {
         let t = &r.tally;
-        let (s200, s503) = (t.with_status(200), t.with_status(503));
         let _ = writeln!(
             out,
-            "{:>7} {:>9} {:>8} {:>8} {:>9.1} {:>6} {:>6} {:>6} {:>6.1}  {:>24}  {:>24}  {:>8}",
+            "{:>7} {:>9} {:>8} {:>8} {:>9.1} {}  {:>8}",
             r.rate_per_s,
             r.scheduled,
             t.requests,
             r.not_sent,
             t.throughput_ok_per_s,
-            s200,
-            s503,
-            t.requests - s200 - s503,
-            t.shed_share * 100.0,
-            Latency::text(&t.latency_ok),
-            Latency::text(&t.latency_all),
+            t.cells(),
             r.send_lag
                 .map_or("-".to_string(), |l| format!("{:.1}", l.p99_ms))
         );

@@ -145,6 +145,29 @@ impl HttpTally {
         }
     }
 
+    /// The headings of [`HttpTally::cells`].
+    pub fn headings() -> String {
+        format!(
+            "{:>6} {:>6} {:>6} {:>6}  {:>24}  {:>24}",
+            "200", "503", "other", "shed%", "2xx p50/p90/p99/max ms", "all p50/p90/p99/max ms"
+        )
+    }
+
+    /// Table cells: answers 200, 503 and other, the share shed (%) and the latencies of 2xx
+    /// and of all answers.
+    pub fn cells(&self) -> String {
+        let (s200, s503) = (self.with_status(200), self.with_status(503));
+        format!(
+            "{:>6} {:>6} {:>6} {:>6.1}  {:>24}  {:>24}",
+            s200,
+            s503,
+            self.requests - s200 - s503,
+            self.shed_share * 100.0,
+            Latency::text(&self.latency_ok),
+            Latency::text(&self.latency_all)
+        )
+    }
+
     /// Answers with status `code`.
     pub fn with_status(&self, code: u16) -> u64 {
         self.status.get(&code.to_string()).copied().unwrap_or(0)
