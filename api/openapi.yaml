@@ -274,6 +274,87 @@ paths:
               schema: {$ref: "#/components/schemas/Error"}
         "401": {$ref: "#/components/responses/Unauthorized"}
         "503": {$ref: "#/components/responses/TooManySessions"}
+  /:
+    get:
+      summary: The web page (sessions in service, one session live, a link to try segmentation).
+      description: |
+        HTML embedded in the binary; it loads only `/ui/*` and talks only to this server. The
+        page needs no token; when the API answers 401 it asks for the token (or takes it from
+        the fragment, `/#token=TOKEN`, which the browser never sends) and keeps it in the
+        tab's session storage.
+      security: [{}]
+      responses:
+        "405": {$ref: "#/components/responses/MethodNotAllowed"}
+        "200":
+          description: The page.
+          content:
+            text/html: {}
+  /ui/{file}:
+    get:
+      summary: The web page's files (`index.html`, `app.js`, `style.css`, `segment.html`, `segment.js`).
+      security: [{}]
+      parameters:
+        - name: file
+          in: path
+          required: true
+          schema: {type: string}
+      responses:
+        "405": {$ref: "#/components/responses/MethodNotAllowed"}
+        "200":
+          description: The file.
+          content:
+            text/html: {}
+            text/javascript: {}
+            text/css: {}
+        "404":
+          description: No such file (`not_found`).
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Error"}
+  /v1/sessions:
+    get:
+      summary: The stream sessions in service.
+      responses:
+        "405": {$ref: "#/components/responses/MethodNotAllowed"}
+        "200":
+          description: One entry per open session, ordered by session id.
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Sessions"}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+  /v1/observe/{session}:
+    get:
+      summary: Watch one session live (read-only WebSocket).
+      description: |
+        Upgrade to a WebSocket. When the server has a token, send it either as
+        `Authorization: Bearer TOKEN` on the upgrade or, since a browser's WebSocket cannot
+        send headers, as the first text message `{"token": "TOKEN"}` within 5 s (otherwise the
+        server sends `{"type": "error", "code": "unauthorized"}` and closes with 1008). The
+        server then sends text messages: first `{"type": "session"}` (ObserveSession), then
+        one `{"type": "observation"}` (ObserveObservation) per answered frame, at most 10 a
+        second (the newest frame; frames in between are skipped), and `{"type": "ended"}` with
+        close 1000 when the session ends. The observer never slows the car's session.
+      parameters:
+        - name: session
+          in: path
+          required: true
+          description: The session id (`ready`'s `session`, or one from GET /v1/sessions).
+          schema: {type: string}
+      responses:
+        "405": {$ref: "#/components/responses/MethodNotAllowed"}
+        "101":
+          description: Switching to the WebSocket protocol.
+        "400":
+          description: Not a WebSocket upgrade request (`not_a_websocket_upgrade`).
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Error"}
+        "401": {$ref: "#/components/responses/Unauthorized"}
+        "404":
+          description: No such session in service (`unknown_session`).
+          content:
+            application/json:
+              schema: {$ref: "#/components/schemas/Error"}
 components:
   securitySchemes:
     bearer:
@@ -328,6 +409,87 @@ components:
         application/json:
           schema: {$ref: "#/components/schemas/Error"}
   schemas:
+    Sessions:
+      type: object
+      required: [sessions]
+      additionalProperties: false
+      properties:
+        sessions:
+          type: array
+          items:
+            type: object
+            required: [session, car_id, mission, frames, uptime_s, observers]
+            additionalProperties: false
+            properties:
+              session: {type: string}
+              car_id: {type: string}
+              mission: {type: string, description: The mission's formula.}
+              frames: {type: integer, minimum: 0, description: Frames answered with a command.}
+              uptime_s: {type: number, minimum: 0}
+              observers: {type: integer, minimum: 0}
+    ObserveSession:
+      type: object
+      required: [type, session, car_id, mission, area, regions, cell_m, frames, uptime_s]
+      additionalProperties: false
+      properties:
+        type: {const: session}
+        session: {type: string}
+        car_id: {type: string}
+        mission: {type: string}
+        area: {$ref: "#/components/schemas/Rect"}
+        regions:
+          type: object
+          additionalProperties: {$ref: "#/components/schemas/Rect"}
+        cell_m: {type: number, minimum: 0}
+        frames: {type: integer, minimum: 0}
+        uptime_s: {type: number, minimum: 0}
+    ObserveObservation:
+      type: object
+      description: |
+        One answered frame. `command` is the command the car got (without its `map`); `map`
+        (the fused map, as the command's) is present only when it changed since this
+        observer's last one; `mask` and `latency_ms` are null for a frame the server was too
+        busy to look at (the command is then a stop, reason `overloaded`). Points are room
+        metres `[x, y]`.
+      required: [type, seq, frames, uptime_s, pose, command, latency_ms, frame, mask, plan_m, trail_m, map_version]
+      additionalProperties: false
+      properties:
+        type: {const: observation}
+        seq: {type: integer, minimum: 0}
+        frames: {type: integer, minimum: 0}
+        uptime_s: {type: number, minimum: 0}
+        pose: {type: object, required: [x_m, y_m, yaw_rad]}
+        command: {type: object, required: [seq, steering_rad, speed_m_s, stop, reason]}
+        latency_ms:
+          oneOf:
+            - type: "null"
+            - type: object
+              required: [decode, segment, map, plan, control, frame]
+              additionalProperties: {type: number}
+        frame:
+          type: object
+          required: [media_type, data_base64]
+          description: The image as the car sent it.
+          properties:
+            media_type: {type: string, enum: [image/jpeg, image/png]}
+            data_base64: {type: string}
+        mask:
+          oneOf:
+            - type: "null"
+            - type: object
+              required: [width, height, png_base64, boundary_rows]
+              description: |
+                The floor mask as a grey-and-alpha PNG (floor opaque), and per column the row
+                where the floor seen from the bottom ends (the free-space boundary).
+              properties:
+                width: {type: integer, minimum: 1}
+                height: {type: integer, minimum: 1}
+                png_base64: {type: string}
+                boundary_rows: {type: array, items: {type: integer, minimum: 0}}
+        plan_m: {type: array, items: {type: array, minItems: 2, maxItems: 2}, description: The plan still ahead.}
+        trail_m: {type: array, items: {type: array, minItems: 2, maxItems: 2}, description: Where the car has been.}
+        map_version: {oneOf: [{type: "null"}, {type: integer, minimum: 1}]}
+        map: {type: object, required: [width, height, resolution_m, origin_m, rows]}
     Status:
       type: object
       required: [status]

@@ -43,6 +43,7 @@ pub mod planning;
 pub mod progress;
 pub mod recovery;
 mod session;
+mod view;
 pub mod world;
 
 #[cfg(test)]

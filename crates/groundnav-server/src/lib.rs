@@ -10,9 +10,11 @@ pub mod config;
 pub mod error;
 pub mod metrics;
 pub mod models;
+pub mod observe;
 pub mod pool;
 mod routes;
 pub mod stream;
+mod web;
 
 pub use config::ServerConfig;
 pub use error::ApiError;
@@ -53,6 +55,8 @@ pub struct AppState {
     pub models: Arc<ModelStore>,
     /// Admission of stream sessions (at most `config.max_sessions` open).
     pub sessions: Arc<stream::SessionSlots>,
+    /// The observation taps of the sessions in service (the web page's live view).
+    pub observers: Arc<observe::Observers>,
 }
 
 impl AppState {
@@ -67,6 +71,7 @@ impl AppState {
             pool,
             draining: Arc::new(AtomicBool::new(false)),
             models: Arc::new(models),
+            observers: Arc::new(observe::Observers::default()),
         }
     }
 }
@@ -145,10 +150,18 @@ async fn refuse_oversized(State(state): State<AppState>, req: Request, next: Nex
 /// The admin route: it takes the admin token instead of the ordinary one when one is set.
 const ADMIN_ROUTE: &str = "/v1/models/reload";
 
+/// The observer route's prefix: [`observe::socket::handler`] checks the token itself (in the
+/// upgrade's header or the first message).
+const OBSERVE_PREFIX: &str = "/v1/observe/";
+
 /// Requires the bearer token on `/v1` routes when one is configured, and on
 /// [`ADMIN_ROUTE`] the admin token when one is configured (the ordinary token is then not
 /// enough there). See [`token_matches`] for the comparison.
 async fn require_token(State(state): State<AppState>, req: Request, next: Next) -> Response {
+    // An observer's browser cannot send the header: its route checks the token itself.
+    if req.uri().path().starts_with(OBSERVE_PREFIX) {
+        return next.run(req).await;
+    }
     let admin = req.uri().path() == ADMIN_ROUTE && state.config.admin_token.is_some();
     let expected = if admin {
         &state.config.admin_token
@@ -180,7 +193,7 @@ async fn require_token(State(state): State<AppState>, req: Request, next: Next) 
 
 /// The token of an `Authorization` value in the `Bearer` scheme, the scheme's name matched
 /// case-insensitively (`bearer x` and `BEARER x` give `x`); `None` for another scheme.
-fn bearer_token(value: &str) -> Option<&str> {
+pub(crate) fn bearer_token(value: &str) -> Option<&str> {
     let (scheme, token) = value.trim().split_once(' ')?;
     scheme.eq_ignore_ascii_case("bearer").then(|| token.trim())
 }
@@ -245,10 +258,19 @@ impl MakeRequestId for MakeCounterId {
 pub fn app(state: AppState) -> Router {
     let v1 = routes::v1()
         .route("/v1/stream", axum::routing::get(stream::handler))
+        .route(
+            "/v1/sessions",
+            axum::routing::get(observe::socket::sessions),
+        )
+        .route(
+            "/v1/observe/{session}",
+            axum::routing::get(observe::socket::handler),
+        )
         .layer(middleware::from_fn_with_state(state.clone(), deadline))
         .layer(middleware::from_fn_with_state(state.clone(), require_token));
     let mut router = Router::new()
         .merge(routes::ops())
+        .merge(web::routes())
         .merge(v1)
         .fallback(|| async {
             ApiError::new(

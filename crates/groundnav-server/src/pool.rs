@@ -150,6 +150,32 @@ impl CpuPool {
     }
 }
 
+impl CpuPool {
+    /// Runs `job` on a blocking thread only if an execution slot is free at this moment;
+    /// `None` (nothing run) when every worker is busy, or when the job panicked.
+    ///
+    /// For work nobody waits on, such as encoding an observer's update: it takes no admission
+    /// slot, so it never makes a request or a car's frame be shed; a job admitted while it
+    /// runs waits for it at most once (the job's own duration). Not counted as shed when
+    /// refused.
+    pub async fn run_if_idle<T, F>(&self, job: F) -> Option<T>
+    where
+        F: FnOnce() -> T + Send + 'static,
+        T: Send + 'static,
+    {
+        let slot = self.execute.clone().try_acquire_owned().ok()?;
+        tokio::task::spawn_blocking(move || {
+            let _slot = slot;
+            LANE.with(|lane| match lane {
+                Some(lane) => lane.install(job),
+                None => job(),
+            })
+        })
+        .await
+        .ok()
+    }
+}
+
 /// The text of a panic's payload, when it has one.
 fn panic_message(payload: &(dyn std::any::Any + Send)) -> &str {
     payload
@@ -303,5 +329,61 @@ mod tests {
         assert_eq!(pool.run(&metrics, threads).await.unwrap(), (1, true));
         let spread = CpuPool::with_lone_jobs(2, 0, LoneJobs::Spread);
         assert_eq!(spread.lone_jobs(), LoneJobs::Spread);
+    }
+
+    /// An idle-only job runs when a worker is free, is refused (and not counted as shed) when
+    /// every worker is busy, and takes no admission slot: an ordinary job beside it is admitted.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn an_idle_only_job_runs_on_a_free_worker_and_never_sheds_others() {
+        let pool = CpuPool::new(1, 0);
+        let metrics = Arc::new(Metrics::default());
+        assert_eq!(pool.run_if_idle(|| 5).await, Some(5));
+        let (started_tx, started_rx) = std::sync::mpsc::channel();
+        let (release_tx, release_rx) = std::sync::mpsc::channel::<()>();
+        let busy = {
+            let (pool, metrics) = (pool.clone(), metrics.clone());
+            tokio::spawn(async move {
+                pool.run(&metrics, move || {
+                    started_tx.send(()).unwrap();
+                    release_rx.recv().unwrap();
+                })
+                .await
+            })
+        };
+        tokio::task::spawn_blocking(move || started_rx.recv().unwrap())
+            .await
+            .unwrap();
+        assert_eq!(pool.run_if_idle(|| 6).await, None);
+        release_tx.send(()).unwrap();
+        busy.await.unwrap().unwrap();
+        assert!(metrics.render().contains("groundnav_requests_shed_total 0"));
+
+        // While an idle-only job holds the one worker, an ordinary job is admitted (it waits
+        // for the worker instead of being shed).
+        let (held_tx, held_rx) = std::sync::mpsc::channel();
+        let (go_tx, go_rx) = std::sync::mpsc::channel::<()>();
+        let idle = {
+            let pool = pool.clone();
+            tokio::spawn(async move {
+                pool.run_if_idle(move || {
+                    held_tx.send(()).unwrap();
+                    go_rx.recv().unwrap();
+                    1
+                })
+                .await
+            })
+        };
+        tokio::task::spawn_blocking(move || held_rx.recv().unwrap())
+            .await
+            .unwrap();
+        let ordinary = {
+            let (pool, metrics) = (pool.clone(), metrics.clone());
+            tokio::spawn(async move { pool.run(&metrics, || 2).await })
+        };
+        tokio::time::sleep(Duration::from_millis(50)).await;
+        go_tx.send(()).unwrap();
+        assert_eq!(idle.await.unwrap(), Some(1));
+        assert_eq!(ordinary.await.unwrap().unwrap(), 2);
+        assert!(metrics.render().contains("groundnav_requests_shed_total 0"));
     }
 }

@@ -442,6 +442,76 @@ async fn every_route_answers_as_the_spec_says() {
     assert!(pan.abs() <= 0.8, "{command}");
     let e = v.errors(&schema("StreamServerMessage"), &command);
     assert!(e.is_empty(), "command: {e:#?}");
+
+    // The page, its files, the sessions, and an observer of the session above.
+    check("get", "/", request(a, "GET", "/", &[], b"").await);
+    for file in ["app.js", "style.css", "segment.html", "nope.js"] {
+        let r = request(a, "GET", &format!("/ui/{file}"), &[], b"").await;
+        check("get", "/ui/{file}", r);
+    }
+    let sessions = request(a, "GET", "/v1/sessions", &[auth], b"").await;
+    let id = sessions.json()["sessions"][0]["session"]
+        .as_str()
+        .expect("the session is listed")
+        .to_string();
+    check("get", "/v1/sessions", sessions);
+    check(
+        "get",
+        "/v1/sessions",
+        request(a, "GET", "/v1/sessions", &[], b"").await,
+    );
+    let observe = format!("/v1/observe/{id}");
+    let upgrade = [
+        ("Connection", "Upgrade"),
+        ("Upgrade", "websocket"),
+        ("Sec-WebSocket-Version", "13"),
+        ("Sec-WebSocket-Key", "dGhlIHNhbXBsZSBub25jZQ=="),
+    ];
+    let wrong = [&upgrade[..], &[("Authorization", "Bearer nope")]].concat();
+    for (path, headers) in [
+        ("/v1/observe/nope", &upgrade[..]),
+        (observe.as_str(), &[auth][..]),
+        (observe.as_str(), &wrong[..]),
+    ] {
+        check(
+            "get",
+            "/v1/observe/{session}",
+            request(a, "GET", path, headers, b"").await,
+        );
+    }
+    let mut req = tokio_tungstenite::tungstenite::client::IntoClientRequest::into_client_request(
+        format!("ws://{a}{observe}"),
+    )
+    .unwrap();
+    req.headers_mut()
+        .insert("authorization", "Bearer t0ken".parse().unwrap());
+    let (mut obs, resp) = tokio_tungstenite::connect_async(req)
+        .await
+        .expect("observer upgrade");
+    assert_eq!(resp.status().as_u16(), 101);
+    assert!(spec["paths"]["/v1/observe/{session}"]["get"]["responses"]["101"].is_object());
+    let mut next_text = async || -> Value {
+        loop {
+            match obs.next().await.expect("a message").expect("no error") {
+                Message::Text(t) => break serde_json::from_str(t.as_str()).unwrap(),
+                Message::Ping(_) | Message::Pong(_) => continue,
+                other => panic!("expected text, got {other:?}"),
+            }
+        }
+    };
+    let first = next_text().await;
+    let e = v.errors(&schema("ObserveSession"), &first);
+    assert!(e.is_empty(), "session: {e:#?} {first}");
+    let header = groundnav_protocol::FrameHeader { seq: 2, ..header };
+    ws.send(Message::Binary(
+        groundnav_protocol::encode_frame(&header, &frame).into(),
+    ))
+    .await
+    .unwrap();
+    let observation = next_text().await;
+    assert_eq!(observation["seq"], 2);
+    let e = v.errors(&schema("ObserveObservation"), &observation);
+    assert!(e.is_empty(), "observation: {e:#?}");
     let _ = ws.close(None).await;
 
     // Every operation of the spec was exercised.

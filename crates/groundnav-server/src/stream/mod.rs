@@ -45,6 +45,7 @@ pub mod slot;
 
 use crate::AppState;
 use crate::error::ApiError;
+use crate::observe::SessionTap;
 use axum::extract::State;
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
@@ -281,12 +282,19 @@ async fn connection(state: AppState, mut socket: WebSocket, _slot: SessionGuard)
     };
     // Every line the session logs from here on names its car.
     let span = tracing::info_span!("stream", car_id = %car_id);
-    session_loop(state, socket, setup).instrument(span).await;
+    session_loop(state, socket, setup, car_id)
+        .instrument(span)
+        .await;
 }
 
 /// A session after its hello: ready, frames in, commands out, until it ends.
-async fn session_loop(state: AppState, mut socket: WebSocket, setup: Setup) {
+async fn session_loop(state: AppState, mut socket: WebSocket, setup: Setup, car_id: String) {
     let formula = setup.mission.text.clone();
+    let id = session_id();
+    // Observers see the session through its tap until the session ends (the guard drops).
+    let observed = state
+        .observers
+        .open(crate::observe::SessionInfo::new(&id, &car_id, &setup));
     let config = state.config.session.clone();
     let max_pan_rad = setup.max_pan_rad;
     let session = match Session::new(setup, config) {
@@ -296,7 +304,6 @@ async fn session_loop(state: AppState, mut socket: WebSocket, setup: Setup) {
             return;
         }
     };
-    let id = session_id();
     let models_version = state.models.current().info().version.clone();
     let ready = ServerMessage::Ready {
         session: id.clone(),
@@ -317,6 +324,7 @@ async fn session_loop(state: AppState, mut socket: WebSocket, setup: Setup) {
             session.clone(),
             slot.clone(),
             tx.clone(),
+            observed.tap().clone(),
         )
         .in_current_span(),
     );
@@ -456,13 +464,15 @@ struct FrameFailure {
     message: String,
 }
 
-/// The CPU work of one frame: decode, segment, session step.
+/// The CPU work of one frame: decode, segment, session step; what observers see is kept in
+/// `tap` (only while someone watches).
 fn process_frame(
     session: &Mutex<Session>,
     models: &crate::models::LoadedModels,
     limits: &DecodeLimits,
     header: &FrameHeader,
     image: &[u8],
+    tap: &SessionTap,
 ) -> Result<(Answer, FrameMs), FrameFailure> {
     let mut times = FrameMs::default();
     let t = Instant::now();
@@ -498,10 +508,15 @@ fn process_frame(
         declared.scaled_to(seg.width, seg.height)
     };
     let pan_rad = header.camera_pan_rad.unwrap_or(0.0);
-    Ok((
-        session.step_looking(&header.pose, pan_rad, &mask, &camera),
-        times,
-    ))
+    let answer = session.step_looking(&header.pose, pan_rad, &mask, &camera);
+    tap.keep(
+        header.seq,
+        &seg,
+        (times.decode, times.segment),
+        &answer,
+        &session,
+    );
+    Ok((answer, times))
 }
 
 fn ms(t: Instant) -> f64 {
@@ -515,6 +530,7 @@ async fn process(
     session: Arc<Mutex<Session>>,
     slot: Arc<FrameSlot<Incoming>>,
     tx: mpsc::Sender<ServerMessage>,
+    tap: Arc<SessionTap>,
 ) {
     // Server time per answered frame, for one log line every LOG_EVERY frames.
     let (mut count, mut sum_ms, mut max_ms) = (0u64, 0.0f64, 0.0f64);
@@ -524,7 +540,8 @@ async fn process(
             let models = state.models.current();
             let limits = state.config.decode_limits;
             let (session, header, image) = (session.clone(), frame.header, frame.image.clone());
-            let job = move || process_frame(&session, &models, &limits, &header, &image);
+            let tap = tap.clone();
+            let job = move || process_frame(&session, &models, &limits, &header, &image, &tap);
             match state.pool.run(&state.metrics, job).await {
                 Ok(r) => break Some(r),
                 Err(e) if e.code == "overloaded" && started.elapsed() < SHED_PATIENCE => {
@@ -633,6 +650,10 @@ async fn process(
                 }
             }
         };
+        // The observation tap: never waits, and keeps nothing while nobody watches.
+        if let ServerMessage::Command(c) = &msg {
+            tap.publish(&frame.header, &frame.image, c);
+        }
         if tx.send(msg).await.is_err() {
             return;
         }

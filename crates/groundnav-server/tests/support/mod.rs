@@ -2,6 +2,8 @@
 //! ephemeral port and the embedded default models, and a raw HTTP/1.1 client.
 #![allow(dead_code)]
 
+pub mod car;
+
 use groundnav_server::{AppState, ModelSource, ModelStore, ServerConfig};
 use std::net::SocketAddr;
 use std::time::Duration;
@@ -86,7 +88,7 @@ impl Resp {
     }
 }
 
-/// One request on a fresh connection (`Connection: close`).
+/// One request on a fresh connection (`Connection: close`), answered within 20 s.
 pub async fn request(
     addr: SocketAddr,
     method: &str,
@@ -94,9 +96,21 @@ pub async fn request(
     headers: &[(&str, &str)],
     body: &[u8],
 ) -> Resp {
+    request_within(addr, method, path, headers, body, Duration::from_secs(20)).await
+}
+
+/// [`request`], answered within `patience`.
+pub async fn request_within(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: &[u8],
+    patience: Duration,
+) -> Resp {
     let mut s = TcpStream::connect(addr).await.unwrap();
     let mut head = format!(
-        "{method} {path} HTTP/1.1\r\nHost: test\r\nConnection: close\r\nContent-Length: {}\r\n",
+        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Length: {}\r\n",
         body.len()
     );
     for (k, v) in headers {
@@ -106,7 +120,7 @@ pub async fn request(
     s.write_all(head.as_bytes()).await.unwrap();
     let _ = s.write_all(body).await;
     let mut raw = Vec::new();
-    let _ = tokio::time::timeout(Duration::from_secs(20), s.read_to_end(&mut raw))
+    tokio::time::timeout(patience, read_response(&mut s, &mut raw))
         .await
         .expect("response in time");
     let split = raw
@@ -138,6 +152,31 @@ pub async fn request(
         status,
         headers,
         body,
+    }
+}
+
+/// Reads a response into `raw`: until the end of the connection, or once the head and a
+/// body of its `Content-Length` are in (a server may keep the connection open after a
+/// response despite `Connection: close`; chromedriver does).
+async fn read_response(s: &mut TcpStream, raw: &mut Vec<u8>) {
+    let mut buf = [0u8; 64 * 1024];
+    loop {
+        match s.read(&mut buf).await {
+            Ok(0) | Err(_) => return,
+            Ok(n) => raw.extend_from_slice(&buf[..n]),
+        }
+        let Some(split) = raw.windows(4).position(|w| w == b"\r\n\r\n") else {
+            continue;
+        };
+        let head = String::from_utf8_lossy(&raw[..split]).to_ascii_lowercase();
+        let length = head
+            .lines()
+            .filter_map(|l| l.split_once(':'))
+            .find(|(k, _)| k.trim() == "content-length")
+            .and_then(|(_, v)| v.trim().parse::<usize>().ok());
+        if length.is_some_and(|len| raw.len() >= split + 4 + len) {
+            return;
+        }
     }
 }
 
