@@ -83,6 +83,22 @@ impl ApiError {
     pub fn internal(message: impl Into<String>) -> Self {
         Self::new(StatusCode::INTERNAL_SERVER_ERROR, "internal", message)
     }
+
+    /// A request to the WebSocket route `route` that is not an upgrade: the rejection's status
+    /// (400, or 426 when `Upgrade` names another protocol), code `not_a_websocket_upgrade`.
+    pub fn not_a_websocket_upgrade(
+        route: &str,
+        rejection: &axum::extract::ws::rejection::WebSocketUpgradeRejection,
+    ) -> Self {
+        Self::new(
+            rejection.status(),
+            "not_a_websocket_upgrade",
+            format!(
+                "GET {route} takes a WebSocket upgrade: {}",
+                rejection.body_text()
+            ),
+        )
+    }
 }
 
 impl IntoResponse for ApiError {

@@ -190,6 +190,33 @@ mod tests {
     use super::*;
     use std::time::Duration;
 
+    /// Starts an ordinary job that holds a worker until the returned sender sends; returns once
+    /// the job runs.
+    async fn occupy(
+        pool: &CpuPool,
+        metrics: &Arc<Metrics>,
+    ) -> (
+        tokio::task::JoinHandle<Result<(), ApiError>>,
+        std::sync::mpsc::Sender<()>,
+    ) {
+        let (started_tx, started_rx) = std::sync::mpsc::channel();
+        let (release_tx, release_rx) = std::sync::mpsc::channel::<()>();
+        let job = {
+            let (pool, metrics) = (pool.clone(), metrics.clone());
+            tokio::spawn(async move {
+                pool.run(&metrics, move || {
+                    started_tx.send(()).unwrap();
+                    release_rx.recv().unwrap();
+                })
+                .await
+            })
+        };
+        tokio::task::spawn_blocking(move || started_rx.recv().unwrap())
+            .await
+            .unwrap();
+        (job, release_tx)
+    }
+
     /// A burst of 10 jobs on 2 workers with a queue of 1: exactly 3 run, 7 are shed at once.
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
     async fn a_burst_beyond_workers_and_queue_is_shed() {
@@ -245,21 +272,7 @@ mod tests {
     async fn an_abandoned_job_keeps_its_slot_until_it_ends() {
         let pool = CpuPool::new(1, 0);
         let metrics = Arc::new(Metrics::default());
-        let (started_tx, started_rx) = std::sync::mpsc::channel();
-        let (release_tx, release_rx) = std::sync::mpsc::channel::<()>();
-        let abandoned = {
-            let (pool, metrics) = (pool.clone(), metrics.clone());
-            tokio::spawn(async move {
-                pool.run(&metrics, move || {
-                    started_tx.send(()).unwrap();
-                    release_rx.recv().unwrap();
-                })
-                .await
-            })
-        };
-        tokio::task::spawn_blocking(move || started_rx.recv().unwrap())
-            .await
-            .unwrap();
+        let (abandoned, release_tx) = occupy(&pool, &metrics).await;
         abandoned.abort();
         let _ = abandoned.await;
         let shed = pool.run(&metrics, || ()).await.unwrap_err();
@@ -338,21 +351,7 @@ mod tests {
         let pool = CpuPool::new(1, 0);
         let metrics = Arc::new(Metrics::default());
         assert_eq!(pool.run_if_idle(|| 5).await, Some(5));
-        let (started_tx, started_rx) = std::sync::mpsc::channel();
-        let (release_tx, release_rx) = std::sync::mpsc::channel::<()>();
-        let busy = {
-            let (pool, metrics) = (pool.clone(), metrics.clone());
-            tokio::spawn(async move {
-                pool.run(&metrics, move || {
-                    started_tx.send(()).unwrap();
-                    release_rx.recv().unwrap();
-                })
-                .await
-            })
-        };
-        tokio::task::spawn_blocking(move || started_rx.recv().unwrap())
-            .await
-            .unwrap();
+        let (busy, release_tx) = occupy(&pool, &metrics).await;
         assert_eq!(pool.run_if_idle(|| 6).await, None);
         release_tx.send(()).unwrap();
         busy.await.unwrap().unwrap();

@@ -28,6 +28,12 @@ async fn observation(ws: &mut Ws) -> serde_json::Value {
     }
 }
 
+/// `GET /v1/sessions` with the token.
+async fn list_sessions(a: std::net::SocketAddr) -> serde_json::Value {
+    let auth = ("Authorization", "Bearer obs-t0ken");
+    request(a, "GET", "/v1/sessions", &[auth], b"").await.json()
+}
+
 fn decode_b64(s: &serde_json::Value) -> Vec<u8> {
     use base64::Engine;
     base64::engine::general_purpose::STANDARD
@@ -52,15 +58,7 @@ async fn an_observer_sees_what_the_car_was_told() {
         request(a, "GET", "/v1/sessions", &[auth], b"").await.status,
         401
     );
-    let list = request(
-        a,
-        "GET",
-        "/v1/sessions",
-        &[("Authorization", "Bearer obs-t0ken")],
-        b"",
-    )
-    .await
-    .json();
+    let list = list_sessions(a).await;
     let sessions = list["sessions"].as_array().unwrap();
     assert_eq!(sessions.len(), 1, "{list}");
     assert_eq!(sessions[0]["car_id"], "watched-car");
@@ -145,15 +143,7 @@ async fn an_observer_sees_what_the_car_was_told() {
     assert!(with_plan >= 1, "a plan reached the observer");
 
     // Listed with its observer; when the car leaves, the observer is told and closed.
-    let list = request(
-        a,
-        "GET",
-        "/v1/sessions",
-        &[("Authorization", "Bearer obs-t0ken")],
-        b"",
-    )
-    .await
-    .json();
+    let list = list_sessions(a).await;
     assert_eq!(list["sessions"][0]["observers"], 1, "{list}");
     assert_eq!(list["sessions"][0]["frames"], 13);
     car.bye().await;
@@ -164,15 +154,7 @@ async fn an_observer_sees_what_the_car_was_told() {
             None => panic!("closed without `ended`"),
         }
     }
-    let list = request(
-        a,
-        "GET",
-        "/v1/sessions",
-        &[("Authorization", "Bearer obs-t0ken")],
-        b"",
-    )
-    .await
-    .json();
+    let list = list_sessions(a).await;
     assert_eq!(list["sessions"].as_array().unwrap().len(), 0, "{list}");
     server.stop().await;
 }

@@ -76,15 +76,7 @@ fn hello(formula: &str) -> Hello {
     let [w, d] = s.extent;
     let (x, y) = (s.cam.pose.x, s.cam.pose.y);
     let mut regions = BTreeMap::new();
-    regions.insert(
-        "s".to_string(),
-        rect(
-            (x - 0.2).max(0.0),
-            (y - 0.2).max(0.0),
-            (x + 0.2).min(w),
-            (y + 0.2).min(d),
-        ),
-    );
+    regions.insert("s".to_string(), support::car::start_region([x, y], [w, d]));
     regions.insert("g1".into(), rect(0.3, 0.3, 0.8, 0.8));
     regions.insert("g2".into(), rect(w - 0.8, 0.3, w - 0.3, 0.8));
     regions.insert("g3".into(), rect(w - 0.8, d - 0.8, w - 0.3, d - 0.3));
@@ -136,16 +128,9 @@ async fn send_json(ws: &mut Ws, msg: &ClientMessage) {
 
 /// The next server message (text), or `None` when the server closed.
 async fn next(ws: &mut Ws) -> Option<ServerMessage> {
-    loop {
-        let msg = tokio::time::timeout(Duration::from_secs(30), ws.next())
-            .await
-            .expect("a server message in time");
-        match msg {
-            Some(Ok(Message::Text(t))) => return Some(serde_json::from_str(t.as_str()).unwrap()),
-            Some(Ok(Message::Close(_))) | None | Some(Err(_)) => return None,
-            Some(Ok(_)) => {}
-        }
-    }
+    support::car::next_json(ws)
+        .await
+        .map(|v| serde_json::from_value(v).unwrap())
 }
 
 async fn open(addr: SocketAddr) -> Ws {

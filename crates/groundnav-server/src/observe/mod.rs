@@ -142,8 +142,9 @@ pub struct Observation {
     pub plan_m: Vec<[f64; 2]>,
     /// The car's trail so far, room metres, oldest first.
     pub trail_m: Vec<[f64; 2]>,
-    /// The newest map snapshot and its version (incremented per snapshot; a snapshot rides
-    /// on every stop and every tenth command, so the map is rate-limited at the source).
+    /// The newest map snapshot and its version (incremented per snapshot). The tap takes the
+    /// snapshot the stream attaches to some commands, so the map is as rate-limited as the
+    /// stream's own, and costs the tap no map of its own.
     pub map: Option<(u64, Arc<MapSnapshot>)>,
     /// Frames the session had answered with this one.
     pub frames: u64,

@@ -83,15 +83,8 @@ pub async fn handler(
     let ws = match ws {
         Ok(ws) => ws,
         Err(rejection) => {
-            return ApiError::new(
-                rejection.status(),
-                "not_a_websocket_upgrade",
-                format!(
-                    "GET /v1/observe/{{session}} takes a WebSocket upgrade: {}",
-                    rejection.body_text()
-                ),
-            )
-            .into_response();
+            return ApiError::not_a_websocket_upgrade("/v1/observe/{session}", &rejection)
+                .into_response();
         }
     };
     ws.max_message_size(MAX_OBSERVER_MESSAGE)

@@ -161,15 +161,7 @@ pub async fn handler(
     let ws = match ws {
         Ok(ws) => ws,
         Err(rejection) => {
-            return ApiError::new(
-                rejection.status(),
-                "not_a_websocket_upgrade",
-                format!(
-                    "GET /v1/stream takes a WebSocket upgrade: {}",
-                    rejection.body_text()
-                ),
-            )
-            .into_response();
+            return ApiError::not_a_websocket_upgrade("/v1/stream", &rejection).into_response();
         }
     };
     let Some(guard) = state.sessions.try_open(state.metrics.clone()) else {

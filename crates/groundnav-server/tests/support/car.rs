@@ -53,6 +53,18 @@ fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Rect {
     }
 }
 
+/// The start region `s` of the tests' missions: 0.2 m round the point `at`, inside a room
+/// of `extent` (metres).
+pub fn start_region(at: [f64; 2], extent: [f64; 2]) -> Rect {
+    let [x, y] = at;
+    rect(
+        (x - 0.2).max(0.0),
+        (y - 0.2).max(0.0),
+        (x + 0.2).min(extent[0]),
+        (y + 0.2).min(extent[1]),
+    )
+}
+
 /// Connects to `ws://addr/v1/stream` (with the bearer `token` when given).
 pub async fn connect(addr: SocketAddr, path: &str, token: Option<&str>) -> Ws {
     let mut req = format!("ws://{addr}{path}").into_client_request().unwrap();
@@ -97,15 +109,7 @@ impl SimCar {
         let [w, d] = [sim.room.extent[0] as f64, sim.room.extent[1] as f64];
         let (x, y) = (cam.pose.x, cam.pose.y);
         let mut regions = BTreeMap::new();
-        regions.insert(
-            "s".to_string(),
-            rect(
-                (x - 0.2).max(0.0),
-                (y - 0.2).max(0.0),
-                (x + 0.2).min(w),
-                (y + 0.2).min(d),
-            ),
-        );
+        regions.insert("s".to_string(), start_region([x, y], [w, d]));
         regions.insert("g1".into(), rect(w - 0.8, d - 0.8, w - 0.3, d - 0.3));
         let hello = Hello {
             protocol: PROTOCOL_VERSION,
