@@ -4,7 +4,7 @@
 
 mod support;
 
-use futures_util::{SinkExt, StreamExt};
+use futures_util::SinkExt;
 use groundnav_core::camera::{CameraPose, Intrinsics};
 use groundnav_protocol::{
     CameraSpec, ClientMessage, Command, FrameHeader, Hello, MissionSpec, PROTOCOL_VERSION, Pose,
