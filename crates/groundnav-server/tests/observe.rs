@@ -207,6 +207,19 @@ async fn observers_need_the_token_and_a_session_in_service() {
     let mut obs = connect(a, &path, Some(TOKEN)).await;
     assert_eq!(next_json(&mut obs).await.unwrap()["type"], "session");
 
+    // Eight observers at most: the ninth is refused before the upgrade, with Retry-After.
+    let mut more = Vec::new();
+    for _ in 1..groundnav_server::observe::socket::MAX_OBSERVERS {
+        let mut o = connect(a, &path, Some(TOKEN)).await;
+        assert_eq!(next_json(&mut o).await.unwrap()["type"], "session");
+        more.push(o);
+    }
+    let refused = request(a, "GET", &path, &upgrade(Some("Bearer obs-t0ken")), b"").await;
+    assert_eq!(refused.status, 503);
+    assert_eq!(refused.json()["error"]["code"], "too_many_observers");
+    assert!(refused.header("retry-after").is_some());
+    drop(more);
+
     // An unknown session is a 404 before any upgrade; a plain GET is not an upgrade.
     let unknown = request(a, "GET", "/v1/observe/nope", &upgrade(None), b"").await;
     assert_eq!(unknown.status, 404);

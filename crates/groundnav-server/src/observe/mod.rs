@@ -192,6 +192,11 @@ impl SessionTap {
         self.tx.subscribe()
     }
 
+    /// Observers connected now.
+    pub fn observers(&self) -> usize {
+        self.tx.receiver_count()
+    }
+
     /// Frames answered with a command so far.
     pub fn frames(&self) -> u64 {
         self.frames.load(Ordering::Relaxed)
@@ -333,7 +338,7 @@ impl Observers {
                 mission: t.info.mission.clone(),
                 frames: t.frames(),
                 uptime_s: t.uptime_s(),
-                observers: t.tx.receiver_count(),
+                observers: t.observers(),
             })
             .collect()
     }

@@ -4,7 +4,8 @@
 //! # The observer protocol
 //!
 //! 1. The upgrade names a session in service (else 404 `unknown_session`, before the
-//!    upgrade). When the server has a token, the observer proves it either with the upgrade's
+//!    upgrade) that has fewer than [`MAX_OBSERVERS`] observers (else 503
+//!    `too_many_observers` with `Retry-After`). When the server has a token, the observer proves it either with the upgrade's
 //!    `Authorization: Bearer TOKEN` (a wrong one is 401 before the upgrade) or, since a
 //!    browser's WebSocket cannot send headers, with its first text message
 //!    `{"token": "TOKEN"}` within [`AUTH_TIMEOUT`] (a wrong or missing one is answered
@@ -37,6 +38,9 @@ use axum::response::{IntoResponse, Response};
 use std::sync::Arc;
 use std::time::Duration;
 
+/// The most observers one session may have at once; one more is answered 503
+/// `too_many_observers` before the upgrade.
+pub const MAX_OBSERVERS: usize = 8;
 /// The most observation messages one observer receives per second.
 pub const MAX_UPDATES_PER_S: u32 = 10;
 /// How long an observer has to send its token (when the upgrade carried none).
@@ -70,6 +74,17 @@ pub async fn handler(
         )
         .into_response();
     };
+    if tap.observers() >= MAX_OBSERVERS {
+        return ApiError {
+            retry_after_s: Some(5),
+            ..ApiError::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "too_many_observers",
+                format!("this session has {MAX_OBSERVERS} observers, the most it takes"),
+            )
+        }
+        .into_response();
+    }
     let given = headers
         .get(header::AUTHORIZATION)
         .and_then(|v| v.to_str().ok())
