@@ -8,7 +8,7 @@ use futures_util::SinkExt;
 use groundnav_core::camera::{CameraPose, Intrinsics};
 use groundnav_protocol::{
     CameraSpec, ClientMessage, Command, FrameHeader, Hello, MissionSpec, PROTOCOL_VERSION, Pose,
-    Rect, ServerMessage, decode_frame, encode_frame,
+    ServerMessage, decode_frame, encode_frame,
 };
 use groundnav_server::ServerConfig;
 use groundnav_sim::{RenderParams, Simulator};
@@ -16,6 +16,7 @@ use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::sync::OnceLock;
 use std::time::Duration;
+use support::car::rect;
 use tokio::net::TcpStream;
 use tokio_tungstenite::tungstenite::Message;
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
@@ -59,15 +60,6 @@ fn scene() -> &'static Scene {
             k,
         }
     })
-}
-
-fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Rect {
-    Rect {
-        min_x_m: x0,
-        min_y_m: y0,
-        max_x_m: x1,
-        max_y_m: y1,
-    }
 }
 
 /// The seed mission in the scene's room: `s` around the camera, goals in three corners.

@@ -44,7 +44,8 @@ pub struct SimCar {
     pub commands: BTreeMap<u64, Command>,
 }
 
-fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Rect {
+/// The rectangle from `(x0, y0)` to `(x1, y1)`, metres.
+pub fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Rect {
     Rect {
         min_x_m: x0,
         min_y_m: y0,
