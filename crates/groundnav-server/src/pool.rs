@@ -150,6 +150,32 @@ impl CpuPool {
     }
 }
 
+impl CpuPool {
+    /// Runs `job` on a blocking thread only if an execution slot is free at this moment;
+    /// `None` (nothing run) when every worker is busy, or when the job panicked.
+    ///
+    /// For work nobody waits on, such as encoding an observer's update: it takes no admission
+    /// slot, so it never makes a request or a car's frame be shed; a job admitted while it
+    /// runs waits for it at most once (the job's own duration). Not counted as shed when
+    /// refused.
+    pub async fn run_if_idle<T, F>(&self, job: F) -> Option<T>
+    where
+        F: FnOnce() -> T + Send + 'static,
+        T: Send + 'static,
+    {
+        let slot = self.execute.clone().try_acquire_owned().ok()?;
+        tokio::task::spawn_blocking(move || {
+            let _slot = slot;
+            LANE.with(|lane| match lane {
+                Some(lane) => lane.install(job),
+                None => job(),
+            })
+        })
+        .await
+        .ok()
+    }
+}
+
 /// The text of a panic's payload, when it has one.
 fn panic_message(payload: &(dyn std::any::Any + Send)) -> &str {
     payload
@@ -163,6 +189,33 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> &str {
 mod tests {
     use super::*;
     use std::time::Duration;
+
+    /// Starts an ordinary job that holds a worker until the returned sender sends; returns once
+    /// the job runs.
+    async fn occupy(
+        pool: &CpuPool,
+        metrics: &Arc<Metrics>,
+    ) -> (
+        tokio::task::JoinHandle<Result<(), ApiError>>,
+        std::sync::mpsc::Sender<()>,
+    ) {
+        let (started_tx, started_rx) = std::sync::mpsc::channel();
+        let (release_tx, release_rx) = std::sync::mpsc::channel::<()>();
+        let job = {
+            let (pool, metrics) = (pool.clone(), metrics.clone());
+            tokio::spawn(async move {
+                pool.run(&metrics, move || {
+                    started_tx.send(()).unwrap();
+                    release_rx.recv().unwrap();
+                })
+                .await
+            })
+        };
+        tokio::task::spawn_blocking(move || started_rx.recv().unwrap())
+            .await
+            .unwrap();
+        (job, release_tx)
+    }
 
     /// A burst of 10 jobs on 2 workers with a queue of 1: exactly 3 run, 7 are shed at once.
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -219,21 +272,7 @@ mod tests {
     async fn an_abandoned_job_keeps_its_slot_until_it_ends() {
         let pool = CpuPool::new(1, 0);
         let metrics = Arc::new(Metrics::default());
-        let (started_tx, started_rx) = std::sync::mpsc::channel();
-        let (release_tx, release_rx) = std::sync::mpsc::channel::<()>();
-        let abandoned = {
-            let (pool, metrics) = (pool.clone(), metrics.clone());
-            tokio::spawn(async move {
-                pool.run(&metrics, move || {
-                    started_tx.send(()).unwrap();
-                    release_rx.recv().unwrap();
-                })
-                .await
-            })
-        };
-        tokio::task::spawn_blocking(move || started_rx.recv().unwrap())
-            .await
-            .unwrap();
+        let (abandoned, release_tx) = occupy(&pool, &metrics).await;
         abandoned.abort();
         let _ = abandoned.await;
         let shed = pool.run(&metrics, || ()).await.unwrap_err();
@@ -303,5 +342,47 @@ mod tests {
         assert_eq!(pool.run(&metrics, threads).await.unwrap(), (1, true));
         let spread = CpuPool::with_lone_jobs(2, 0, LoneJobs::Spread);
         assert_eq!(spread.lone_jobs(), LoneJobs::Spread);
+    }
+
+    /// An idle-only job runs when a worker is free, is refused (and not counted as shed) when
+    /// every worker is busy, and takes no admission slot: an ordinary job beside it is admitted.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn an_idle_only_job_runs_on_a_free_worker_and_never_sheds_others() {
+        let pool = CpuPool::new(1, 0);
+        let metrics = Arc::new(Metrics::default());
+        assert_eq!(pool.run_if_idle(|| 5).await, Some(5));
+        let (busy, release_tx) = occupy(&pool, &metrics).await;
+        assert_eq!(pool.run_if_idle(|| 6).await, None);
+        release_tx.send(()).unwrap();
+        busy.await.unwrap().unwrap();
+        assert!(metrics.render().contains("groundnav_requests_shed_total 0"));
+
+        // While an idle-only job holds the one worker, an ordinary job is admitted (it waits
+        // for the worker instead of being shed).
+        let (held_tx, held_rx) = std::sync::mpsc::channel();
+        let (go_tx, go_rx) = std::sync::mpsc::channel::<()>();
+        let idle = {
+            let pool = pool.clone();
+            tokio::spawn(async move {
+                pool.run_if_idle(move || {
+                    held_tx.send(()).unwrap();
+                    go_rx.recv().unwrap();
+                    1
+                })
+                .await
+            })
+        };
+        tokio::task::spawn_blocking(move || held_rx.recv().unwrap())
+            .await
+            .unwrap();
+        let ordinary = {
+            let (pool, metrics) = (pool.clone(), metrics.clone());
+            tokio::spawn(async move { pool.run(&metrics, || 2).await })
+        };
+        tokio::time::sleep(Duration::from_millis(50)).await;
+        go_tx.send(()).unwrap();
+        assert_eq!(idle.await.unwrap(), Some(1));
+        assert_eq!(ordinary.await.unwrap().unwrap(), 2);
+        assert!(metrics.render().contains("groundnav_requests_shed_total 0"));
     }
 }

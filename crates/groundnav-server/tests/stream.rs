@@ -4,11 +4,11 @@
 
 mod support;
 
-use futures_util::{SinkExt, StreamExt};
+use futures_util::SinkExt;
 use groundnav_core::camera::{CameraPose, Intrinsics};
 use groundnav_protocol::{
     CameraSpec, ClientMessage, Command, FrameHeader, Hello, MissionSpec, PROTOCOL_VERSION, Pose,
-    Rect, ServerMessage, decode_frame, encode_frame,
+    ServerMessage, decode_frame, encode_frame,
 };
 use groundnav_server::ServerConfig;
 use groundnav_sim::{RenderParams, Simulator};
@@ -16,6 +16,7 @@ use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::sync::OnceLock;
 use std::time::Duration;
+use support::car::rect;
 use tokio::net::TcpStream;
 use tokio_tungstenite::tungstenite::Message;
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
@@ -61,30 +62,13 @@ fn scene() -> &'static Scene {
     })
 }
 
-fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Rect {
-    Rect {
-        min_x_m: x0,
-        min_y_m: y0,
-        max_x_m: x1,
-        max_y_m: y1,
-    }
-}
-
 /// The seed mission in the scene's room: `s` around the camera, goals in three corners.
 fn hello(formula: &str) -> Hello {
     let s = scene();
     let [w, d] = s.extent;
     let (x, y) = (s.cam.pose.x, s.cam.pose.y);
     let mut regions = BTreeMap::new();
-    regions.insert(
-        "s".to_string(),
-        rect(
-            (x - 0.2).max(0.0),
-            (y - 0.2).max(0.0),
-            (x + 0.2).min(w),
-            (y + 0.2).min(d),
-        ),
-    );
+    regions.insert("s".to_string(), support::car::start_region([x, y], [w, d]));
     regions.insert("g1".into(), rect(0.3, 0.3, 0.8, 0.8));
     regions.insert("g2".into(), rect(w - 0.8, 0.3, w - 0.3, 0.8));
     regions.insert("g3".into(), rect(w - 0.8, d - 0.8, w - 0.3, d - 0.3));
@@ -136,16 +120,9 @@ async fn send_json(ws: &mut Ws, msg: &ClientMessage) {
 
 /// The next server message (text), or `None` when the server closed.
 async fn next(ws: &mut Ws) -> Option<ServerMessage> {
-    loop {
-        let msg = tokio::time::timeout(Duration::from_secs(30), ws.next())
-            .await
-            .expect("a server message in time");
-        match msg {
-            Some(Ok(Message::Text(t))) => return Some(serde_json::from_str(t.as_str()).unwrap()),
-            Some(Ok(Message::Close(_))) | None | Some(Err(_)) => return None,
-            Some(Ok(_)) => {}
-        }
-    }
+    support::car::next_json(ws)
+        .await
+        .map(|v| serde_json::from_value(v).unwrap())
 }
 
 async fn open(addr: SocketAddr) -> Ws {

@@ -12,6 +12,8 @@ pub(super) struct Opened {
     pub car_id: String,
     pub formula: String,
     pub max_pan_rad: f64,
+    /// What observers are told of the session (its id is set when it opens).
+    pub info: crate::observe::SessionInfo,
 }
 
 /// Reads the hello's text within [`HELLO_TIMEOUT`].
@@ -60,11 +62,13 @@ pub(super) fn open_session(
     };
     let setup = groundnav_nav::validate_hello(&hello, limits)?;
     let (formula, max_pan_rad) = (setup.mission.text.clone(), setup.max_pan_rad);
+    let info = crate::observe::SessionInfo::new("", &hello.car_id, &setup);
     Ok(Opened {
         session: Session::new(setup, config)?,
         car_id: hello.car_id,
         formula,
         max_pan_rad,
+        info,
     })
 }
 

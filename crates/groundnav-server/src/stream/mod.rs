@@ -50,6 +50,7 @@ pub mod slot;
 
 use crate::AppState;
 use crate::error::ApiError;
+use crate::observe::SessionTap;
 use axum::extract::State;
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
@@ -164,15 +165,7 @@ pub async fn handler(
     let ws = match ws {
         Ok(ws) => ws,
         Err(rejection) => {
-            return ApiError::new(
-                rejection.status(),
-                "not_a_websocket_upgrade",
-                format!(
-                    "GET /v1/stream takes a WebSocket upgrade: {}",
-                    rejection.body_text()
-                ),
-            )
-            .into_response();
+            return ApiError::not_a_websocket_upgrade("/v1/stream", &rejection).into_response();
         }
     };
     let Some(guard) = state.sessions.try_open(state.metrics.clone()) else {
@@ -268,9 +261,13 @@ async fn session_loop(state: AppState, mut socket: WebSocket, opened: Opened) {
         session,
         formula,
         max_pan_rad,
+        mut info,
         ..
     } = opened;
     let id = session_id();
+    // Observers see the session through its tap until the session ends (the guard drops).
+    info.session = id.clone();
+    let observed = state.observers.open(info);
     let models_version = state.models.current().info().version.clone();
     let ready = ServerMessage::Ready {
         session: id.clone(),
@@ -291,6 +288,7 @@ async fn session_loop(state: AppState, mut socket: WebSocket, opened: Opened) {
             session.clone(),
             slot.clone(),
             tx.clone(),
+            observed.tap().clone(),
         )
         .in_current_span(),
     );
@@ -432,7 +430,8 @@ struct Processed {
 }
 
 /// The CPU work of one frame: decode, segment, session step, the map when it is due
-/// ([`map_schedule`]), the command and its JSON.
+/// ([`map_schedule`]), the command and its JSON; what observers see is kept in `tap` (only
+/// while someone watches).
 fn process_frame(
     session: &Mutex<Session>,
     schedule: &Mutex<MapSchedule>,
@@ -440,6 +439,7 @@ fn process_frame(
     limits: &DecodeLimits,
     frame: &Incoming,
     frames_dropped: u64,
+    tap: &SessionTap,
 ) -> Result<Processed, FrameFailure> {
     let header = &frame.header;
     let mut times = FrameMs::default();
@@ -474,6 +474,13 @@ fn process_frame(
     };
     let pan_rad = header.camera_pan_rad.unwrap_or(0.0);
     let answer = session.step_looking(&header.pose, pan_rad, &mask, &camera);
+    tap.keep(
+        header.seq,
+        &seg,
+        (times.decode, times.segment),
+        &answer,
+        &session,
+    );
     let map = {
         let mut schedule = lock(schedule);
         if schedule.frame(answer.stop) {
@@ -493,7 +500,6 @@ fn process_frame(
     let text = serde_json::to_string(&ServerMessage::Command(command.clone()))
         .map_err(internal)?
         .into();
-    command.map = None;
     Ok(Processed {
         answer,
         times,
@@ -523,6 +529,7 @@ async fn process(
     session: Arc<Mutex<Session>>,
     slot: Arc<FrameSlot<Incoming>>,
     tx: mpsc::Sender<Message>,
+    tap: Arc<SessionTap>,
 ) {
     let schedule = Arc::new(Mutex::new(MapSchedule::default()));
     // This session's share of `groundnav_stream_session_memory_bytes`, taken back however the
@@ -537,9 +544,12 @@ async fn process(
             let models = state.models.current();
             let limits = state.config.decode_limits;
             let (session, schedule, job_frame) = (session.clone(), schedule.clone(), frame.clone());
-            let dropped = slot.dropped();
-            let job =
-                move || process_frame(&session, &schedule, &models, &limits, &job_frame, dropped);
+            let (dropped, tap) = (slot.dropped(), tap.clone());
+            let job = move || {
+                process_frame(
+                    &session, &schedule, &models, &limits, &job_frame, dropped, &tap,
+                )
+            };
             match state.pool.run(&state.metrics, job).await {
                 Ok(r) => break Some(r),
                 Err(e) if e.code == "overloaded" && started.elapsed() < SHED_PATIENCE => {
@@ -618,13 +628,18 @@ async fn process(
                     plan_version = command.plan_version,
                     "stream frame"
                 );
+                // The observation tap: never waits, and keeps nothing while nobody watches.
+                tap.publish(&frame.header, &frame.image, &command);
                 msg
             }
             Some(Err(f)) => text(&error(f.code, f.message, Some(seq))),
             None => {
                 let answer = lock(&session).stop_answer(Reason::Overloaded);
                 match to_command(&frame, &answer, slot.dropped()) {
-                    Ok(c) => text(&ServerMessage::Command(c)),
+                    Ok(c) => {
+                        tap.publish(&frame.header, &frame.image, &c);
+                        text(&ServerMessage::Command(c))
+                    }
                     Err(e) => text(&error("internal", format!("command: {e}"), Some(seq))),
                 }
             }
