@@ -793,7 +793,11 @@ fn a_car_beyond_max_sessions_is_refused_while_the_others_stream() {
         r["ended"],
         serde_json::json!({"max_frames": 2, "refused": 1})
     );
-    assert_eq!(r["frames"], 40, "{r}");
+    // The two admitted cars send 20 frames each, every one answered. A car's client may read
+    // one frame more from its source than it gets answered (the refused car's while its
+    // upgrade is refused, an admitted car's as its session ends): at most one a car.
+    let frames = r["frames"].as_u64().unwrap();
+    assert!((40..=43).contains(&frames), "{r}");
     assert_eq!(
         r["answered"].as_u64().unwrap() + frame_errors(&r),
         40,
