@@ -10,7 +10,8 @@
 //!    regions inside the area and holding at least one cell, a sane camera and vehicle, an area
 //!    of at most 250 000 cells (`bad_hello` for the rest; `hello_timeout` when none comes). The
 //!    parse, the check and the session's construction (the mission's translation, the map) run
-//!    on the CPU pool; a hello that finds the pool full is refused with `overloaded`. A
+//!    on the CPU pool; a hello that finds the pool full waits for it (retrying every 20 ms) for
+//!    up to 2 s, then is refused with `overloaded`. A
 //!    refused hello is answered with an `error` (no `seq`) and the connection is closed (1008).
 //!    A good one is answered with `ready {session, protocol, models_version}`.
 //! 3. Binary frames (`"GNF1"`, header length, JSON header `{seq, pose}`, JPEG or PNG) are read
@@ -78,6 +79,8 @@ pub const DRAIN_POLL: Duration = Duration::from_millis(100);
 /// How long a frame waits for the pool when it is full before the car is told to stop.
 const SHED_PATIENCE: Duration = Duration::from_millis(100);
 const SHED_RETRY: Duration = Duration::from_millis(20);
+/// How long a hello waits for a full pool before it is refused with `overloaded`.
+const HELLO_POOL_PATIENCE: Duration = Duration::from_secs(2);
 /// `Retry-After` of a stream upgrade refused for too many sessions, seconds.
 const TOO_MANY_RETRY_S: u32 = 5;
 /// A session logs its frame times at info level on the first frame and every this many.
@@ -229,17 +232,30 @@ async fn connection(state: AppState, mut socket: WebSocket, _slot: SessionGuard)
     };
     let config = state.config.session.clone();
     let opened = match read_hello(&mut socket).await {
-        Ok(text) => match state
-            .pool
-            .run(&state.metrics, move || open_session(&text, &limits, config))
-            .await
-        {
-            Ok(opened) => opened,
-            Err(e) => Err(HelloError {
-                code: e.code,
-                message: e.message,
-            }),
-        },
+        Ok(text) => {
+            // A full pool is waited for (retried every SHED_RETRY for up to HELLO_POOL_PATIENCE)
+            // rather than refused at once: cars busy driving must not shut a new car out.
+            let started = Instant::now();
+            loop {
+                let (text, config) = (text.clone(), config.clone());
+                match state
+                    .pool
+                    .run(&state.metrics, move || open_session(&text, &limits, config))
+                    .await
+                {
+                    Ok(opened) => break opened,
+                    Err(e) if e.code == "overloaded" && started.elapsed() < HELLO_POOL_PATIENCE => {
+                        tokio::time::sleep(SHED_RETRY).await;
+                    }
+                    Err(e) => {
+                        break Err(HelloError {
+                            code: e.code,
+                            message: e.message,
+                        });
+                    }
+                }
+            }
+        }
         Err(e) => Err(e),
     };
     let opened = match opened {
