@@ -28,9 +28,9 @@ impl Deadline {
         Self(Instant::now().checked_add(after))
     }
 
-    /// Whether the deadline has passed (false for [`Deadline::NEVER`]). About 20 ns: poll it
-    /// at the head of a loop whose body takes at least microseconds, or every few thousand
-    /// iterations of a tighter one.
+    /// Whether the deadline has passed (false for [`Deadline::NEVER`]). One `Instant::now()`:
+    /// poll it at the head of a loop whose body takes at least microseconds, or every few
+    /// thousand iterations of a tighter one.
     pub fn passed(&self) -> bool {
         self.0.is_some_and(|at| Instant::now() >= at)
     }

@@ -75,7 +75,7 @@ pub enum SearchError {
     },
 }
 
-/// The search polls its deadline once in this many closed nodes (about 50 µs of search).
+/// The search polls its deadline once in this many closed nodes.
 const DEADLINE_POLL_EVERY: u32 = 1024;
 
 /// One node of the plan: a cell and the automaton state after reading its letter.

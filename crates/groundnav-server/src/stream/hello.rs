@@ -9,10 +9,9 @@ use groundnav_protocol::ClientMessage;
 /// A session opened from a checked hello.
 pub(super) struct Opened {
     pub session: Session,
-    pub car_id: String,
-    pub formula: String,
     pub max_pan_rad: f64,
-    /// What observers are told of the session (its id is set when it opens).
+    /// The session's car id, mission and area, as observers are told them (its id is set
+    /// when it opens).
     pub info: crate::observe::SessionInfo,
 }
 
@@ -61,12 +60,10 @@ pub(super) fn open_session(
         }
     };
     let setup = groundnav_nav::validate_hello(&hello, limits)?;
-    let (formula, max_pan_rad) = (setup.mission.text.clone(), setup.max_pan_rad);
+    let max_pan_rad = setup.max_pan_rad;
     let info = crate::observe::SessionInfo::new("", &hello.car_id, &setup);
     Ok(Opened {
         session: Session::new(setup, config)?,
-        car_id: hello.car_id,
-        formula,
         max_pan_rad,
         info,
     })

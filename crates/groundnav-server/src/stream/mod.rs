@@ -267,7 +267,7 @@ async fn connection(state: AppState, mut socket: WebSocket, _slot: SessionGuard)
         }
     };
     // Every line the session logs from here on names its car.
-    let span = tracing::info_span!("stream", car_id = %opened.car_id);
+    let span = tracing::info_span!("stream", car_id = %opened.info.car_id);
     session_loop(state, socket, opened).instrument(span).await;
 }
 
@@ -275,12 +275,11 @@ async fn connection(state: AppState, mut socket: WebSocket, _slot: SessionGuard)
 async fn session_loop(state: AppState, mut socket: WebSocket, opened: Opened) {
     let Opened {
         session,
-        formula,
         max_pan_rad,
         mut info,
-        ..
     } = opened;
     let id = session_id();
+    let mission = info.mission.clone();
     // Observers see the session through its tap until the session ends (the guard drops).
     info.session = id.clone();
     let observed = state.observers.open(info);
@@ -293,7 +292,7 @@ async fn session_loop(state: AppState, mut socket: WebSocket, opened: Opened) {
     if socket.send(text(&ready)).await.is_err() {
         return;
     }
-    tracing::info!(session = %id, mission = %formula, "stream session opened");
+    tracing::info!(session = %id, mission = %mission, "stream session opened");
     let session = Arc::new(Mutex::new(session));
     let slot = Arc::new(FrameSlot::<Incoming>::new());
     let (tx, mut rx) = mpsc::channel::<Message>(16);
