@@ -60,4 +60,4 @@ pub mod watchdog;
 pub use actuator::{Actuator, ActuatorError, DriveCommand, LogActuator, StopReason};
 pub use error::ClientError;
 pub use session::{RunEnd, RunReport, SessionConfig, run};
-pub use source::{FolderSource, Frame, FrameSource, SourceError, TubSource};
+pub use source::{FolderSource, Frame, FrameSource, SourceError, StdinMjpegSource, TubSource};

@@ -27,8 +27,10 @@ struct Cli {
     car_id: Option<String>,
     /// Frames: a folder of .jpg/.png (file-name order; poses.json or poses.csv beside them),
     /// tub:DIR (a Donkey Car tub: images/ and records.jsonl, poses dead-reckoned from its
-    /// steering and throttle), or v4l2:/dev/videoN (needs the `v4l2` feature).
-    #[arg(long, value_name = "DIR|tub:DIR|v4l2:DEVICE")]
+    /// steering and throttle), stdin-mjpeg (an MJPEG stream on standard input, e.g. from
+    /// `rpicam-vid --codec mjpeg -o -`), or v4l2:/dev/videoN (MJPEG or YUYV; needs the `v4l2`
+    /// feature).
+    #[arg(long, value_name = "DIR|tub:DIR|stdin-mjpeg|v4l2:DEVICE")]
     source: String,
     /// tub: the car's speed at throttle 1.0, metres per second (measure it).
     #[arg(long, value_name = "M_S", default_value_t = 2.0)]
@@ -91,6 +93,10 @@ fn parse_pose(text: &str) -> Result<Pose> {
 }
 
 fn open_source(cli: &Cli, hello: &groundnav_protocol::Hello) -> Result<Box<dyn FrameSource>> {
+    if cli.source == "stdin-mjpeg" {
+        let s = groundnav_car::StdinMjpegSource::stdin(parse_pose(&cli.pose)?);
+        return Ok(Box::new(s));
+    }
     if let Some(device) = cli.source.strip_prefix("v4l2:") {
         #[cfg(feature = "v4l2")]
         {

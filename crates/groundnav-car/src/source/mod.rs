@@ -4,17 +4,24 @@
 //!   `poses.json` / `poses.csv` beside them ([`poses`]) or one fixed pose.
 //! - [`TubSource`]: a Donkey Car tub (`images/` + `records.jsonl`), poses dead-reckoned from
 //!   its recorded steering and throttle.
-//! - `V4l2Source` (feature `v4l2`): a Video4Linux2 camera that delivers MJPEG.
+//! - [`StdinMjpegSource`]: an MJPEG byte stream on standard input (a Raspberry Pi camera
+//!   through `rpicam-vid --codec mjpeg -o -`), split into JPEG frames by [`mjpeg`].
+//! - `V4l2Source` (feature `v4l2`): a Video4Linux2 camera that delivers MJPEG or YUYV.
 //!
 //! The root crate's simulator implements [`FrameSource`] itself.
 
 mod folder;
+pub mod mjpeg;
 pub mod poses;
+mod stdin_mjpeg;
 pub mod tub;
 #[cfg(feature = "v4l2")]
 mod v4l2;
+#[cfg(feature = "v4l2")]
+pub mod yuyv;
 
 pub use folder::FolderSource;
+pub use stdin_mjpeg::StdinMjpegSource;
 pub use tub::TubSource;
 #[cfg(feature = "v4l2")]
 pub use v4l2::V4l2Source;

@@ -1,9 +1,11 @@
 //! A V4L2 camera as a frame source (feature `v4l2`), through the `v4l` crate.
 //!
 //! The camera is asked for MJPEG at the hello's frame size, so frames go out as the JPEG the
-//! camera made, with no decoding or re-encoding on the car. Cameras that cannot deliver MJPEG
-//! are refused with a clear error. (Some USB cameras omit the JPEG Huffman tables from MJPEG
-//! frames; decoders that follow the MJPEG convention fill in the standard ones.)
+//! camera made, with no decoding or re-encoding on the car. A camera that offers YUYV instead
+//! (many cheap UVC cameras at some sizes) is taken too, and each frame is encoded to JPEG on
+//! the car ([`super::yuyv`] says why and how). Other formats are refused with a clear error.
+//! (Some USB cameras omit the JPEG Huffman tables from MJPEG frames; decoders that follow the
+//! MJPEG convention fill in the standard ones.)
 
 use super::{Frame, FrameSource, SourceError, unix_ms};
 use groundnav_protocol::Pose;
@@ -17,13 +19,23 @@ use v4l::{Device, FourCC};
 /// Number of mmap buffers the driver fills in turn.
 const BUFFERS: u32 = 4;
 
-/// A V4L2 capture device delivering MJPEG frames.
+/// What the camera delivers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Delivery {
+    /// JPEG frames, sent as they are.
+    Mjpeg,
+    /// YUYV frames, `stride` bytes a row, encoded to JPEG here.
+    Yuyv { width: u32, height: u32, stride: u32 },
+}
+
+/// A V4L2 capture device delivering MJPEG (or YUYV, encoded to JPEG) frames.
 pub struct V4l2Source {
     // Field order: the stream must be dropped before the device.
     stream: Stream<'static>,
     _device: Device,
     pose: Pose,
     path: String,
+    delivery: Delivery,
 }
 
 fn cam(path: &str, what: &str, e: impl std::fmt::Display) -> SourceError {
@@ -31,8 +43,8 @@ fn cam(path: &str, what: &str, e: impl std::fmt::Display) -> SourceError {
 }
 
 impl V4l2Source {
-    /// Opens `device` (e.g. `/dev/video0`) for `width` x `height` MJPEG; every frame gets
-    /// `pose` (this source has no odometry of its own).
+    /// Opens `device` (e.g. `/dev/video0`) for `width` x `height` MJPEG, or YUYV when the
+    /// camera offers no MJPEG; every frame gets `pose` (this source has no odometry of its own).
     pub fn open(device: &Path, width: u32, height: u32, pose: Pose) -> Result<Self, SourceError> {
         let path = device.display().to_string();
         let dev = Device::with_path(device).map_err(|e| cam(&path, "open", e))?;
@@ -43,12 +55,30 @@ impl V4l2Source {
         let fmt = dev
             .set_format(&fmt)
             .map_err(|e| cam(&path, "set format", e))?;
-        if fmt.fourcc != FourCC::new(b"MJPG") {
+        let fmt = if fmt.fourcc == FourCC::new(b"MJPG") {
+            fmt
+        } else {
+            let mut yuyv = fmt;
+            yuyv.width = width;
+            yuyv.height = height;
+            yuyv.fourcc = FourCC::new(b"YUYV");
+            dev.set_format(&yuyv)
+                .map_err(|e| cam(&path, "set format", e))?
+        };
+        let delivery = if fmt.fourcc == FourCC::new(b"MJPG") {
+            Delivery::Mjpeg
+        } else if fmt.fourcc == FourCC::new(b"YUYV") {
+            Delivery::Yuyv {
+                width: fmt.width,
+                height: fmt.height,
+                stride: fmt.stride.max(2 * fmt.width),
+            }
+        } else {
             return Err(SourceError::Camera(format!(
-                "{path}: the camera cannot deliver MJPEG (it offers {})",
+                "{path}: the camera delivers neither MJPEG nor YUYV (it offers {})",
                 fmt.fourcc
             )));
-        }
+        };
         if (fmt.width, fmt.height) != (width, height) {
             return Err(SourceError::Camera(format!(
                 "{path}: asked for {width}x{height}, the camera gives {}x{}: \
@@ -63,6 +93,7 @@ impl V4l2Source {
             _device: dev,
             pose,
             path,
+            delivery,
         })
     }
 }
@@ -74,8 +105,17 @@ impl FrameSource for V4l2Source {
             .next()
             .map_err(|e| cam(&self.path, "capture", e))?;
         let used = (meta.bytesused as usize).min(buf.len());
+        let image = match self.delivery {
+            Delivery::Mjpeg => buf[..used].to_vec(),
+            Delivery::Yuyv {
+                width,
+                height,
+                stride,
+            } => super::yuyv::yuyv_to_jpeg(&buf[..used], width, height, stride)
+                .map_err(|e| cam(&self.path, "YUYV frame", e))?,
+        };
         Ok(Some(Frame {
-            image: buf[..used].to_vec(),
+            image,
             pose: self.pose,
             captured_ms: unix_ms(),
             camera_pan_rad: None,
