@@ -47,10 +47,13 @@
 
 pub mod actuator;
 pub mod backoff;
+pub mod car_config;
 mod connect;
+pub mod doctor;
 mod error;
 pub mod mission;
 pub mod odometry;
+pub mod record;
 pub mod seq_filter;
 pub mod session;
 pub mod slot;

@@ -1,9 +1,11 @@
 //! `groundnav-car`: stream a car's camera to a groundnav server and drive by its commands.
 //! The CLI edge over the `groundnav_car` library; see the crate README for the flags.
 
+mod doctor_cli;
+
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use groundnav_car::actuator::pca9685::Pca9685Config;
+use groundnav_car::car_config::{Board, CarConfig};
 use groundnav_car::{
     Actuator, FolderSource, FrameSource, LogActuator, RunEnd, SessionConfig, mission, run,
 };
@@ -16,6 +18,18 @@ use std::time::Duration;
 #[derive(Debug, Parser)]
 #[command(name = "groundnav-car", version, about)]
 struct Cli {
+    /// `doctor`: check the camera, the bus, the servos (with --sweep), the server link and the
+    /// clock with these same flags, say what is wrong, and exit (1 if anything failed).
+    #[arg(value_enum)]
+    command: Option<Command>,
+    /// doctor: sweep the steering (and pan) servo slowly around centre, throttle at rest (lift
+    /// the wheels off the ground).
+    #[arg(long)]
+    sweep: bool,
+    /// Write every frame, pose and command into DIR, in the folder format `--source DIR`
+    /// replays (the folder must not hold a recording already).
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
     /// Server stream URL: ws://HOST:PORT/v1/stream (or wss://).
     #[arg(long, value_name = "URL")]
     server: String,
@@ -50,11 +64,17 @@ struct Cli {
     /// The mission: JSON {"camera":..,"mission":..,"vehicle":..} or a full hello.
     #[arg(long, value_name = "FILE")]
     mission: PathBuf,
-    /// Where commands go: log (JSON lines on stdout), log:FILE, or pca9685 (needs --config
-    /// and the `pca9685` feature).
-    #[arg(long, value_name = "log[:FILE]|pca9685", default_value = "log")]
+    /// Where commands go: log (JSON lines on stdout), log:FILE, pca9685 or robot-hat (need
+    /// --config with that board's section, and the `pca9685` / `robot-hat` feature).
+    #[arg(
+        long,
+        value_name = "log[:FILE]|pca9685|robot-hat",
+        default_value = "log"
+    )]
     actuator: String,
-    /// PCA9685 calibration file (JSON; see car.example.json).
+    /// The car's config file (JSON): the board's wiring and calibration (car.example.json,
+    /// picarx.example.json) and the camera's calibration, which replaces the mission's
+    /// intrinsics in the hello.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Stop the car when no fresh command arrives for this long, milliseconds.
@@ -78,6 +98,13 @@ struct Cli {
     /// Log level on stderr: error, warn, info, debug.
     #[arg(long, default_value = "info")]
     log_level: tracing::Level,
+}
+
+/// What to do instead of driving.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Command {
+    /// Check the car before a drive.
+    Doctor,
 }
 
 fn parse_pose(text: &str) -> Result<Pose> {
@@ -157,7 +184,11 @@ fn reconcile_pan(hello: &mut groundnav_protocol::Hello, servo_rad: Option<f64>) 
     Ok(())
 }
 
-fn open_actuator(cli: &Cli, hello: &mut groundnav_protocol::Hello) -> Result<Box<dyn Actuator>> {
+fn open_actuator(
+    cli: &Cli,
+    hello: &mut groundnav_protocol::Hello,
+    car: Option<&CarConfig>,
+) -> Result<Box<dyn Actuator>> {
     if cli.actuator == "log" {
         return Ok(Box::new(LogActuator::new(Box::new(std::io::stdout()))));
     }
@@ -169,35 +200,117 @@ fn open_actuator(cli: &Cli, hello: &mut groundnav_protocol::Hello) -> Result<Box
             .with_context(|| format!("--actuator log:{file}"))?;
         return Ok(Box::new(LogActuator::new(Box::new(f))));
     }
-    if cli.actuator == "pca9685" {
-        let path = cli
-            .config
-            .as_ref()
-            .context("--actuator pca9685 needs --config FILE (see car.example.json)")?;
-        let cfg = Pca9685Config::load(path)?;
-        reconcile_pan(hello, cfg.pan.map(|p| p.max_pan_rad))?;
-        #[cfg(feature = "pca9685")]
-        {
-            use groundnav_car::actuator::pca9685::{LinuxI2c, PiCarActuator};
-            let bus =
-                LinuxI2c::open(cfg.i2c_bus, cfg.address).context("opening the PCA9685 I2C bus")?;
-            return Ok(Box::new(PiCarActuator::new(bus, cfg)?));
-        }
-        #[cfg(not(feature = "pca9685"))]
-        {
-            let _ = cfg;
-            bail!(
-                "--actuator pca9685: this build has no I2C support (build with --features pca9685)"
-            );
-        }
+    let want = match cli.actuator.as_str() {
+        "pca9685" => Board::Pca9685,
+        "robot-hat" => Board::RobotHat,
+        other => bail!("--actuator {other}: expected log, log:FILE, pca9685 or robot-hat"),
+    };
+    let section = if want == Board::Pca9685 {
+        "pca9685"
+    } else {
+        "robot_hat"
+    };
+    let car = car.with_context(|| {
+        format!(
+            "--actuator {} needs --config FILE with a {section} section (see the car README)",
+            cli.actuator
+        )
+    })?;
+    let cfg = match &car.board {
+        Some((b, cfg)) if *b == want => cfg.clone(),
+        _ => bail!(
+            "--actuator {}: the --config file has no {section} section",
+            cli.actuator
+        ),
+    };
+    reconcile_pan(hello, cfg.pan.map(|p| p.max_pan_rad))?;
+    open_board(want, cfg)
+}
+
+/// The board's GPIO pins, when its config drives any (direction pins, an MCU reset).
+#[cfg(feature = "gpio")]
+fn open_pins(
+    cfg: &groundnav_car::actuator::pca9685::Pca9685Config,
+) -> Result<Option<Box<dyn groundnav_car::actuator::board::DigitalPins>>> {
+    if cfg.throttle.gpio_pins().is_empty() && cfg.reset_gpio.is_none() {
+        return Ok(None);
     }
-    bail!(
-        "--actuator {}: expected log, log:FILE or pca9685",
-        cli.actuator
-    )
+    let pins = groundnav_car::actuator::gpio::RppalPins::open()
+        .context("opening the GPIO pins (is the user in group gpio?)")?;
+    Ok(Some(Box::new(pins)))
+}
+
+#[cfg(not(feature = "gpio"))]
+fn open_pins(
+    cfg: &groundnav_car::actuator::pca9685::Pca9685Config,
+) -> Result<Option<Box<dyn groundnav_car::actuator::board::DigitalPins>>> {
+    if cfg.throttle.gpio_pins().is_empty() && cfg.reset_gpio.is_none() {
+        return Ok(None);
+    }
+    bail!("the config drives GPIO pins: this build has no GPIO (build with --features gpio)")
+}
+
+#[cfg(feature = "pca9685")]
+fn open_board(
+    board: Board,
+    cfg: groundnav_car::actuator::pca9685::Pca9685Config,
+) -> Result<Box<dyn Actuator>> {
+    use groundnav_car::actuator::car::CarActuator;
+    use groundnav_car::actuator::pca9685::{LinuxI2c, Pca9685};
+    use groundnav_car::actuator::robot_hat::RobotHat;
+    let mut pins = open_pins(&cfg)?;
+    if let (Some(pin), Some(p)) = (cfg.reset_gpio, pins.as_mut()) {
+        groundnav_car::actuator::board::reset_mcu(p.as_mut(), pin)
+            .with_context(|| format!("resetting the board's MCU on GPIO {pin}"))?;
+    }
+    let bus = LinuxI2c::open(cfg.i2c_bus, cfg.address).with_context(|| {
+        format!(
+            "opening the board on /dev/i2c-{} at 0x{:02x}",
+            cfg.i2c_bus, cfg.address
+        )
+    })?;
+    let what = || format!("/dev/i2c-{} at 0x{:02x}", cfg.i2c_bus, cfg.address);
+    let car: Box<dyn Actuator> = match board {
+        Board::Pca9685 => {
+            let chip = Pca9685::init(bus, cfg.pwm_hz)
+                .with_context(|| format!("initialising the PCA9685 on {}", what()))?;
+            Box::new(CarActuator::with_board(chip, pins, cfg.clone()).with_context(what)?)
+        }
+        Board::RobotHat => Box::new(
+            CarActuator::with_board(RobotHat::new(bus), pins, cfg.clone()).with_context(what)?,
+        ),
+    };
+    Ok(car)
+}
+
+#[cfg(not(feature = "pca9685"))]
+fn open_board(
+    _board: Board,
+    _cfg: groundnav_car::actuator::pca9685::Pca9685Config,
+) -> Result<Box<dyn Actuator>> {
+    let _ = open_pins;
+    bail!("this build has no I2C support (build with --features pca9685, or robot-hat)")
+}
+
+/// The car's config file, when given, with its camera calibration put into the hello.
+fn load_car_config(cli: &Cli, hello: &mut groundnav_protocol::Hello) -> Result<Option<CarConfig>> {
+    let Some(path) = &cli.config else {
+        return Ok(None);
+    };
+    let car = CarConfig::load(path)?;
+    if car.apply_camera(&mut hello.camera)? {
+        tracing::warn!(
+            "the config's camera.distortion is not sent: this protocol's hello has no \
+             distortion field yet (the intrinsics are sent)"
+        );
+    }
+    Ok(Some(car))
 }
 
 async fn real_main(cli: Cli) -> Result<()> {
+    if cli.sweep && cli.command != Some(Command::Doctor) {
+        bail!("--sweep is for `groundnav-car doctor`");
+    }
     let text = std::fs::read_to_string(&cli.mission)
         .with_context(|| format!("--mission {}", cli.mission.display()))?;
     let mut hello = mission::hello_from_json(&text, cli.car_id.as_deref())
@@ -213,8 +326,22 @@ async fn real_main(cli: Cli) -> Result<()> {
     config.backoff_max = Duration::from_millis(cli.max_backoff_ms);
     config.max_attempts = cli.max_attempts;
     config.ca_file = cli.ca_file.clone();
-    let actuator = open_actuator(&cli, &mut hello)?;
-    let source = open_source(&cli, &hello)?;
+    let car = load_car_config(&cli, &mut hello)?;
+    if cli.command == Some(Command::Doctor) {
+        return doctor_cli::doctor(&cli, hello, config, car.as_ref()).await;
+    }
+    let mut actuator = open_actuator(&cli, &mut hello, car.as_ref())?;
+    let mut source = open_source(&cli, &hello)?;
+    if let Some(dir) = &cli.record {
+        source = Box::new(
+            groundnav_car::record::RecordingSource::new(source, dir)
+                .with_context(|| format!("--record {}", dir.display()))?,
+        );
+        actuator = Box::new(
+            groundnav_car::record::RecordingActuator::new(actuator, dir)
+                .with_context(|| format!("--record {}", dir.display()))?,
+        );
+    }
     let shutdown = async {
         if tokio::signal::ctrl_c().await.is_err() {
             std::future::pending::<()>().await;

@@ -130,7 +130,7 @@ fn missing_flags_and_bad_inputs_fail_clearly() {
 
     let out = base(&["--actuator", "servo"]);
     assert!(
-        stderr(&out).contains("expected log, log:FILE or pca9685"),
+        stderr(&out).contains("expected log, log:FILE, pca9685 or robot-hat"),
         "{}",
         stderr(&out)
     );

@@ -1,11 +1,21 @@
 //! Where commands go: the [`Actuator`] trait and the built-in actuators.
 //!
 //! - [`LogActuator`]: writes one JSON line per applied command or stop.
-//! - [`pca9685::PiCarActuator`]: the SunFounder PiCar's PCA9685 PWM board (the real I2C bus
-//!   behind feature `pca9685`; the register protocol is always built and unit-tested).
+//! - [`car::CarActuator`]: a car on a PWM board ([`board::PwmBoard`]): the PCA9685
+//!   ([`pca9685`], as on the SunFounder PiCar-V; [`pca9685::PiCarActuator`]) or the PiCar-X
+//!   Robot HAT's MCU ([`robot_hat`]), with the throttle on an ESC, an H-bridge on board
+//!   channels or on Raspberry Pi GPIO pins (TB6612, L298N; [`board::DigitalPins`], `rppal`
+//!   behind feature `gpio`), or motors with direction pins (the PiCar-X). The real I2C bus is
+//!   behind feature `pca9685`; the register protocols are always built and tested against
+//!   recording fake buses.
 
+pub mod board;
+pub mod car;
+#[cfg(feature = "gpio")]
+pub mod gpio;
 mod log;
 pub mod pca9685;
+pub mod robot_hat;
 
 pub use log::LogActuator;
 

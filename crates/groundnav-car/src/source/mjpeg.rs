@@ -134,9 +134,7 @@ impl MjpegSplitter {
                     self.start_frame();
                 } else {
                     self.skipped_bytes += 1;
-                    self.state = State::Seek {
-                        prev_ff: b == 0xFF,
-                    };
+                    self.state = State::Seek { prev_ff: b == 0xFF };
                 }
                 None
             }

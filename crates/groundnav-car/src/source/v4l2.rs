@@ -25,7 +25,11 @@ enum Delivery {
     /// JPEG frames, sent as they are.
     Mjpeg,
     /// YUYV frames, `stride` bytes a row, encoded to JPEG here.
-    Yuyv { width: u32, height: u32, stride: u32 },
+    Yuyv {
+        width: u32,
+        height: u32,
+        stride: u32,
+    },
 }
 
 /// A V4L2 capture device delivering MJPEG (or YUYV, encoded to JPEG) frames.

@@ -40,16 +40,23 @@ pub enum YuyvError {
     Encode(String),
 }
 
+/// `n / d` rounded half away from zero (`d` > 0).
+fn div_round(n: i32, d: i32) -> i32 {
+    if n >= 0 {
+        (n + d / 2) / d
+    } else {
+        (n - d / 2) / d
+    }
+}
+
 /// Studio-range luma (16-235) to full range (0-255), rounded.
 fn full_range_luma(y: u8) -> u8 {
-    ((f32::from(y) - 16.0) * (255.0 / 219.0))
-        .round()
-        .clamp(0.0, 255.0) as u8
+    div_round((i32::from(y) - 16) * 255, 219).clamp(0, 255) as u8
 }
 
 /// Studio-range chroma (16-240 about 128) to full range (0-255), rounded.
 fn full_range_chroma(c: u8) -> u8 {
-    (((f32::from(c) - 128.0) * (255.0 / 224.0)).round() + 128.0).clamp(0.0, 255.0) as u8
+    (div_round((i32::from(c) - 128) * 255, 224) + 128).clamp(0, 255) as u8
 }
 
 /// Interleaved full-range YCbCr (3 bytes a pixel) from a YUYV buffer whose rows are `stride`

@@ -6,15 +6,8 @@ use crate::actuator::ActuatorError;
 use serde::Deserialize;
 use std::path::Path;
 
-/// The config file: `{"pca9685": {...}}` (a top-level object, so other sections can be added).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CarFile {
-    /// The PWM board.
-    pub pca9685: Pca9685Config,
-}
-
-/// Where the board is and how the car is wired and calibrated.
+/// Where the board is and how the car is wired and calibrated: the `pca9685` or `robot_hat`
+/// section of the car's config file ([`crate::car_config`]).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Pca9685Config {
@@ -36,6 +29,10 @@ pub struct Pca9685Config {
     /// camera along its plan; without it the camera is taken to look straight ahead.
     #[serde(default)]
     pub pan: Option<PanConfig>,
+    /// A GPIO (BCM) pulsed low for 10 ms at start to reset the board's MCU (the Robot HAT's is
+    /// BCM 5; feature `gpio`). Default: none.
+    #[serde(default)]
+    pub reset_gpio: Option<u8>,
 }
 
 fn default_bus() -> u32 {
@@ -80,9 +77,11 @@ pub struct PanConfig {
     pub max_pan_rad: f64,
 }
 
-/// The drive motor: an ESC driven like a servo, or an H-bridge (PWM duty plus two direction
-/// inputs, all on PCA9685 channels, as on the Adafruit/TB6612 motor boards).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+/// The drive motor: an ESC driven like a servo, an H-bridge (PWM duty plus two direction
+/// inputs, all on board channels, as on the Adafruit/TB6612 motor boards), an H-bridge whose
+/// direction inputs are Raspberry Pi GPIO pins (TB6612, L298N wired to the Pi), or motors with
+/// one direction pin each (the PiCar-X Robot HAT's TC1508S).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum ThrottleConfig {
     /// An ESC: a servo-like pulse, `neutral_us` stopped.
@@ -111,9 +110,58 @@ pub enum ThrottleConfig {
         /// Speed at `max_duty`, metres per second.
         max_speed_m_s: f64,
     },
+    /// An H-bridge (TB6612 `PWMA`/`AIN1`/`AIN2`, L298N `ENA`/`IN1`/`IN2`): duty on a board
+    /// channel, direction on two GPIO pins (BCM numbers; feature `gpio`).
+    GpioHbridge {
+        /// Board channel of the PWM (enable) input.
+        pwm_channel: u8,
+        /// GPIO (BCM) of IN1, high for forward.
+        in1_gpio: u8,
+        /// GPIO (BCM) of IN2, high for reverse.
+        in2_gpio: u8,
+        /// Largest duty cycle, 0..=1.
+        max_duty: f64,
+        /// Speed at `max_duty`, metres per second.
+        max_speed_m_s: f64,
+    },
+    /// Motors with a speed channel and one direction pin each, all driven alike (the PiCar-X:
+    /// left P13 + BCM 23 forward low, right P12 + BCM 24 forward high).
+    DirPins {
+        /// The motors.
+        motors: Vec<DirMotor>,
+        /// Largest duty cycle, 0..=1.
+        max_duty: f64,
+        /// Speed at `max_duty`, metres per second.
+        max_speed_m_s: f64,
+    },
 }
 
-fn bad(msg: impl Into<String>) -> ActuatorError {
+/// One motor of [`ThrottleConfig::DirPins`].
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DirMotor {
+    /// Board channel of the speed (PWM) input.
+    pub pwm_channel: u8,
+    /// GPIO (BCM) of the direction input.
+    pub dir_gpio: u8,
+    /// The direction pin's level for forward.
+    pub forward_high: bool,
+}
+
+impl ThrottleConfig {
+    /// The GPIO pins (BCM) this throttle drives, if any.
+    pub fn gpio_pins(&self) -> Vec<u8> {
+        match self {
+            ThrottleConfig::GpioHbridge {
+                in1_gpio, in2_gpio, ..
+            } => vec![*in1_gpio, *in2_gpio],
+            ThrottleConfig::DirPins { motors, .. } => motors.iter().map(|m| m.dir_gpio).collect(),
+            _ => Vec::new(),
+        }
+    }
+}
+
+pub(crate) fn bad(msg: impl Into<String>) -> ActuatorError {
     ActuatorError::Config(msg.into())
 }
 
@@ -124,6 +172,20 @@ fn check_pulse(name: &str, us: f64) -> Result<(), ActuatorError> {
     Ok(())
 }
 
+fn check_speed(max_speed_m_s: f64) -> Result<(), ActuatorError> {
+    if !(max_speed_m_s.is_finite() && max_speed_m_s > 0.0) {
+        return Err(bad("throttle.max_speed_m_s must be > 0"));
+    }
+    Ok(())
+}
+
+fn check_duty_and_speed(max_duty: f64, max_speed_m_s: f64) -> Result<(), ActuatorError> {
+    if !(max_duty > 0.0 && max_duty <= 1.0) {
+        return Err(bad("throttle.max_duty must be in (0, 1]"));
+    }
+    check_speed(max_speed_m_s)
+}
+
 impl Pca9685Config {
     /// Reads and checks a config file.
     pub fn load(path: &Path) -> Result<Self, ActuatorError> {
@@ -132,11 +194,13 @@ impl Pca9685Config {
         Self::parse(&text).map_err(|e| bad(format!("{}: {e}", path.display())))
     }
 
-    /// Parses and checks the text of a config file.
+    /// Parses and checks the text of a config file with a `pca9685` section.
     pub fn parse(text: &str) -> Result<Self, ActuatorError> {
-        let file: CarFile = serde_json::from_str(text).map_err(|e| bad(e.to_string()))?;
-        file.pca9685.validate()?;
-        Ok(file.pca9685)
+        let file = crate::car_config::CarConfig::parse(text)?;
+        match file.board {
+            Some((crate::car_config::Board::Pca9685, drive)) => Ok(drive),
+            _ => Err(bad("the config has no pca9685 section")),
+        }
     }
 
     /// Checks ranges: channels 0..=15 and distinct, pulses 500..=2500 µs, positive limits.
@@ -157,6 +221,11 @@ impl Pca9685Config {
         if !(s.max_steer_rad.is_finite() && s.max_steer_rad > 0.0) {
             return Err(bad("steering.max_steer_rad must be > 0"));
         }
+        if let Some(p) = self.reset_gpio
+            && p > 27
+        {
+            return Err(bad(format!("reset_gpio {p} is outside BCM 0..=27")));
+        }
         let mut channels = vec![s.channel];
         if let Some(p) = &self.pan {
             check_pulse("pan.centre_us", p.centre_us)?;
@@ -167,7 +236,7 @@ impl Pca9685Config {
             }
             channels.push(p.channel);
         }
-        match self.throttle {
+        match &self.throttle {
             ThrottleConfig::Esc {
                 channel,
                 neutral_us,
@@ -175,16 +244,14 @@ impl Pca9685Config {
                 max_reverse_us,
                 max_speed_m_s,
             } => {
-                channels.push(channel);
-                check_pulse("throttle.neutral_us", neutral_us)?;
-                check_pulse("throttle.max_forward_us", max_forward_us)?;
-                check_pulse("throttle.max_reverse_us", max_reverse_us)?;
+                channels.push(*channel);
+                check_pulse("throttle.neutral_us", *neutral_us)?;
+                check_pulse("throttle.max_forward_us", *max_forward_us)?;
+                check_pulse("throttle.max_reverse_us", *max_reverse_us)?;
                 if max_forward_us == neutral_us {
                     return Err(bad("throttle.max_forward_us equals neutral_us"));
                 }
-                if !(max_speed_m_s.is_finite() && max_speed_m_s > 0.0) {
-                    return Err(bad("throttle.max_speed_m_s must be > 0"));
-                }
+                check_speed(*max_speed_m_s)?;
             }
             ThrottleConfig::Hbridge {
                 pwm_channel,
@@ -193,13 +260,37 @@ impl Pca9685Config {
                 max_duty,
                 max_speed_m_s,
             } => {
-                channels.extend([pwm_channel, in1_channel, in2_channel]);
-                if !(max_duty > 0.0 && max_duty <= 1.0) {
-                    return Err(bad("throttle.max_duty must be in (0, 1]"));
+                channels.extend([*pwm_channel, *in1_channel, *in2_channel]);
+                check_duty_and_speed(*max_duty, *max_speed_m_s)?;
+            }
+            ThrottleConfig::GpioHbridge {
+                pwm_channel,
+                max_duty,
+                max_speed_m_s,
+                ..
+            } => {
+                channels.push(*pwm_channel);
+                check_duty_and_speed(*max_duty, *max_speed_m_s)?;
+            }
+            ThrottleConfig::DirPins {
+                motors,
+                max_duty,
+                max_speed_m_s,
+            } => {
+                if motors.is_empty() {
+                    return Err(bad("throttle.motors is empty"));
                 }
-                if !(max_speed_m_s.is_finite() && max_speed_m_s > 0.0) {
-                    return Err(bad("throttle.max_speed_m_s must be > 0"));
-                }
+                channels.extend(motors.iter().map(|m| m.pwm_channel));
+                check_duty_and_speed(*max_duty, *max_speed_m_s)?;
+            }
+        }
+        let pins = self.throttle.gpio_pins();
+        for (i, p) in pins.iter().enumerate() {
+            if *p > 27 {
+                return Err(bad(format!("GPIO {p} is outside BCM 0..=27")));
+            }
+            if pins[..i].contains(p) || self.reset_gpio == Some(*p) {
+                return Err(bad(format!("GPIO {p} is used twice")));
             }
         }
         for (i, c) in channels.iter().enumerate() {

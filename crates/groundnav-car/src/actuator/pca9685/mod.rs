@@ -1,9 +1,10 @@
 //! The NXP PCA9685 16-channel PWM controller, as on the SunFounder PiCar.
 //!
 //! [`Pca9685`] speaks the register protocol over any [`I2cBus`] (unit-tested with a fake bus
-//! that records the bytes); [`PiCarActuator`] maps steering angles and speeds to servo and
+//! that records the bytes) and is a [`PwmBoard`]; [`PiCarActuator`] (a
+//! [`crate::actuator::car::CarActuator`] on it) maps steering angles and speeds to servo and
 //! throttle pulses with the calibration of a [`Pca9685Config`]; `LinuxI2c` (feature
-//! `pca9685`) is the real `/dev/i2c-N` bus.
+//! `pca9685`) is the real `/dev/i2c-N` bus, which the Robot HAT uses too.
 //!
 //! Registers used (datasheet rev. 4, §7.3): `MODE1` 0x00, `MODE2` 0x01, `LEDn_ON_L` at
 //! `0x06 + 4n` (then `ON_H`, `OFF_L`, `OFF_H`), `PRESCALE` 0xFE. The prescaler can only be
@@ -13,12 +14,14 @@
 mod config;
 #[cfg(feature = "pca9685")]
 mod linux;
-mod picar;
 
-pub use config::{PanConfig, Pca9685Config, SteeringConfig, ThrottleConfig};
+use super::board::{ChannelUse, PwmBoard};
+pub use super::car::PiCarActuator;
+#[cfg(test)]
+pub(crate) use config::tests as config_tests;
+pub use config::{DirMotor, PanConfig, Pca9685Config, SteeringConfig, ThrottleConfig};
 #[cfg(feature = "pca9685")]
 pub use linux::LinuxI2c;
-pub use picar::PiCarActuator;
 
 use std::time::Duration;
 
@@ -100,6 +103,18 @@ impl<B: I2cBus> Pca9685<B> {
         &self.bus
     }
 
+    /// A copy of the chip on a copy of its bus, for tests.
+    #[cfg(test)]
+    pub(crate) fn clone_for_test(&self) -> Self
+    where
+        B: Clone,
+    {
+        Pca9685 {
+            bus: self.bus.clone(),
+            prescale: self.prescale,
+        }
+    }
+
     fn channel_reg(channel: u8) -> std::io::Result<u8> {
         if channel > 15 {
             return Err(std::io::Error::new(
@@ -132,6 +147,27 @@ impl<B: I2cBus> Pca9685<B> {
         } else {
             self.bus.write(&[reg, 0, 0, 0, 0x10])
         }
+    }
+}
+
+impl<B: I2cBus> PwmBoard for Pca9685<B> {
+    /// One frequency serves every channel: nothing to prepare.
+    fn prepare(&mut self, channel: u8, _usage: ChannelUse) -> std::io::Result<()> {
+        Self::channel_reg(channel).map(|_| ())
+    }
+    fn set_pulse_us(&mut self, channel: u8, pulse_us: f64) -> std::io::Result<()> {
+        Pca9685::set_pulse_us(self, channel, pulse_us)
+    }
+    fn set_duty(&mut self, channel: u8, duty: f64) -> std::io::Result<()> {
+        let d = if duty.is_finite() {
+            duty.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        self.set_counts(channel, (d * 4095.0).round() as u16)
+    }
+    fn set_digital(&mut self, channel: u8, high: bool) -> std::io::Result<()> {
+        Pca9685::set_digital(self, channel, high)
     }
 }
 

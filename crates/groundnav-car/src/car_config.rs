@@ -1,0 +1,235 @@
+//! The car's config file (`--config car.json`): which board drives it and how it is wired
+//! (one of `pca9685` or `robot_hat`, [`Pca9685Config`]'s fields), and the camera's calibration
+//! (`camera`, [`CameraCalibration`]), which goes into the hello in place of the mission file's
+//! intrinsics.
+//!
+//! ```json
+//! {"robot_hat": {"steering": {..}, "throttle": {"kind": "dir_pins", ..}, "reset_gpio": 5},
+//!  "camera": {"width": 640, "height": 480, "fx": 505.1, "fy": 504.8, "cx": 318.2, "cy": 243.9,
+//!             "distortion": [-0.31, 0.11, 0.0004, -0.0002, -0.018]}}
+//! ```
+
+use crate::actuator::ActuatorError;
+use crate::actuator::pca9685::Pca9685Config;
+use serde::Deserialize;
+use std::path::Path;
+
+/// The Robot HAT section's default address when the file gives none (0x14).
+const ROBOT_HAT_ADDRESS: u16 = 0x14;
+
+/// Which PWM board the car has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Board {
+    /// An NXP PCA9685 (SunFounder PiCar-V, Adafruit servo boards, Donkey Car).
+    Pca9685,
+    /// The SunFounder Robot HAT's MCU (PiCar-X).
+    RobotHat,
+}
+
+/// The camera's intrinsics from a calibration (see the car README's "Calibrating the camera"),
+/// pixels at `width` x `height`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraCalibration {
+    /// Image width the calibration was made at, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+    /// Focal length along x, pixels.
+    pub fx: f64,
+    /// Focal length along y, pixels.
+    pub fy: f64,
+    /// Principal point x, pixels.
+    pub cx: f64,
+    /// Principal point y, pixels.
+    pub cy: f64,
+    /// OpenCV's distortion coefficients `[k1, k2, p1, p2, k3]` (radial and tangential), as
+    /// `calibrateCamera` gives them. Kept for the hello; see [`CarConfig::apply_camera`].
+    #[serde(default)]
+    pub distortion: Option<Vec<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    #[serde(default)]
+    pca9685: Option<serde_json::Value>,
+    #[serde(default)]
+    robot_hat: Option<serde_json::Value>,
+    #[serde(default)]
+    camera: Option<CameraCalibration>,
+}
+
+/// A parsed and checked config file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CarConfig {
+    /// The board and its wiring, when the file has a board section.
+    pub board: Option<(Board, Pca9685Config)>,
+    /// The camera's calibration, when the file has one.
+    pub camera: Option<CameraCalibration>,
+}
+
+fn bad(msg: impl Into<String>) -> ActuatorError {
+    ActuatorError::Config(msg.into())
+}
+
+fn drive(mut v: serde_json::Value, board: Board) -> Result<Pca9685Config, ActuatorError> {
+    if board == Board::RobotHat
+        && let Some(obj) = v.as_object_mut()
+    {
+        obj.entry("address").or_insert(ROBOT_HAT_ADDRESS.into());
+    }
+    let cfg: Pca9685Config = serde_json::from_value(v).map_err(|e| bad(e.to_string()))?;
+    cfg.validate()?;
+    Ok(cfg)
+}
+
+impl CarConfig {
+    /// Reads and checks a config file.
+    pub fn load(path: &Path) -> Result<Self, ActuatorError> {
+        let text =
+            std::fs::read_to_string(path).map_err(|e| bad(format!("{}: {e}", path.display())))?;
+        Self::parse(&text).map_err(|e| bad(format!("{}: {e}", path.display())))
+    }
+
+    /// Parses and checks the text of a config file: at most one board section; the camera's
+    /// sizes and focal lengths positive, its principal point inside the image, five distortion
+    /// coefficients when given.
+    pub fn parse(text: &str) -> Result<Self, ActuatorError> {
+        let f: File = serde_json::from_str(text).map_err(|e| bad(e.to_string()))?;
+        let board = match (f.pca9685, f.robot_hat) {
+            (Some(_), Some(_)) => return Err(bad("both pca9685 and robot_hat: keep one board")),
+            (Some(v), None) => Some((Board::Pca9685, drive(v, Board::Pca9685)?)),
+            (None, Some(v)) => Some((Board::RobotHat, drive(v, Board::RobotHat)?)),
+            (None, None) => None,
+        };
+        if let Some(c) = &f.camera {
+            let positive = |v: f64| v.is_finite() && v > 0.0;
+            if c.width == 0 || c.height == 0 || !positive(c.fx) || !positive(c.fy) {
+                return Err(bad("camera: width, height, fx and fy must be positive"));
+            }
+            if !(0.0..=f64::from(c.width)).contains(&c.cx)
+                || !(0.0..=f64::from(c.height)).contains(&c.cy)
+            {
+                return Err(bad(
+                    "camera: the principal point (cx, cy) is outside the image",
+                ));
+            }
+            if let Some(d) = &c.distortion
+                && (d.len() != 5 || d.iter().any(|k| !k.is_finite()))
+            {
+                return Err(bad(
+                    "camera.distortion: expected five finite numbers [k1, k2, p1, p2, k3]",
+                ));
+            }
+        }
+        Ok(CarConfig {
+            board,
+            camera: f.camera,
+        })
+    }
+
+    /// Puts the calibration's intrinsics into the hello's camera (the mission file's mount,
+    /// height and pitch stay). Refused when the sizes differ: intrinsics belong to one size.
+    /// The protocol's hello has no distortion field yet, so distortion coefficients are not
+    /// sent; the returned flag says whether some were dropped (the CLI warns).
+    pub fn apply_camera(
+        &self,
+        camera: &mut groundnav_protocol::CameraSpec,
+    ) -> Result<bool, ActuatorError> {
+        let Some(c) = &self.camera else {
+            return Ok(false);
+        };
+        if (c.width, c.height) != (camera.width, camera.height) {
+            return Err(bad(format!(
+                "camera: calibrated at {}x{} but the mission's camera is {}x{}: calibrate at \
+                 the size the car streams, or set the mission's camera to {}x{}",
+                c.width, c.height, camera.width, camera.height, c.width, c.height
+            )));
+        }
+        camera.fx = c.fx;
+        camera.fy = c.fy;
+        camera.cx = c.cx;
+        camera.cy = c.cy;
+        Ok(c.distortion.is_some())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const HAT: &str = r#"{"robot_hat": {
+        "steering": {"channel": 2, "centre_us": 1500, "left_us": 1833, "right_us": 1167, "max_steer_rad": 0.52},
+        "pan": {"channel": 0, "centre_us": 1500, "left_us": 2500, "right_us": 500, "max_pan_rad": 1.5},
+        "throttle": {"kind": "dir_pins", "max_duty": 0.8, "max_speed_m_s": 0.6, "motors": [
+            {"pwm_channel": 13, "dir_gpio": 23, "forward_high": false},
+            {"pwm_channel": 12, "dir_gpio": 24, "forward_high": true}]},
+        "reset_gpio": 5},
+      "camera": {"width": 640, "height": 480, "fx": 505.1, "fy": 504.8, "cx": 318.2, "cy": 243.9,
+                 "distortion": [-0.31, 0.11, 0.0004, -0.0002, -0.018]}}"#;
+
+    #[test]
+    fn a_robot_hat_file_parses_with_its_default_address_and_the_camera() {
+        let c = CarConfig::parse(HAT).unwrap();
+        let (board, drive) = c.board.clone().unwrap();
+        assert_eq!(board, Board::RobotHat);
+        assert_eq!(drive.address, 0x14);
+        assert_eq!(drive.reset_gpio, Some(5));
+        assert_eq!(drive.throttle.gpio_pins(), vec![23, 24]);
+        let mut cam = groundnav_protocol::CameraSpec {
+            width: 640,
+            height: 480,
+            fx: 532.0,
+            fy: 532.0,
+            cx: 320.0,
+            cy: 240.0,
+            height_m: 0.1,
+            pitch_rad: 0.1,
+            max_pan_rad: None,
+        };
+        assert!(c.apply_camera(&mut cam).unwrap(), "distortion dropped");
+        assert_eq!(
+            (cam.fx, cam.fy, cam.cx, cam.cy),
+            (505.1, 504.8, 318.2, 243.9)
+        );
+        assert_eq!((cam.height_m, cam.pitch_rad), (0.1, 0.1), "the mount stays");
+        cam.width = 320;
+        assert!(
+            c.apply_camera(&mut cam)
+                .unwrap_err()
+                .to_string()
+                .contains("640x480")
+        );
+    }
+
+    #[test]
+    fn bad_files_are_refused_with_the_reason() {
+        let err = |text: &str| CarConfig::parse(text).unwrap_err().to_string();
+        let v: serde_json::Value = serde_json::from_str(HAT).unwrap();
+        let with = |path: &[&str], x: serde_json::Value| {
+            let mut b = v.clone();
+            let mut cur = &mut b;
+            for p in &path[..path.len() - 1] {
+                cur = &mut cur[*p];
+            }
+            cur[path[path.len() - 1]] = x;
+            err(&b.to_string())
+        };
+        assert!(with(&["robot_hat", "reset_gpio"], 23.into()).contains("GPIO 23 is used twice"));
+        assert!(with(&["camera", "cx"], 700.into()).contains("principal point"));
+        assert!(with(&["camera", "distortion"], serde_json::json!([0.1])).contains("five"));
+        assert!(with(&["pca9685"], v["robot_hat"].clone()).contains("keep one board"));
+        let mut no_motors = v.clone();
+        no_motors["robot_hat"]["throttle"]["motors"] = serde_json::json!([]);
+        assert!(err(&no_motors.to_string()).contains("motors is empty"));
+        assert!(err(r#"{"camera": {"width": 1}}"#).contains("missing field"));
+        assert_eq!(
+            CarConfig::parse("{}").unwrap(),
+            CarConfig {
+                board: None,
+                camera: None
+            }
+        );
+    }
+}
