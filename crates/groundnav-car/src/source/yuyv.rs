@@ -67,7 +67,7 @@ pub fn yuyv_to_ycbcr(
     height: u32,
     stride: u32,
 ) -> Result<Vec<u8>, YuyvError> {
-    if width == 0 || width % 2 != 0 || width > 65535 || height == 0 || height > 65535 {
+    if width == 0 || !width.is_multiple_of(2) || width > 65535 || height == 0 || height > 65535 {
         return Err(YuyvError::Size { width, height });
     }
     let short = || YuyvError::Short {
