@@ -232,4 +232,32 @@ mod tests {
             }
         );
     }
+
+    #[test]
+    fn the_shipped_examples_parse_and_fit_the_shipped_mission() {
+        let hat = CarConfig::parse(include_str!("../deploy/picarx.example.json")).unwrap();
+        let (board, drive) = hat.board.clone().unwrap();
+        assert_eq!(
+            (board, drive.address, drive.steering.channel),
+            (Board::RobotHat, 0x14, 2)
+        );
+        let tb = CarConfig::parse(include_str!("../deploy/tb6612.example.json")).unwrap();
+        let (board, drive) = tb.board.unwrap();
+        assert_eq!(
+            (board, drive.throttle.gpio_pins()),
+            (Board::Pca9685, vec![17, 27])
+        );
+        let mut hello = crate::mission::hello_from_json(
+            include_str!("../deploy/mission.example.json"),
+            Some("c"),
+        )
+        .unwrap();
+        assert_eq!(
+            hello.camera.max_pan_rad,
+            Some(0.0),
+            "the example keeps the camera fixed"
+        );
+        assert!(!hat.apply_camera(&mut hello.camera).unwrap());
+        assert_eq!(hello.mission.regions.len(), 2);
+    }
 }
