@@ -9,11 +9,14 @@
 //!
 //! - Frames come from a [`FrameSource`]: [`FolderSource`] (a folder of JPEG/PNG files with
 //!   optional `poses.json`/`poses.csv`), [`TubSource`] (a Donkey Car tub, poses dead-reckoned
-//!   from its steering and throttle by [`odometry`]), `V4l2Source` (feature `v4l2`), or the
+//!   from its steering and throttle by [`odometry`]), [`StdinMjpegSource`] (a Raspberry Pi
+//!   camera's MJPEG on standard input), `V4l2Source` (feature `v4l2`; MJPEG or YUYV), or the
 //!   caller's own (the root crate's simulator).
 //! - Commands go to an [`Actuator`]: [`LogActuator`] (JSON lines),
-//!   [`actuator::pca9685::PiCarActuator`] (the SunFounder PiCar's PCA9685 board; the Linux I2C
-//!   bus behind feature `pca9685`), or the caller's own.
+//!   [`actuator::car::CarActuator`] on a PCA9685 or the PiCar-X Robot HAT, with GPIO direction
+//!   pins for H-bridges (the Linux I2C bus behind feature `pca9685`, GPIO behind `gpio`), or
+//!   the caller's own. [`car_config`] reads the board's wiring and the camera's calibration.
+//! - [`doctor`] checks a car before a drive; [`record`] writes a drive in the folder format.
 //! - [`run`] drives a session with a [`SessionConfig`]: one frame in flight, newest frame
 //!   first, a command watchdog (default 300 ms), old commands ignored, reconnection with
 //!   exponential backoff and jitter. See [`session`] for the rules.
@@ -38,9 +41,11 @@
 //! # The binary
 //!
 //! ```text
-//! groundnav-car --server ws://HOST:PORT/v1/stream [--token T | env GROUNDNAV_TOKEN]
-//!     --car-id ID --source DIR|v4l2:/dev/video0 --mission FILE
-//!     [--actuator log[:FILE]|pca9685] [--config FILE] [--deadline-ms 300] [--fps 10]
+//! groundnav-car [doctor [--sweep]] --server ws://HOST:PORT/v1/stream
+//!     [--token T | env GROUNDNAV_TOKEN] --car-id ID
+//!     --source DIR|tub:DIR|stdin-mjpeg|v4l2:/dev/video0 --mission FILE
+//!     [--actuator log[:FILE]|pca9685|robot-hat] [--config FILE] [--record DIR]
+//!     [--deadline-ms 300] [--fps 10]
 //! ```
 //! See the crate's README.md for every flag.
 #![warn(missing_docs)]

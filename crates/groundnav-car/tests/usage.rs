@@ -50,6 +50,10 @@ fn help_lists_the_flags() {
         "--config",
         "--deadline-ms",
         "--fps",
+        "--record",
+        "doctor",
+        "stdin-mjpeg",
+        "robot-hat",
     ] {
         assert!(text.contains(flag), "--help lacks {flag}");
     }
@@ -233,6 +237,7 @@ fn it_drives_a_folder_against_a_server_and_logs_every_command() {
             "mission.json",
         ])
         .args(["--actuator", "log:commands.jsonl", "--fps", "20"])
+        .args(["--record", "rec"])
         .env("GROUNDNAV_TOKEN", "tok-1")
         .output()
         .unwrap();
@@ -266,4 +271,60 @@ fn it_drives_a_folder_against_a_server_and_logs_every_command() {
     );
     assert_eq!(lines[2]["steering_rad"], 0.2);
     assert_eq!(lines[2]["speed_m_s"], 0.25);
+    // --record wrote the same commands, and frames and poses that replay as the source's.
+    let recorded = std::fs::read_to_string(d.path().join("rec/commands.jsonl")).unwrap();
+    assert_eq!(recorded.lines().count(), 5);
+    let origin = groundnav_protocol::Pose {
+        x_m: 9.0,
+        y_m: 9.0,
+        yaw_rad: 9.0,
+    };
+    let original = groundnav_car::FolderSource::open(&d.path().join("frames"), origin, false)
+        .unwrap();
+    let replay =
+        groundnav_car::FolderSource::open(&d.path().join("rec"), origin, false).unwrap();
+    let poses = |s: &groundnav_car::FolderSource| -> Vec<groundnav_protocol::Pose> {
+        s.files().iter().map(|(_, p)| *p).collect()
+    };
+    assert_eq!(poses(&replay), poses(&original));
+    for ((a, _), (b, _)) in replay.files().iter().zip(original.files()) {
+        assert_eq!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+    }
+}
+
+#[test]
+fn doctor_says_what_works_and_what_fails() {
+    let d = tempfile::tempdir().unwrap();
+    setup(d.path(), 1);
+    // Nothing listens on port 1: the server checks fail; the folder and the log actuator work.
+    let out = car()
+        .current_dir(d.path())
+        .args(["doctor", "--server", "ws://127.0.0.1:1/v1/stream"])
+        .args(["--car-id", "c1", "--source", "frames", "--mission", "mission.json"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let tags: Vec<&str> = text.lines().map(|l| &l[..12]).collect();
+    assert_eq!(
+        tags,
+        [
+            "ok   camera ",
+            "ok   bus    ",
+            "skip servos ",
+            "FAIL server ",
+            "FAIL hello  ",
+            "WARN clock  "
+        ],
+        "{text}"
+    );
+    assert!(text.contains("is `groundnav serve` running"), "{text}");
+    assert!(stderr(&out).contains("2 check(s) failed"), "{}", stderr(&out));
+    let out = car()
+        .current_dir(d.path())
+        .args(["--sweep", "--server", "ws://127.0.0.1:1/v1/stream"])
+        .args(["--car-id", "c1", "--source", "frames", "--mission", "mission.json"])
+        .output()
+        .unwrap();
+    assert!(stderr(&out).contains("--sweep is for `groundnav-car doctor`"));
 }
