@@ -132,7 +132,9 @@ impl CarConfig {
     /// Puts the calibration's intrinsics into the hello's camera (the mission file's mount,
     /// height and pitch stay). Refused when the sizes differ: intrinsics belong to one size.
     /// The protocol's hello has no distortion field yet, so distortion coefficients are not
-    /// sent; the returned flag says whether some were dropped (the CLI warns).
+    /// sent; the returned flag says whether some were dropped (the CLI warns). When
+    /// `CameraSpec` gains one (`LensDistortion::radial_tangential(k1, k2, p1, p2, k3)` is being
+    /// added), this is where the five coefficients go.
     pub fn apply_camera(
         &self,
         camera: &mut groundnav_protocol::CameraSpec,
@@ -177,17 +179,12 @@ mod tests {
         assert_eq!(drive.address, 0x14);
         assert_eq!(drive.reset_gpio, Some(5));
         assert_eq!(drive.throttle.gpio_pins(), vec![23, 24]);
-        let mut cam = groundnav_protocol::CameraSpec {
-            width: 640,
-            height: 480,
-            fx: 532.0,
-            fy: 532.0,
-            cx: 320.0,
-            cy: 240.0,
-            height_m: 0.1,
-            pitch_rad: 0.1,
-            max_pan_rad: None,
-        };
+        // Parsed, not built field by field: the protocol's camera may gain fields.
+        let mut cam: groundnav_protocol::CameraSpec = serde_json::from_str(
+            r#"{"width":640,"height":480,"fx":532,"fy":532,"cx":320,"cy":240,
+                "height_m":0.1,"pitch_rad":0.1}"#,
+        )
+        .unwrap();
         assert!(c.apply_camera(&mut cam).unwrap(), "distortion dropped");
         assert_eq!(
             (cam.fx, cam.fy, cam.cx, cam.cy),

@@ -279,10 +279,9 @@ fn it_drives_a_folder_against_a_server_and_logs_every_command() {
         y_m: 9.0,
         yaw_rad: 9.0,
     };
-    let original = groundnav_car::FolderSource::open(&d.path().join("frames"), origin, false)
-        .unwrap();
-    let replay =
-        groundnav_car::FolderSource::open(&d.path().join("rec"), origin, false).unwrap();
+    let original =
+        groundnav_car::FolderSource::open(&d.path().join("frames"), origin, false).unwrap();
+    let replay = groundnav_car::FolderSource::open(&d.path().join("rec"), origin, false).unwrap();
     let poses = |s: &groundnav_car::FolderSource| -> Vec<groundnav_protocol::Pose> {
         s.files().iter().map(|(_, p)| *p).collect()
     };
@@ -300,7 +299,14 @@ fn doctor_says_what_works_and_what_fails() {
     let out = car()
         .current_dir(d.path())
         .args(["doctor", "--server", "ws://127.0.0.1:1/v1/stream"])
-        .args(["--car-id", "c1", "--source", "frames", "--mission", "mission.json"])
+        .args([
+            "--car-id",
+            "c1",
+            "--source",
+            "frames",
+            "--mission",
+            "mission.json",
+        ])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
@@ -319,11 +325,22 @@ fn doctor_says_what_works_and_what_fails() {
         "{text}"
     );
     assert!(text.contains("is `groundnav serve` running"), "{text}");
-    assert!(stderr(&out).contains("2 check(s) failed"), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("2 check(s) failed"),
+        "{}",
+        stderr(&out)
+    );
     let out = car()
         .current_dir(d.path())
         .args(["--sweep", "--server", "ws://127.0.0.1:1/v1/stream"])
-        .args(["--car-id", "c1", "--source", "frames", "--mission", "mission.json"])
+        .args([
+            "--car-id",
+            "c1",
+            "--source",
+            "frames",
+            "--mission",
+            "mission.json",
+        ])
         .output()
         .unwrap();
     assert!(stderr(&out).contains("--sweep is for `groundnav-car doctor`"));

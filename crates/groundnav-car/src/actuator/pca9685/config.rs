@@ -4,7 +4,6 @@
 use super::DEFAULT_ADDRESS;
 use crate::actuator::ActuatorError;
 use serde::Deserialize;
-use std::path::Path;
 
 /// Where the board is and how the car is wired and calibrated: the `pca9685` or `robot_hat`
 /// section of the car's config file ([`crate::car_config`]).
@@ -187,13 +186,6 @@ fn check_duty_and_speed(max_duty: f64, max_speed_m_s: f64) -> Result<(), Actuato
 }
 
 impl Pca9685Config {
-    /// Reads and checks a config file.
-    pub fn load(path: &Path) -> Result<Self, ActuatorError> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| bad(format!("{}: {e}", path.display())))?;
-        Self::parse(&text).map_err(|e| bad(format!("{}: {e}", path.display())))
-    }
-
     /// Parses and checks the text of a config file with a `pca9685` section.
     pub fn parse(text: &str) -> Result<Self, ActuatorError> {
         let file = crate::car_config::CarConfig::parse(text)?;
