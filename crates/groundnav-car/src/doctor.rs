@@ -155,7 +155,7 @@ pub fn explain_io(what: &str, e: &std::io::Error) -> String {
         Some(6) | Some(121) => {
             "no device answered at that address: check the board's power and \
                                 wiring, and `i2cdetect -y 1` (0x40 for a PCA9685, 0x14 for a \
-                                Robot HAT)"
+                                Robot HAT; a HAT at 0x17 is the newer board, not supported)"
         }
         Some(16) => "the device is busy: another program (SunFounder's, a kernel driver) holds it",
         _ => "",

@@ -24,6 +24,10 @@
 //!   timer (P12 and a servo on P14, say) are refused.
 //! - The MCU is reset by pulsing BCM 5 low for 10 ms (`utils.reset_mcu`); the actuator does it
 //!   at start when the config names `reset_gpio`.
+//!
+//! Not supported: the newer HAT whose MCU answers at 0x17 (`PWM_NEW_HAT` in the same library):
+//! it has 12 channels and another register map (prescalers from 0x40, periods from 0x50,
+//! compare values from 0x60). `i2cdetect -y 1` tells the two apart (14 or 17).
 
 use super::board::{ChannelUse, PwmBoard};
 use super::pca9685::I2cBus;
