@@ -9,6 +9,10 @@
 //!   answers (frame `seq` is the `seq`-th frame *sent*; frames the session dropped as stale are
 //!   recorded too, so file numbers and `seq` differ when frames were dropped).
 //!
+//! The poses written are the frames' poses as the source gives them (a live camera's is the
+//! fixed `--pose`); a session that stamps live frames with poses of its own after the source
+//! would have to record after that step for them to be in the recording.
+//!
 //! Each line is flushed as it is written, so a drive cut short (power off) leaves a folder
 //! that replays up to its last frame. A folder that already holds images or a poses file is
 //! refused: recordings are not mixed.
