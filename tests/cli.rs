@@ -87,6 +87,39 @@ fn sim_dataset_writes_scenes_that_pass_the_check() {
 }
 
 #[test]
+fn small_robot_scenes_pass_the_check_and_say_what_camera_took_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("ds");
+    groundnav()
+        .args(["sim", "dataset", "--seed", "4", "--count", "3"])
+        .args(["--style", "small-robot", "--view", "near-obstacle", "--out"])
+        .arg(&out)
+        .assert()
+        .success();
+    let report = json_of(&["dataset", "check", "--json"], &out);
+    assert_eq!(report["scenes"], 3);
+    assert_eq!(report["scenes_with_problems"], 0);
+    for scene in ["000", "001", "002"] {
+        let dir = out.join("scenes").join(scene);
+        let meta: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("meta.json")).unwrap()).unwrap();
+        assert_eq!(meta["style"], "small_robot");
+        let (w, h) = (
+            meta["width"].as_u64().unwrap(),
+            meta["height"].as_u64().unwrap(),
+        );
+        assert!(
+            [(224, 224), (320, 240), (640, 480)].contains(&(w, h)),
+            "{w}x{h}"
+        );
+        let frame = image::open(dir.join("frame0.png")).unwrap();
+        assert_eq!((frame.width() as u64, frame.height() as u64), (w, h));
+        let height = meta["camera"]["height_m"].as_f64().unwrap();
+        assert!((0.05..=0.30).contains(&height), "{height}");
+    }
+}
+
+#[test]
 fn a_broken_dataset_fails_the_check_naming_scene_and_file() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("ds");

@@ -10,6 +10,7 @@ use groundnav_sim::rng::Rng;
 use groundnav_sim::scene::{
     View, depth_to_mm, generate_scene_for, generate_sequence, place_camera,
 };
+use groundnav_sim::small_robot::generate_small_robot_scene;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -35,6 +36,11 @@ pub enum SimCommand {
         /// or `near-obstacle` (a wall or obstacle 0.25–1.0 m ahead, as a driving car sees).
         #[arg(long, value_enum, default_value_t = ViewArg::IntoRoom)]
         view: ViewArg,
+        /// What the scenes look like: `classic` (the car camera of the project's own rooms) or
+        /// `small-robot` (the floors, clutter, cameras 5–30 cm high, lenses and camera looks of
+        /// real small robots; see `groundnav_sim::small_robot`).
+        #[arg(long, value_enum, default_value_t = StyleArg::Classic)]
+        style: StyleArg,
     },
     /// Write a drive through one room: N scenes from consecutive poses, in the DATASET.md format
     /// (for `groundnav map`).
@@ -95,6 +101,7 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<ExitCode> {
             out,
             first,
             view,
+            style,
         } => {
             if count == 0 {
                 bail!("--count must be at least 1");
@@ -108,7 +115,10 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<ExitCode> {
                     .expect("valid template"),
             );
             for index in first..first + count {
-                let scene = generate_scene_for(seed, index, &k, view.into());
+                let scene = match style {
+                    StyleArg::Classic => generate_scene_for(seed, index, &k, view.into()),
+                    StyleArg::SmallRobot => generate_small_robot_scene(seed, index, view.into()),
+                };
                 let dir = scenes.join(format!("{index:03}"));
                 write_scene(&dir, &scene.data)
                     .with_context(|| format!("writing scene {}", dir.display()))?;
@@ -210,6 +220,15 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// `--style`: what a dataset's scenes look like.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum StyleArg {
+    /// The project's own rooms through a clean 62° car camera at 640x480.
+    Classic,
+    /// Real small robots' floors, clutter, cameras and looks.
+    SmallRobot,
 }
 
 /// `--view`: which views a dataset's cameras prefer.

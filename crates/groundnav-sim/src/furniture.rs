@@ -28,7 +28,26 @@ pub enum Kind {
     Ball,
     /// Small clutter: a book, a shoe box, a toy block.
     Clutter,
+    /// An office chair: five spokes on castors, a gas column, a seat and a back.
+    OfficeChair,
+    /// A pair of shoes side by side.
+    Shoes,
+    /// A cable lying on the floor in a few straight runs, about a centimetre thick.
+    Cable,
+    /// An upright bottle with a neck.
+    Bottle,
+    /// A pet-sized thing: a curled-up cat or a small dog's bed with a body in it.
+    Pet,
 }
+
+/// The kinds that [`Kind::Clutter`]'s small-robot relatives add (see `small_robot`).
+pub const SMALL_ROBOT_KINDS: [Kind; 5] = [
+    Kind::OfficeChair,
+    Kind::Shoes,
+    Kind::Cable,
+    Kind::Bottle,
+    Kind::Pet,
+];
 
 impl Kind {
     /// Whether the object stands against a wall.
@@ -111,6 +130,37 @@ pub fn random_size(rng: &mut Rng, kind: Kind) -> Size {
             length: r(rng, 0.06, 0.3),
             depth: r(rng, 0.05, 0.22),
             height: r(rng, 0.02, 0.15),
+        },
+        Kind::OfficeChair => {
+            let d = 2.0 * r(rng, 0.28, 0.35);
+            Size {
+                length: d,
+                depth: d,
+                height: r(rng, 0.85, 1.15),
+            }
+        }
+        Kind::Shoes => Size {
+            length: r(rng, 0.22, 0.32),
+            depth: r(rng, 0.18, 0.26),
+            height: r(rng, 0.06, 0.13),
+        },
+        Kind::Cable => Size {
+            length: r(rng, 0.5, 1.8),
+            depth: r(rng, 0.08, 0.3),
+            height: r(rng, 0.005, 0.012),
+        },
+        Kind::Bottle => {
+            let d = 2.0 * r(rng, 0.025, 0.045);
+            Size {
+                length: d,
+                depth: d,
+                height: r(rng, 0.17, 0.33),
+            }
+        }
+        Kind::Pet => Size {
+            length: r(rng, 0.3, 0.55),
+            depth: r(rng, 0.22, 0.4),
+            height: r(rng, 0.14, 0.3),
         },
     }
 }
@@ -311,5 +361,174 @@ pub fn build(rng: &mut Rng, kind: Kind, size: Size, x: f32, y: f32, yaw: f32) ->
             }
             parts
         }
+        Kind::OfficeChair => office_chair(size, x, y, yaw),
+        Kind::Shoes => {
+            // Two shoes along the object's x, each a sole-and-upper box and a lower toe box.
+            let shoe_w = (hd * 0.45).min(0.055);
+            let mut parts = Vec::new();
+            for sy in [-1.0, 1.0] {
+                let oy = sy * (hd - shoe_w);
+                let toe = hl * 0.45;
+                parts.push(p(
+                    -hl + (hl * 2.0 - toe) / 2.0,
+                    oy,
+                    hl - toe / 2.0,
+                    shoe_w,
+                    0.0,
+                    h,
+                    0,
+                ));
+                parts.push(p(
+                    hl - toe / 2.0,
+                    oy,
+                    toe / 2.0,
+                    shoe_w * 0.9,
+                    0.0,
+                    h * 0.55,
+                    0,
+                ));
+                parts.push(p(0.0, oy, hl, shoe_w, 0.0, 0.012f32.min(h), 1));
+            }
+            parts
+        }
+        Kind::Cable => cable(rng, size, x, y, yaw),
+        Kind::Bottle => vec![
+            Part {
+                shape: Shape::Cylinder {
+                    cx: x,
+                    cy: y,
+                    r: hl,
+                    z0: 0.0,
+                    z1: h * 0.72,
+                },
+                material_slot: 0,
+            },
+            Part {
+                shape: Shape::Cylinder {
+                    cx: x,
+                    cy: y,
+                    r: (hl * 0.4).max(0.01),
+                    z0: h * 0.72,
+                    z1: h,
+                },
+                material_slot: 1,
+            },
+        ],
+        Kind::Pet => {
+            // A body of two overlapping spheres and a head, resting on the floor.
+            let body = (h / 2.0).min(hd);
+            let (s, c) = yaw.sin_cos();
+            let at = |o: f32| (x + c * o, y + s * o);
+            let mut parts = Vec::new();
+            for o in [-(hl - body).max(0.0) / 2.0, (hl - body).max(0.0) / 2.0] {
+                let (cx, cy) = at(o);
+                parts.push(Part {
+                    shape: Shape::Sphere {
+                        cx,
+                        cy,
+                        cz: body,
+                        r: body,
+                    },
+                    material_slot: 0,
+                });
+            }
+            let head = body * 0.55;
+            let (cx, cy) = at(hl - head);
+            parts.push(Part {
+                shape: Shape::Sphere {
+                    cx,
+                    cy,
+                    cz: body * 1.2,
+                    r: head,
+                },
+                material_slot: 0,
+            });
+            parts
+        }
     }
+}
+
+/// Spokes of an office chair's base.
+pub const OFFICE_CHAIR_SPOKES: usize = 5;
+
+/// An office chair whose base spans `size.length` (castor to castor): five spokes 4–7 cm above
+/// the floor on castors (spheres of 2.5 cm radius), a gas column, a seat at 45–50 cm, a back.
+fn office_chair(size: Size, x: f32, y: f32, yaw: f32) -> Vec<Part> {
+    let reach = size.length / 2.0 - 0.025;
+    let mut parts = Vec::new();
+    for i in 0..OFFICE_CHAIR_SPOKES {
+        let a = yaw + i as f32 * std::f32::consts::TAU / OFFICE_CHAIR_SPOKES as f32;
+        let (s, c) = a.sin_cos();
+        parts.push(Part {
+            shape: Shape::Box {
+                cx: x + c * reach / 2.0,
+                cy: y + s * reach / 2.0,
+                hx: reach / 2.0,
+                hy: 0.02,
+                yaw: a,
+                z0: 0.04,
+                z1: 0.07,
+            },
+            material_slot: 1,
+        });
+        parts.push(Part {
+            shape: Shape::Sphere {
+                cx: x + c * reach,
+                cy: y + s * reach,
+                cz: 0.025,
+                r: 0.025,
+            },
+            material_slot: 1,
+        });
+    }
+    let seat_z = (size.height * 0.45).clamp(0.42, 0.5);
+    parts.push(Part {
+        shape: Shape::Cylinder {
+            cx: x,
+            cy: y,
+            r: 0.025,
+            z0: 0.04,
+            z1: seat_z - 0.06,
+        },
+        material_slot: 1,
+    });
+    let p = |ox, oy, hx, hy, z0, z1, slot| part((x, y, yaw), (ox, oy), (hx, hy), (z0, z1), slot);
+    parts.push(p(0.0, 0.0, 0.24, 0.24, seat_z - 0.06, seat_z, 0));
+    parts.push(p(0.0, 0.22, 0.22, 0.025, seat_z + 0.08, size.height, 0));
+    parts
+}
+
+/// A cable of four straight runs through points spread along the object's `x`, each a box as
+/// thick as it is high (`size.height`), wandering within `size.depth` across.
+fn cable(rng: &mut Rng, size: Size, x: f32, y: f32, yaw: f32) -> Vec<Part> {
+    let (hl, hd, t) = (size.length / 2.0, size.depth / 2.0, size.height);
+    let runs = 4;
+    let points: Vec<(f32, f32)> = (0..=runs)
+        .map(|i| {
+            let u = -hl + size.length * i as f32 / runs as f32;
+            (u, rng.range(-hd as f64 * 0.9, hd as f64 * 0.9) as f32)
+        })
+        .collect();
+    let (s, c) = yaw.sin_cos();
+    points
+        .windows(2)
+        .map(|w| {
+            let ((u0, v0), (u1, v1)) = (w[0], w[1]);
+            let (mu, mv) = ((u0 + u1) / 2.0, (v0 + v1) / 2.0);
+            let len = ((u1 - u0).powi(2) + (v1 - v0).powi(2)).sqrt();
+            Part {
+                shape: Shape::Box {
+                    cx: x + c * mu - s * mv,
+                    cy: y + s * mu + c * mv,
+                    // Half a thickness longer at each end so the runs meet without a gap.
+                    hx: len / 2.0 + t / 2.0,
+                    hy: t / 2.0,
+                    yaw: yaw + (v1 - v0).atan2(u1 - u0),
+                    z0: 0.0,
+                    z1: t,
+                },
+                material_slot: 0,
+            }
+        })
+        .collect()
 }

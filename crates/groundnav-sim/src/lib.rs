@@ -17,19 +17,23 @@
 //!
 //! Modules, in the order a frame is made: [`rng`] and [`noise`] (determinism and texture),
 //! [`materials`], [`geometry`] and [`furniture`] (what rooms are made of), [`room`] (the
-//! generator), [`lighting`] (baked floor shadows), [`render`] (the camera), [`truth`] (the map)
-//! and [`scene`] (a dataset scene).
+//! generator), [`lighting`] (baked floor shadows), [`render`] (the camera), [`look`] (what a small
+//! robot's camera module does after the lens), [`truth`] (the map)
+//! and [`scene`] (a dataset scene); [`small_robot`] draws the rooms, cameras and looks that real
+//! small robots meet.
 #![warn(missing_docs)]
 
 pub mod furniture;
 pub mod geometry;
 pub mod lighting;
+pub mod look;
 pub mod materials;
 pub mod noise;
 pub mod render;
 pub mod rng;
 pub mod room;
 pub mod scene;
+pub mod small_robot;
 pub mod truth;
 
 pub use render::{Frame, RenderParams};

@@ -82,6 +82,18 @@ pub enum Pattern {
     Fabric,
     /// A smooth surface with faint noise (plastic, metal, painted panels).
     Smooth,
+    /// Terrazzo: chips of stone of the second colour and of near-black and near-white, `chip`
+    /// metres across, set densely in the main colour.
+    Terrazzo {
+        /// Chip size, metres.
+        chip: f32,
+    },
+    /// Office carpet tiles `tile` metres square, laid with the pile turned a quarter between
+    /// neighbours (alternate tiles a little lighter), with a fine grid of the second colour.
+    CarpetTiles {
+        /// Tile side, metres.
+        tile: f32,
+    },
     /// A rug's border of the second colour, `border` metres wide (the texture coordinates are
     /// the rug's own, centred, with half sizes `hx`, `hy`).
     RugBorder {
@@ -113,6 +125,23 @@ pub struct Material {
     pub shininess: f32,
     /// Seed of the pattern's noise.
     pub seed: u32,
+    /// Tape lines stuck on the surface (lanes on a lab floor), painted over the pattern.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tape: Option<Tape>,
+}
+
+/// Parallel lines of tape along the texture's `u`: `width` metres wide, `spacing` metres apart
+/// (centre to centre), the first centred at `v = offset`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Tape {
+    /// Width of a line, metres.
+    pub width: f32,
+    /// Distance between the lines' centres, metres.
+    pub spacing: f32,
+    /// `v` of one line's centre, metres.
+    pub offset: f32,
+    /// The tape's colour, linear RGB.
+    pub colour: Rgb,
 }
 
 impl Material {
@@ -126,6 +155,7 @@ impl Material {
             specular: 0.04,
             shininess: 20.0,
             seed: 1,
+            tape: None,
         }
     }
 
@@ -137,6 +167,20 @@ impl Material {
     /// Albedo (linear RGB) at texture coordinates `(u, v)` (metres) for a pixel whose footprint
     /// on the surface is `fp` metres.
     pub fn albedo(&self, u: f32, v: f32, fp: f32) -> Rgb {
+        let c = self.pattern_albedo(u, v, fp);
+        match self.tape {
+            None => c,
+            Some(t) => {
+                let f = (v - t.offset) / t.spacing;
+                let d = (f - f.round()).abs() * t.spacing;
+                let k = line_coverage(d, t.width * 0.5, fp);
+                [0, 1, 2].map(|i| c[i] + (t.colour[i] - c[i]) * k)
+            }
+        }
+    }
+
+    /// The pattern's albedo without tape.
+    fn pattern_albedo(&self, u: f32, v: f32, fp: f32) -> Rgb {
         let s = self.seed;
         let mix = |a: Rgb, b: Rgb, t: f32| -> Rgb { [0, 1, 2].map(|i| a[i] + (b[i] - a[i]) * t) };
         let scale = |c: Rgb, k: f32| -> Rgb { c.map(|x| (x * k).clamp(0.0, 1.0)) };
@@ -261,6 +305,39 @@ impl Material {
             Pattern::Smooth => {
                 let n = fbm2(u * 3.0, v * 3.0, s, 3, 0.5, fp * 3.0);
                 scale(self.base, 0.95 + 0.1 * n)
+            }
+            Pattern::Terrazzo { chip } => {
+                let (a, b) = (u / chip, v / chip);
+                // A chip per cell, offset within it, of one of three stones.
+                let (ca, cb) = (a.floor(), b.floor());
+                let h = |k: u32| hash01(ca as i32, cb as i32, s.wrapping_add(k));
+                let (fa, fb) = (a - ca - 0.2 - 0.6 * h(1), b - cb - 0.2 - 0.6 * h(2));
+                let r = (0.18 + 0.22 * h(3)) * chip;
+                let d = (fa * fa + fb * fb).sqrt() * chip;
+                let stone = match (h(4) * 3.0) as u32 {
+                    0 => self.alt,
+                    1 => srgb_to_linear([0.12, 0.12, 0.12]),
+                    _ => srgb_to_linear([0.92, 0.91, 0.88]),
+                };
+                let vis = (1.0 - fp / chip).clamp(0.0, 1.0);
+                let inside = ((r - d) / fp.max(1e-4) + 0.5).clamp(0.0, 1.0) * vis;
+                let mottle = fbm2(u * 3.0, v * 3.0, s + 6, 3, 0.5, fp * 3.0);
+                let c = scale(self.base, 0.92 + 0.16 * mottle);
+                // Far away the chips blend into their mean share (about a fifth of the surface).
+                let mean = [0, 1, 2].map(|i| (self.alt[i] + 0.014 + 0.83) / 3.0);
+                mix(mix(c, mean, 0.2 * (1.0 - vis)), stone, inside)
+            }
+            Pattern::CarpetTiles { tile } => {
+                let (tx, ty) = ((u / tile).floor(), (v / tile).floor());
+                let turned = ((tx + ty) as i64).rem_euclid(2) == 1;
+                let (pu, pv) = if turned { (v, u) } else { (u, v) };
+                let pile = fbm2(pu * 300.0, pv * 60.0, s, 3, 0.6, fp * 300.0);
+                let tone = if turned { 1.08 } else { 0.94 };
+                let c = scale(self.base, tone * (0.8 + 0.4 * pile));
+                let grid = tile / 8.0;
+                let (gu, gv) = (u / grid, v / grid);
+                let d = ((gu - gu.round()).abs().min((gv - gv.round()).abs())) * grid;
+                mix(c, self.alt, line_coverage(d, grid * 0.06, fp) * 0.7)
             }
             Pattern::RugBorder { border, hx, hy } => {
                 let d = (hx - u.abs()).min(hy - v.abs());

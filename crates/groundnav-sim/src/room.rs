@@ -105,6 +105,9 @@ pub struct Object {
     pub floor_coloured: bool,
 }
 
+/// A rectangle on the floor kept clear: centre, half length and width (metres), yaw (radians).
+type Footprint = ([f32; 2], [f32; 2], f32);
+
 /// Most parts in one bounding-box cluster of [`Room::object_parts`].
 pub const PARTS_PER_CLUSTER: usize = 6;
 
@@ -373,7 +376,13 @@ impl Room {
             Kind::Clutter,
             Kind::Clutter,
         ];
-        let mut footprints: Vec<([f32; 2], [f32; 2], f32)> = Vec::new();
+        let mut footprints = self.door_footprints();
+        self.place_objects(rng, &kinds, wanted, &mut footprints);
+    }
+
+    /// Rectangles (centre, half size, yaw) kept clear in front of every door.
+    fn door_footprints(&self) -> Vec<Footprint> {
+        let mut footprints: Vec<Footprint> = Vec::new();
         // Keep the space in front of doors clear.
         for o in self.openings.iter().filter(|o| !o.window) {
             let w = self.walls[o.wall];
@@ -385,8 +394,32 @@ impl Room {
             ];
             footprints.push((c, [o.width / 2.0 + 0.1, 0.45], dir[1].atan2(dir[0])));
         }
+        footprints
+    }
+
+    /// Adds `extra` objects of the given kinds where they fit, clear of the doors and of the
+    /// furniture already there (the small-robot style's clutter, drawn from `rng`).
+    pub(crate) fn add_objects(&mut self, rng: &mut Rng, kinds: &[Kind], extra: usize) {
+        let mut footprints = self.door_footprints();
+        footprints.extend(
+            self.objects
+                .iter()
+                .map(|o| (o.centre, [o.size.length / 2.0, o.size.depth / 2.0], o.yaw)),
+        );
+        self.place_objects(rng, kinds, extra, &mut footprints);
+    }
+
+    /// Up to `wanted` objects of random `kinds`, each tried at 40 random places that keep clear
+    /// of `footprints` (which each placed object joins), with their materials and parts.
+    fn place_objects(
+        &mut self,
+        rng: &mut Rng,
+        kinds: &[Kind],
+        wanted: usize,
+        footprints: &mut Vec<Footprint>,
+    ) {
         for _ in 0..wanted {
-            let kind = *rng.pick(&kinds);
+            let kind = *rng.pick(kinds);
             let size = furniture::random_size(rng, kind);
             let half = [size.length / 2.0, size.depth / 2.0];
             let mut placed = None;
@@ -438,6 +471,8 @@ impl Room {
                 Kind::Ball => "plastic",
                 Kind::Box => *rng.pick(&["cardboard", "cardboard", "painted", "wood", "plastic"]),
                 Kind::Clutter => *rng.pick(&["cardboard", "plastic", "painted", "fabric"]),
+                Kind::OfficeChair | Kind::Shoes | Kind::Pet => "fabric",
+                Kind::Cable | Kind::Bottle => "plastic",
                 _ => *rng.pick(&["wood", "wood", "painted"]),
             };
             let mut main = materials::furniture_material(rng, main_role);

@@ -164,7 +164,7 @@ pub fn generate_scene_for(seed: u64, index: u64, k: &Intrinsics, view: View) -> 
 }
 
 /// Sensor noise and blur drawn per scene (or per sequence).
-fn random_camera_options(rng: &mut Rng, noise_seed: u64) -> RenderParams {
+pub(crate) fn random_camera_options(rng: &mut Rng, noise_seed: u64) -> RenderParams {
     let noise_sigma = if rng.chance(0.7) {
         rng.range(0.5, 3.0) as f32
     } else {
@@ -181,7 +181,7 @@ fn random_camera_options(rng: &mut Rng, noise_seed: u64) -> RenderParams {
 
 /// Renders the frame pair of camera `cam` in `sim`'s room with all its truth.
 #[allow(clippy::too_many_arguments)]
-fn scene_at(
+pub(crate) fn scene_at(
     sim: &Simulator,
     map: &GrayImage,
     seed: u64,

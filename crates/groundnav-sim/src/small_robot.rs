@@ -1,0 +1,335 @@
+//! The small-robot style: rooms, cameras and looks as real small robots meet them.
+//!
+//! The classic style (every other module's default) renders a car camera 8–15 cm above the
+//! floor through a clean 62° lens at 640x480. Real small robots differ widely, and a model that
+//! only saw the classic style takes their frames for a different world. A small-robot scene is
+//! one more random draw of what they meet:
+//!
+//! - **floors** ([`SMALL_ROBOT_FLOOR_KINDS`]) in three rooms of five: glossy tiles that mirror the
+//!   lamps and windows, painted concrete and wood with tape lanes, terrazzo, office carpet tiles;
+//! - **clutter** ([`furniture::SMALL_ROBOT_KINDS`]) added to the classic furniture: office chairs
+//!   on five spokes and castors, pairs of shoes, cables, bottles, pet-sized things;
+//! - **cameras** 5–30 cm above the floor, pitched 0–30° down, with lenses of 60–110° horizontal
+//!   field at 224x224, 320x240 or 640x480;
+//! - **looks** ([`CameraLook::random`]): casts of modules without an infrared filter, white
+//!   balance and exposure errors, motion blur, JPEG compression.
+//!
+//! The classic rooms stay as they were: a small-robot room of seed `s` is the classic room of
+//! `s` with its changes drawn from a separate stream of the same seed.
+
+use crate::furniture::{self, Kind};
+use crate::look::CameraLook;
+use crate::materials::{self, Material, Pattern, Tape, srgb_to_linear};
+use crate::rng::Rng;
+use crate::room::Room;
+use crate::scene::{GeneratedScene, View, place_camera_for, random_camera_options, scene_at};
+use crate::truth::occupancy_map;
+use crate::{Simulator, lighting::Lighting};
+use groundnav_core::camera::{CameraMount, Intrinsics};
+
+/// The floors of the small-robot style, besides the classic ones.
+pub const SMALL_ROBOT_FLOOR_KINDS: [&str; 5] = [
+    "glossy_tiles",
+    "taped_concrete",
+    "terrazzo",
+    "office_carpet",
+    "taped_wood",
+];
+
+/// Image sizes of small robots' cameras (a JetBot's 224x224, a webcam's 320x240, a Pi camera's
+/// 640x480).
+pub const SMALL_ROBOT_RESOLUTIONS: [(u32, u32); 3] = [(224, 224), (320, 240), (640, 480)];
+
+/// A random floor of one of the [`SMALL_ROBOT_FLOOR_KINDS`] (`kind`; another name gives glossy
+/// tiles).
+pub fn small_robot_floor(rng: &mut Rng, kind: &str) -> Material {
+    let tape = |rng: &mut Rng| Tape {
+        width: rng.range(0.019, 0.05) as f32,
+        spacing: rng.range(0.4, 1.5) as f32,
+        offset: rng.range(0.0, 1.0) as f32,
+        colour: srgb_to_linear(*rng.pick(&[
+            [0.95, 0.82, 0.10], // yellow
+            [0.92, 0.92, 0.90], // white
+            [0.12, 0.12, 0.13], // black
+            [0.20, 0.45, 0.85], // blue
+            [0.85, 0.20, 0.18], // red
+        ])),
+    };
+    let mut m = match kind {
+        "taped_concrete" => {
+            let mut m = materials::floor_material(rng, "concrete");
+            m.name = "taped_concrete";
+            // Painted concrete: smoother and a little shiny.
+            m.specular = rng.range(0.12, 0.3) as f32;
+            m.shininess = rng.range(30.0, 80.0) as f32;
+            m.tape = Some(tape(rng));
+            m
+        }
+        "taped_wood" => {
+            let mut m = materials::floor_material(rng, "wood");
+            m.name = "taped_wood";
+            m.tape = Some(tape(rng));
+            m
+        }
+        "terrazzo" => {
+            let mut m = materials::floor_material(rng, "linoleum");
+            m.name = "terrazzo";
+            m.pattern = Pattern::Terrazzo {
+                chip: rng.range(0.006, 0.02) as f32,
+            };
+            m.specular = rng.range(0.15, 0.4) as f32;
+            m.shininess = rng.range(60.0, 150.0) as f32;
+            m
+        }
+        "office_carpet" => {
+            let mut m = materials::floor_material(rng, "carpet");
+            m.name = "office_carpet";
+            m.pattern = Pattern::CarpetTiles {
+                tile: rng.range(0.45, 0.62) as f32,
+            };
+            m.alt = m.base.map(|c| c * rng.range(0.5, 0.8) as f32);
+            m
+        }
+        _ => {
+            let mut m = materials::floor_material(rng, "tiles");
+            m.name = "glossy_tiles";
+            m.specular = rng.range(0.3, 0.55) as f32;
+            m.shininess = rng.range(120.0, 300.0) as f32;
+            m
+        }
+    };
+    m.seed = rng.next_u64() as u32;
+    m
+}
+
+/// The small-robot room of `seed`: the classic room of `seed`, with a small robot's floor in
+/// three of five and 2–6 more objects of [`furniture::SMALL_ROBOT_KINDS`] (more in larger rooms).
+pub fn small_robot_room(seed: u64) -> Room {
+    let mut room = Room::generate(seed);
+    let mut rng = Rng::derive(seed, 0x5B0B);
+    if rng.chance(0.6) {
+        let kind = *rng.pick(&SMALL_ROBOT_FLOOR_KINDS);
+        room.materials[Room::FLOOR] = small_robot_floor(&mut rng, kind);
+    }
+    let area = room.extent[0] * room.extent[1];
+    let extra = 2 + (area / 6.0) as usize + rng.below(3);
+    room.add_objects(&mut rng, &furniture::SMALL_ROBOT_KINDS, extra);
+    room
+}
+
+/// [`small_robot_room`] ready to render.
+pub fn small_robot_simulator(seed: u64) -> Simulator {
+    let room = small_robot_room(seed);
+    let lighting = Lighting::bake(&room);
+    Simulator { room, lighting }
+}
+
+/// A small robot's camera: its lens and image size, and its mount on the robot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SmallRobotCamera {
+    /// Lens and image size.
+    pub intrinsics: Intrinsics,
+    /// Height above the floor and downward pitch.
+    pub mount: CameraMount,
+    /// What the camera module does after the lens.
+    pub look: CameraLook,
+}
+
+impl SmallRobotCamera {
+    /// A random small robot's camera: one of [`SMALL_ROBOT_RESOLUTIONS`], a horizontal field of
+    /// 60–110°, 5–30 cm above the floor, pitched 0–30° down, and a random [`CameraLook`].
+    pub fn random(rng: &mut Rng) -> Self {
+        let (w, h) = *rng.pick(&SMALL_ROBOT_RESOLUTIONS);
+        let hfov = rng.range(60.0, 110.0).to_radians();
+        Self {
+            intrinsics: Intrinsics::from_hfov(w, h, hfov),
+            mount: CameraMount {
+                height_m: rng.range(0.05, 0.30),
+                pitch_rad: rng.range(0.0, 30.0f64.to_radians()),
+            },
+            look: CameraLook::random(rng),
+        }
+    }
+}
+
+/// Scene `index` of the small-robot dataset with seed `seed`: a small-robot room, a random
+/// [`SmallRobotCamera`] placed as `view` asks, the frame pair rendered and given the camera's
+/// look. `meta.json` says `"style": "small_robot"` and carries the look.
+pub fn generate_small_robot_scene(seed: u64, index: u64, view: View) -> GeneratedScene {
+    let room_seed = crate::scene::scene_room_seed(seed, index);
+    let sim = small_robot_simulator(room_seed);
+    let mut rng = Rng::derive(room_seed, 0x5B0C);
+    let camera = SmallRobotCamera::random(&mut rng);
+    let map = occupancy_map(&sim.room);
+    let mut cam = place_camera_for(&mut rng, &sim.room, &map, view);
+    cam.mount = camera.mount;
+    let mut opts = random_camera_options(&mut rng, room_seed);
+    // Small sensors are noisier than the classic camera.
+    opts.noise_sigma = rng.range(1.0, 6.0) as f32;
+    let mut scene = scene_at(
+        &sim,
+        &map,
+        seed,
+        index,
+        &camera.intrinsics,
+        &cam,
+        &opts,
+        None,
+    );
+    scene.data.frame0 = camera.look.apply(&scene.data.frame0);
+    if let Some(f1) = &scene.data.frame1 {
+        scene.data.frame1 = Some(camera.look.apply(f1));
+    }
+    scene.frame0.rgb = scene.data.frame0.clone();
+    let extra = &mut scene.data.meta.extra;
+    extra.insert("style".into(), "small_robot".into());
+    if let Ok(look) = serde_json::to_value(camera.look) {
+        extra.insert("look".into(), look);
+    }
+    scene
+}
+
+/// Whether an object of `kind` is one the small-robot style adds.
+pub fn is_small_robot_kind(kind: Kind) -> bool {
+    furniture::SMALL_ROBOT_KINDS.contains(&kind)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::truth::{OBSTACLE_Z_MAX, OBSTACLE_Z_MIN};
+
+    #[test]
+    fn a_small_robot_room_keeps_the_classic_room_and_adds_clutter_that_fits() {
+        for seed in [1u64, 7, 42, 1234] {
+            let classic = Room::generate(seed);
+            let room = small_robot_room(seed);
+            // The classic furniture, unchanged and first.
+            assert!(room.objects.len() > classic.objects.len(), "seed {seed}");
+            for (a, b) in classic.objects.iter().zip(&room.objects) {
+                assert_eq!((a.kind, a.centre, a.yaw), (b.kind, b.centre, b.yaw));
+            }
+            let added = &room.objects[classic.objects.len()..];
+            assert!(added.iter().all(|o| is_small_robot_kind(o.kind)));
+            // Every added object lies inside the room and clear of every other footprint.
+            for (i, o) in added.iter().enumerate() {
+                let corners = crate::room::rect_corners(
+                    o.centre,
+                    [o.size.length / 2.0, o.size.depth / 2.0],
+                    o.yaw,
+                );
+                assert!(corners.iter().all(|p| room.contains(p[0], p[1])), "{o:?}");
+                for (j, other) in room.objects.iter().enumerate() {
+                    if j == classic.objects.len() + i {
+                        continue;
+                    }
+                    assert!(!crate::room::rects_overlap(
+                        (o.centre, [o.size.length / 2.0, o.size.depth / 2.0], o.yaw),
+                        (
+                            other.centre,
+                            [other.size.length / 2.0, other.size.depth / 2.0],
+                            other.yaw
+                        )
+                    ));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn office_chairs_stand_on_five_spokes_that_block_the_car_and_a_seat_that_does_not() {
+        let mut rng = Rng::new(2);
+        let size = furniture::random_size(&mut rng, Kind::OfficeChair);
+        let parts = furniture::build(&mut rng, Kind::OfficeChair, size, 1.0, 2.0, 0.3);
+        let low: Vec<_> = parts
+            .iter()
+            .filter(|p| {
+                let (z0, z1) = p.shape.z_range();
+                z1 >= OBSTACLE_Z_MIN && z0 <= OBSTACLE_Z_MAX
+            })
+            .collect();
+        // Five spokes, five castors and the column reach the car's height; seat and back do not.
+        assert_eq!(low.len(), 2 * furniture::OFFICE_CHAIR_SPOKES + 1);
+        assert_eq!(parts.len(), low.len() + 2);
+        // The castors sit on the base's circle, 72° apart.
+        let castors: Vec<[f32; 2]> = parts
+            .iter()
+            .filter_map(|p| match p.shape {
+                crate::geometry::Shape::Sphere { cx, cy, .. } => Some([cx - 1.0, cy - 2.0]),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(castors.len(), 5);
+        for (i, c) in castors.iter().enumerate() {
+            let r = (c[0] * c[0] + c[1] * c[1]).sqrt();
+            assert!((r - (size.length / 2.0 - 0.025)).abs() < 1e-4, "{r}");
+            let a = c[1].atan2(c[0]);
+            let want = 0.3 + i as f32 * std::f32::consts::TAU / 5.0;
+            // The angle between them, folded into [0, pi].
+            let diff = (a - want).sin().atan2((a - want).cos()).abs();
+            assert!(diff < 1e-3, "{a} {want}");
+        }
+    }
+
+    #[test]
+    fn a_cable_is_a_connected_run_about_a_centimetre_high() {
+        let mut rng = Rng::new(11);
+        for _ in 0..20 {
+            let size = furniture::random_size(&mut rng, Kind::Cable);
+            let parts = furniture::build(&mut rng, Kind::Cable, size, 0.0, 0.0, 0.0);
+            assert_eq!(parts.len(), 4);
+            let mut total = 0.0;
+            for p in &parts {
+                let (z0, z1) = p.shape.z_range();
+                assert!(z0 == 0.0 && (0.005..=0.012).contains(&z1), "{z1}");
+                if let crate::geometry::Shape::Box { hx, .. } = p.shape {
+                    total += 2.0 * hx - z1;
+                }
+                // Within the footprint's envelope (half a thickness of slack at the ends).
+                let [lo, hi] = p.shape.aabb();
+                assert!(lo.x >= -size.length / 2.0 - 0.02 && hi.x <= size.length / 2.0 + 0.02);
+                assert!(lo.y >= -size.depth / 2.0 - 0.02 && hi.y <= size.depth / 2.0 + 0.02);
+            }
+            // The runs span the cable's length at least (straight or wandering).
+            assert!(total >= size.length - 1e-3, "{total} {}", size.length);
+        }
+    }
+
+    #[test]
+    fn tape_lines_paint_the_floor_at_their_spacing() {
+        let mut rng = Rng::new(4);
+        let mut m = small_robot_floor(&mut rng, "taped_concrete");
+        let tape = m.tape.expect("taped concrete has tape");
+        m.tape = Some(Tape {
+            colour: [1.0, 1.0, 0.0],
+            ..tape
+        });
+        // On a line's centre (one spacing away from the offset) the colour is the tape's.
+        let on = m.albedo(0.3, tape.offset + tape.spacing, 0.001);
+        assert!((on[0] - 1.0).abs() < 1e-3 && on[2].abs() < 1e-3, "{on:?}");
+        // Half a spacing away it is the concrete's.
+        let off = m.albedo(0.3, tape.offset + tape.spacing * 0.5, 0.001);
+        let bare =
+            Material { tape: None, ..m }.albedo(0.3, tape.offset + tape.spacing * 0.5, 0.001);
+        assert_eq!(off, bare);
+    }
+
+    #[test]
+    fn small_robot_scenes_are_seeded_and_carry_their_camera() {
+        let a = generate_small_robot_scene(3, 1, View::IntoRoom);
+        let b = generate_small_robot_scene(3, 1, View::IntoRoom);
+        assert_eq!(a.data.frame0, b.data.frame0);
+        let m = &a.data.meta;
+        assert_eq!(m.extra["style"], "small_robot");
+        assert!(m.extra.contains_key("look"));
+        assert!(SMALL_ROBOT_RESOLUTIONS.contains(&(m.width, m.height)));
+        assert_eq!(a.data.frame0.dimensions(), (m.width, m.height));
+        let floor = a.data.floor0.as_ref().expect("floor truth");
+        assert_eq!(floor.dimensions(), (m.width, m.height));
+        assert!(
+            (0.05..=0.30).contains(&m.camera.height_m),
+            "{}",
+            m.camera.height_m
+        );
+    }
+}
