@@ -1,5 +1,6 @@
 //! `groundnav depth FRAME0 FRAME1 --baseline 0.10 [--direction right] [--intrinsics meta.json]
-//! [--floor MASK] --out DIR [--json]`: depth of FRAME0 from the pair by Farneback flow.
+//! [--distortion MODEL:K1,K2,..] [--floor MASK] --out DIR [--json]`: depth of FRAME0 from the
+//! pair by Farneback flow.
 
 use anyhow::{Context, bail};
 use clap::Args;
@@ -7,6 +8,7 @@ use groundnav_core::Plane;
 use groundnav_core::camera::{CameraMount, Intrinsics};
 use groundnav_core::dataset::{SceneMeta, direction_vector};
 use groundnav_core::image_io::{DecodeLimits, read_file};
+use groundnav_core::lens::Distortion;
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_depth::flow::flow_picture;
 use groundnav_depth::motion::CameraMotion;
@@ -32,6 +34,12 @@ pub struct DepthArgs {
     /// 62 degrees, scaled to the frame size, and no mount).
     #[arg(long)]
     pub intrinsics: Option<PathBuf>,
+    /// Lens distortion of the frames, `radial_tangential:k1,k2,p1,p2[,k3]` or
+    /// `fisheye:k1,k2,k3,k4` (OpenCV's coefficients; replaces a `distortion` in the meta.json).
+    /// Default: the meta.json's, else none (a pinhole camera). Pixels are undistorted where
+    /// they are back-projected; the frames are not resampled.
+    #[arg(long, value_parser = parse_distortion)]
+    pub distortion: Option<Distortion>,
     /// Floor mask of FRAME0 (8-bit, 255 = floor), for the floor-boundary distances.
     #[arg(long)]
     pub floor: Option<PathBuf>,
@@ -53,6 +61,11 @@ pub struct DepthArgs {
     /// Print the floor-boundary distances per column as JSON on stdout.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `--distortion`'s value.
+pub fn parse_distortion(text: &str) -> Result<Distortion, String> {
+    Distortion::parse(text)
 }
 
 /// Runs `groundnav depth`.
@@ -85,6 +98,12 @@ pub fn run(args: DepthArgs) -> anyhow::Result<ExitCode> {
             None,
         ),
     };
+    let k = match args.distortion {
+        Some(d) => k.with_distortion(d),
+        None => k,
+    };
+    k.validate()
+        .map_err(|e| anyhow::anyhow!("the camera does not fit the frames: {e}"))?;
     if !(args.baseline.is_finite() && args.baseline > 0.0) {
         bail!(
             "--baseline must be a positive number of metres, got {}",

@@ -1,6 +1,7 @@
 //! `groundnav eval --dataset DIR [--models FILE] [--json]`: per-scene and mean IoU, precision,
 //! recall, boundary F-score (2 px) and median time per stage, with the ablations (each cue
-//! alone, the generic mask, after each cut).
+//! alone, the generic mask, after each cut). With `--labelme DIR` instead: real frames against
+//! LabelMe polygons (see `eval_labelme`).
 
 use super::segment::PipelineArgs;
 use anyhow::Context;
@@ -14,8 +15,20 @@ use std::process::ExitCode;
 #[derive(Debug, Args)]
 pub struct EvalArgs {
     /// DATASET.md folder with frame0.png and floor0.png per scene.
+    #[arg(long, required_unless_present = "labelme", conflicts_with = "labelme")]
+    pub dataset: Option<PathBuf>,
+    /// Folder of LabelMe JSON files (`floor` shapes paint floor, later shapes cut it out,
+    /// `ignore` shapes are left out of every score): IoU, boundary F and free-row miss per
+    /// image and their means.
     #[arg(long)]
-    pub dataset: PathBuf,
+    pub labelme: Option<PathBuf>,
+    /// With `--labelme`: write `labelme-summary.json`, `labelme-per-image.csv` and the contact
+    /// sheet of the worst frames (`labelme-worst.png`, `labelme-worst.csv`) here.
+    #[arg(long, requires = "labelme")]
+    pub out: Option<PathBuf>,
+    /// With `--labelme --out`: how many of the worst frames (lowest IoU) the sheet shows.
+    #[arg(long, default_value_t = 12)]
+    pub worst: usize,
     /// Model file written by `groundnav train` (default: the embedded models).
     #[arg(long)]
     pub models: Option<PathBuf>,
@@ -69,9 +82,19 @@ fn mean(v: impl Iterator<Item = f64>) -> f64 {
 pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
     let models = super::segment::load_models(args.models.as_deref())?;
     let mut seg = Segmenter::new(models, args.pipeline.params()?)?;
+    if let Some(dir) = &args.labelme {
+        let output = super::eval_labelme::LabelmeOutput {
+            out: args.out.as_deref(),
+            worst: args.worst,
+            json: args.json,
+        };
+        return super::eval_labelme::run(dir, &mut seg, &output);
+    }
     let fusion = seg.fusion();
-    let ds = Dataset::open(&args.dataset)
-        .with_context(|| format!("opening {}", args.dataset.display()))?;
+    let Some(dataset) = &args.dataset else {
+        anyhow::bail!("give --dataset DIR or --labelme DIR");
+    };
+    let ds = Dataset::open(dataset).with_context(|| format!("opening {}", dataset.display()))?;
     let mut rows: Vec<(String, FrameEval)> = Vec::new();
     let mut timings: Vec<StageTimings> = Vec::new();
     for scene in ds.scenes() {
@@ -110,7 +133,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
     let m = |f: &dyn Fn(&FrameEval) -> f64| mean(rows.iter().map(|(_, e)| f(e)));
     let cut = |i: usize| m(&|e: &FrameEval| e.cuts.get(i).map_or(0.0, |c| c.iou));
     let summary = serde_json::json!({
-        "dataset": args.dataset.display().to_string(),
+        "dataset": dataset.display().to_string(),
         "scenes": rows.len(),
         "mean_iou": m(&|e| e.final_mask.iou),
         "mean_precision": m(&|e| e.final_mask.precision),

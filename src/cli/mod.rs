@@ -4,8 +4,10 @@ mod dataset;
 mod depth;
 mod drive;
 mod eval;
+mod eval_ahead;
 mod eval_depth;
 mod eval_drive;
+mod eval_labelme;
 mod healthcheck;
 mod http;
 mod loadtest;
@@ -15,6 +17,7 @@ mod replay;
 pub(crate) mod segment;
 mod serve;
 mod session_args;
+mod sheets;
 mod sim;
 mod train;
 
@@ -56,8 +59,12 @@ pub enum Command {
     Segment(segment::SegmentArgs),
     /// Train the floor-segmentation models from DATASET.md scenes.
     Train(train::TrainArgs),
-    /// Evaluate floor segmentation on a dataset (IoU, ablations, timings).
+    /// Evaluate floor segmentation on a dataset (IoU, ablations, timings), or on real frames
+    /// with LabelMe polygons (`--labelme DIR`: IoU, boundary F, free-row miss).
     Eval(eval::EvalArgs),
+    /// The free space ahead on real frames in `free/` and `blocked/`: the free-space score per
+    /// image, AUC and accuracy, a CSV, a summary and a contact sheet of the worst.
+    EvalAhead(eval_ahead::EvalAheadArgs),
     /// One HTTP GET for container health checks: exit 0 on 200, else 1 with the reason.
     Healthcheck(healthcheck::HealthcheckArgs),
     /// Load on a local server: HTTP in a closed or open loop, or simulated cars over the
@@ -82,6 +89,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Segment(args) => segment::run(args),
         Command::Train(args) => train::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::EvalAhead(args) => eval_ahead::run(args),
         Command::Healthcheck(args) => healthcheck::run(args),
         Command::Loadtest(args) => loadtest::run(args),
         Command::Replay(args) => replay::run(args),

@@ -102,6 +102,7 @@ fn hello() -> Hello {
             height_m: 0.1,
             pitch_rad: 0.1,
             max_pan_rad: None,
+            distortion: None,
         },
         mission: MissionSpec {
             formula: "<>g1".into(),

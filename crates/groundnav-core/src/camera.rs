@@ -9,11 +9,18 @@
 //!   heading, `y` to the left, in metres. This is the frame in which the mapper places floor cells.
 //!
 //! The camera has no roll; its pitch is positive when it looks down.
+//!
+//! Lens distortion ([`Intrinsics::distortion`], see [`crate::lens`]) is undone wherever a pixel
+//! is back-projected ([`Intrinsics::ray`], and so every floor distance, depth and map cell) and
+//! applied wherever a point is projected ([`Intrinsics::project`]); images themselves are not
+//! resampled. A camera given without calibration has no distortion.
 
+use crate::lens::Distortion;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-/// Pinhole intrinsics of an image of `width` x `height` pixels.
+/// Intrinsics of an image of `width` x `height` pixels: a pinhole with an optional lens
+/// distortion.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Intrinsics {
     /// Image width in pixels.
@@ -28,6 +35,9 @@ pub struct Intrinsics {
     pub cx: f64,
     /// Principal point, `v` coordinate in pixels.
     pub cy: f64,
+    /// Lens distortion in normalised coordinates (default and when absent from JSON: none).
+    #[serde(default, skip_serializing_if = "Distortion::is_none")]
+    pub distortion: Distortion,
 }
 
 impl Intrinsics {
@@ -42,7 +52,13 @@ impl Intrinsics {
             fy: fx,
             cx: (width as f64 - 1.0) / 2.0,
             cy: (height as f64 - 1.0) / 2.0,
+            distortion: Distortion::None,
         }
+    }
+
+    /// The same camera with lens distortion `distortion`.
+    pub fn with_distortion(self, distortion: Distortion) -> Self {
+        Self { distortion, ..self }
     }
 
     /// The Raspberry Pi camera of the car as the simulator renders it: 640x480, 62 degrees
@@ -62,25 +78,34 @@ impl Intrinsics {
             fy: self.fy * sy,
             cx: (self.cx + 0.5) * sx - 0.5,
             cy: (self.cy + 0.5) * sy - 0.5,
+            // Distortion acts on normalised coordinates: the same at any scale.
+            distortion: self.distortion,
         }
     }
 
-    /// Direction of the ray through pixel `(u, v)` in the camera frame, scaled so that `z = 1`.
+    /// Direction of the ray through pixel `(u, v)` in the camera frame, scaled so that `z = 1`,
+    /// with the lens distortion undone (a fisheye ray is capped just under 90 degrees from the
+    /// axis, see [`crate::lens::MAX_FISHEYE_THETA_RAD`]).
     pub fn ray(&self, u: f64, v: f64) -> Vector3<f64> {
-        Vector3::new((u - self.cx) / self.fx, (v - self.cy) / self.fy, 1.0)
+        let [x, y] = self
+            .distortion
+            .undistort((u - self.cx) / self.fx, (v - self.cy) / self.fy);
+        Vector3::new(x, y, 1.0)
     }
 
-    /// Projects a point of the camera frame (metres) to pixel coordinates; `None` behind the
-    /// camera (`z <= 0`).
+    /// Projects a point of the camera frame (metres) to pixel coordinates, through the lens
+    /// distortion; `None` behind the camera (`z <= 0`).
     pub fn project(&self, p: &Vector3<f64>) -> Option<(f64, f64)> {
         if p.z <= 1e-12 {
             return None;
         }
-        Some((self.fx * p.x / p.z + self.cx, self.fy * p.y / p.z + self.cy))
+        let [x, y] = self.distortion.distort(p.x / p.z, p.y / p.z);
+        Some((self.fx * x + self.cx, self.fy * y + self.cy))
     }
 
     /// Checks that the values describe a usable camera (positive size and focal lengths, finite
-    /// numbers).
+    /// numbers, and a distortion that does not fold over inside the image: see
+    /// [`Intrinsics::check_distortion_inverts`]).
     pub fn validate(&self) -> Result<(), String> {
         if self.width == 0 || self.height == 0 {
             return Err(format!(
@@ -100,6 +125,47 @@ impl Intrinsics {
         }
         if self.fx <= 0.0 || self.fy <= 0.0 {
             return Err("focal lengths fx and fy must be positive".into());
+        }
+        if !self.distortion.is_none() {
+            self.check_distortion_inverts()?;
+        }
+        Ok(())
+    }
+}
+
+impl Intrinsics {
+    /// Checks that the lens distortion is one-to-one over the image: on 16 points of each
+    /// segment from the principal point to 36 points of the image border (nine a side), the
+    /// undistorted point lies in the same direction, farther out than the one before, and
+    /// projects back within 0.01 pixel.
+    pub fn check_distortion_inverts(&self) -> Result<(), String> {
+        let (w, h) = ((self.width - 1) as f64, (self.height - 1) as f64);
+        let fail = |u: f64, v: f64| {
+            Err(format!(
+                "the {} distortion does not invert at pixel ({u:.0}, {v:.0}): the model folds \
+                 over inside the image (coefficients for another image size or lens?)",
+                self.distortion.model_name()
+            ))
+        };
+        for i in 0..=8 {
+            let t = i as f64 / 8.0;
+            for (bu, bv) in [(t * w, 0.0), (t * w, h), (0.0, t * h), (w, t * h)] {
+                let mut last_r = 0.0;
+                for s in 1..=16 {
+                    let f = s as f64 / 16.0;
+                    let (u, v) = (self.cx + f * (bu - self.cx), self.cy + f * (bv - self.cy));
+                    let ray = self.ray(u, v);
+                    let (xd, yd) = ((u - self.cx) / self.fx, (v - self.cy) / self.fy);
+                    let r = ray.x.hypot(ray.y);
+                    let same_way = ray.x * xd + ray.y * yd > 0.0 || xd.hypot(yd) < 1e-12;
+                    let back = self.project(&ray);
+                    let returns = back.is_some_and(|(pu, pv)| (pu - u).hypot(pv - v) <= 0.01);
+                    if !(same_way && returns && r >= last_r) {
+                        return fail(u, v);
+                    }
+                    last_r = r;
+                }
+            }
         }
         Ok(())
     }
@@ -127,9 +193,11 @@ impl CameraMount {
     }
 
     /// Image row (pixels, may be fractional or outside the image) of the horizon: rays above it
-    /// never meet the floor.
+    /// never meet the floor. Exact for a camera without distortion; with distortion the
+    /// horizon is a curve, and this is its row on the vertical through the principal point.
     pub fn horizon_v(&self, k: &Intrinsics) -> f64 {
-        k.cy - k.fy * self.pitch_rad.tan()
+        let [_, y] = k.distortion.distort(0.0, -self.pitch_rad.tan());
+        k.cy + k.fy * y
     }
 
     /// The floor point seen at pixel `(u, v)`, in the ground frame (metres: forward, left), or
@@ -343,5 +411,79 @@ mod tests {
         let h = k.scaled_to(320, 240);
         assert!((h.fx - k.fx / 2.0).abs() < EPS);
         assert!((h.cx - 159.5).abs() < EPS && (h.cy - 119.5).abs() < EPS);
+    }
+
+    #[test]
+    fn distorted_pixels_back_project_to_their_true_floor_points() {
+        let pinhole = Intrinsics::from_hfov(224, 224, 90f64.to_radians());
+        let fisheye = pinhole.with_distortion(
+            Distortion::from_model("fisheye", &[-0.02, 0.004, -0.001, 0.0002]).unwrap(),
+        );
+        fisheye.validate().unwrap();
+        let mount = CameraMount {
+            height_m: 0.1,
+            pitch_rad: 0.3,
+        };
+        // A floor point 0.2 m ahead, 0.15 m to the left: where the fisheye sees it, it
+        // back-projects to exactly that point again; the pinhole reading of the same pixel
+        // puts it elsewhere.
+        let (u, v) = mount.floor_to_pixel(&fisheye, 0.2, 0.15).unwrap();
+        let (pu, pv) = mount.floor_to_pixel(&pinhole, 0.2, 0.15).unwrap();
+        assert!((u - pu).hypot(v - pv) > 1.0, "the lens moves the point");
+        let [f, l] = mount.pixel_to_floor(&fisheye, u, v).unwrap();
+        assert!((f - 0.2).abs() < 1e-9 && (l - 0.15).abs() < 1e-9, "{f} {l}");
+        let [f0, l0] = mount.pixel_to_floor(&pinhole, u, v).unwrap();
+        assert!((f0 - 0.2).hypot(l0 - 0.15) > 0.01, "{f0} {l0}");
+        // Depth along the axis is that of the undistorted ray.
+        let d = mount.floor_depth(&fisheye, u, v).unwrap();
+        let p = mount.camera_to_ground().transpose() * Vector3::new(0.2, 0.15, -0.1);
+        assert!((d - p.z).abs() < 1e-9);
+        // On the principal vertical the horizon row is where the lens puts the horizon.
+        let hv = mount.horizon_v(&fisheye);
+        let ray = fisheye.ray(fisheye.cx, hv);
+        assert!((ray.y + mount.pitch_rad.tan()).abs() < 1e-9);
+        // Scaling keeps the distortion.
+        assert_eq!(fisheye.scaled_to(448, 448).distortion, fisheye.distortion);
+    }
+
+    #[test]
+    fn a_distortion_that_folds_over_inside_the_image_is_refused() {
+        // k1 = -1 folds the radial map back at r = 1/sqrt(3), well inside a 120-degree image.
+        let k = Intrinsics::from_hfov(64, 48, 120f64.to_radians())
+            .with_distortion(Distortion::from_model("radtan", &[-1.0, 0.0, 0.0, 0.0]).unwrap());
+        assert!(k.validate().unwrap_err().contains("does not invert"));
+        // Old JSON without a distortion still parses, and pinhole JSON has no such field.
+        let json = r#"{"width":64,"height":48,"fx":50,"fy":50,"cx":31.5,"cy":23.5}"#;
+        let old: Intrinsics = serde_json::from_str(json).unwrap();
+        assert!(old.distortion.is_none());
+        assert!(!serde_json::to_string(&old).unwrap().contains("distortion"));
+    }
+
+    #[test]
+    fn the_guides_equidistant_example() {
+        // docs/guide.md, "Lens distortion": 224x224, fx = fy = 112, an equidistant lens, 0.10 m
+        // high, pitched 0.2 rad; floor points against a pinhole reading of the same pixels.
+        let pinhole = Intrinsics {
+            width: 224,
+            height: 224,
+            fx: 112.0,
+            fy: 112.0,
+            cx: 111.5,
+            cy: 111.5,
+            distortion: Distortion::None,
+        };
+        let lens = pinhole.with_distortion(Distortion::from_model("equidistant", &[0.0; 4]).unwrap());
+        let mount = CameraMount {
+            height_m: 0.1,
+            pitch_rad: 0.2,
+        };
+        let at = |k: &Intrinsics, u: f64, v: f64| mount.pixel_to_floor(k, u, v).unwrap();
+        let near = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-3 && (a[1] - b[1]).abs() < 1e-3;
+        assert!(near(at(&lens, 111.5, 150.0), [0.165, 0.0]));
+        assert!(near(at(&pinhole, 111.5, 150.0), [0.170, 0.0]));
+        assert!(near(at(&lens, 111.5, 200.0), [0.066, 0.0]));
+        assert!(near(at(&pinhole, 111.5, 200.0), [0.085, 0.0]));
+        assert!(near(at(&lens, 20.0, 200.0), [0.041, 0.093]));
+        assert!(near(at(&pinhole, 20.0, 200.0), [0.085, 0.084]));
     }
 }

@@ -1,7 +1,8 @@
 //! Shared types of groundnav.
 //!
 //! - [`camera`]: the pinhole camera of the car (intrinsics in pixels, height in metres, pitch in
-//!   radians) and the floor-plane geometry that every stage agrees on.
+//!   radians) and the floor-plane geometry that every stage agrees on, with [`lens`]: the
+//!   radial–tangential and fisheye distortion models it undoes when it back-projects.
 //! - [`grid`]: occupancy grids (free / occupied / unknown cells of a fixed size in metres), the
 //!   form in which the mapper writes maps and the planner reads them.
 //! - [`ros_map`]: those grids in ROS's conventions (`nav_msgs/OccupancyGrid` values and
@@ -19,6 +20,7 @@ pub mod dataset;
 pub mod deadline;
 pub mod grid;
 pub mod image_io;
+pub mod lens;
 mod plane;
 pub mod rng;
 pub mod ros_map;

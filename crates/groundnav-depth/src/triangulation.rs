@@ -386,7 +386,9 @@ pub fn triangulate(
                     continue;
                 }
                 let a = rt * k.ray(x as f64, y as f64);
-                let (x1, y1) = ((u1 - k.cx) / k.fx, (v1 - k.cy) / k.fy);
+                // The undistorted normalised coordinates of the matched pixel.
+                let r1 = k.ray(u1, v1);
+                let (x1, y1) = (r1.x, r1.y);
                 let cx_ = k.fx * (x1 * a.z - a.x);
                 let cy_ = k.fy * (y1 * a.z - a.y);
                 let dx_ = k.fx * (x1 * b.z - b.x);

@@ -30,11 +30,11 @@ pub mod summary;
 pub mod world;
 
 use car::CarParams;
-use groundnav_core::camera::Intrinsics;
+use groundnav_core::camera::{CameraMount, Intrinsics};
 use groundnav_core::grid::OccupancyGrid;
-use groundnav_nav::SessionConfig;
+use groundnav_nav::{SessionConfig, camera_spec};
 use groundnav_protocol::{
-    CameraSpec, Hello, MapSnapshot, MissionSpec, PROTOCOL_VERSION, Rect, VehicleSpec,
+    Hello, MapSnapshot, MissionSpec, PROTOCOL_VERSION, Rect, VehicleSpec,
 };
 use link::{Progress, Record};
 use mission::MissionLayout;
@@ -212,17 +212,14 @@ pub fn hello(cfg: &DriveConfig, world: &World, regions: &BTreeMap<String, Rect>)
     Hello {
         protocol: PROTOCOL_VERSION,
         car_id: format!("sim-room-{}", cfg.room),
-        camera: CameraSpec {
-            width: k.width,
-            height: k.height,
-            fx: k.fx,
-            fy: k.fy,
-            cx: k.cx,
-            cy: k.cy,
-            height_m: cfg.car.camera_height_m,
-            pitch_rad: cfg.car.camera_pitch_rad,
-            max_pan_rad: (cfg.car.camera_max_pan_rad > 0.0).then_some(cfg.car.camera_max_pan_rad),
-        },
+        camera: camera_spec(
+            &k,
+            &CameraMount {
+                height_m: cfg.car.camera_height_m,
+                pitch_rad: cfg.car.camera_pitch_rad,
+            },
+            (cfg.car.camera_max_pan_rad > 0.0).then_some(cfg.car.camera_max_pan_rad),
+        ),
         mission: MissionSpec {
             formula: cfg.formula.clone(),
             regions: regions.clone(),

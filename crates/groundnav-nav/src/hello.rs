@@ -2,8 +2,11 @@
 //! regions, area) and the vehicle, with the error codes of `/v1/plan` for formulas.
 
 use groundnav_core::camera::{CameraMount, Intrinsics};
+use groundnav_core::lens::Distortion;
 use groundnav_plan::mission::{Mission, MissionError};
-use groundnav_protocol::{Hello, PROTOCOL_VERSION, Rect, VehicleSpec};
+use groundnav_protocol::{
+    CameraSpec, Hello, LensDistortion, LensModel, PROTOCOL_VERSION, Rect, VehicleSpec,
+};
 
 /// The proposition of cells the map knows to be occupied.
 pub const OBS: &str = "obs";
@@ -116,6 +119,54 @@ fn mission_error(e: MissionError) -> HelloError {
     }
 }
 
+/// The lens model of a hello's camera, refusing coefficients the model has not (`p1`, `p2` on
+/// a fisheye, `k4` on a radial–tangential lens) and numbers that are not finite.
+pub fn lens_distortion(d: &LensDistortion) -> Result<Distortion, String> {
+    let (name, coefficients, stray) = match d.model {
+        LensModel::RadialTangential => (
+            "radial_tangential",
+            vec![d.k1, d.k2, d.p1, d.p2, d.k3],
+            [("k4", d.k4)].to_vec(),
+        ),
+        LensModel::Fisheye => (
+            "fisheye",
+            vec![d.k1, d.k2, d.k3, d.k4],
+            [("p1", d.p1), ("p2", d.p2)].to_vec(),
+        ),
+    };
+    if let Some((field, _)) = stray.iter().find(|(_, v)| *v != 0.0) {
+        return Err(format!(
+            "distortion.{field}: the {name} model has no such coefficient"
+        ));
+    }
+    Distortion::from_model(name, &coefficients).map_err(|e| format!("distortion: {e}"))
+}
+
+/// The hello's camera for intrinsics `k` (with their distortion) on `mount`, with a pan servo
+/// of `max_pan_rad` either way (`None`: a fixed camera): the inverse of what [`validate`]
+/// reads.
+pub fn camera_spec(k: &Intrinsics, mount: &CameraMount, max_pan_rad: Option<f64>) -> CameraSpec {
+    let distortion = match k.distortion {
+        Distortion::None => None,
+        Distortion::RadialTangential { k1, k2, p1, p2, k3 } => {
+            Some(LensDistortion::radial_tangential(k1, k2, p1, p2, k3))
+        }
+        Distortion::Fisheye { k1, k2, k3, k4 } => Some(LensDistortion::fisheye(k1, k2, k3, k4)),
+    };
+    CameraSpec {
+        width: k.width,
+        height: k.height,
+        fx: k.fx,
+        fy: k.fy,
+        cx: k.cx,
+        cy: k.cy,
+        height_m: mount.height_m,
+        pitch_rad: mount.pitch_rad,
+        max_pan_rad,
+        distortion,
+    }
+}
+
 /// Checks `hello` against `limits`.
 pub fn validate(hello: &Hello, limits: &HelloLimits) -> Result<Setup, HelloError> {
     if hello.protocol != PROTOCOL_VERSION {
@@ -139,6 +190,10 @@ pub fn validate(hello: &Hello, limits: &HelloLimits) -> Result<Setup, HelloError
         fy: c.fy,
         cx: c.cx,
         cy: c.cy,
+        distortion: match &c.distortion {
+            Some(d) => lens_distortion(d).map_err(|e| HelloError::bad(format!("camera: {e}")))?,
+            None => Distortion::None,
+        },
     };
     camera
         .validate()
@@ -334,6 +389,7 @@ pub(crate) mod tests {
                 height_m: 0.1,
                 pitch_rad: 0.2,
                 max_pan_rad: None,
+                distortion: None,
             },
             mission: MissionSpec {
                 formula: "[]<> s && <> g1 && <> g2 && <> g3 && [] !obs".into(),
@@ -359,6 +415,36 @@ pub(crate) mod tests {
         assert_eq!(s.vehicle, default_vehicle());
         assert!(s.known_obstacle.is_none());
         assert_eq!(s.max_pan_rad, 0.0, "no pan servo declared: a fixed camera");
+    }
+
+    #[test]
+    fn a_hello_may_give_the_lens_and_camera_spec_is_the_inverse_of_validate() {
+        let k = Intrinsics::from_hfov(224, 224, 90f64.to_radians()).with_distortion(
+            Distortion::from_model("fisheye", &[-0.02, 0.004, -0.001, 0.0002]).unwrap(),
+        );
+        let mount = CameraMount {
+            height_m: 0.1,
+            pitch_rad: 0.3,
+        };
+        let mut h = hello();
+        h.camera = camera_spec(&k, &mount, Some(0.5));
+        let s = validate(&h, &HelloLimits::default()).unwrap();
+        assert_eq!((s.camera, s.mount, s.max_pan_rad), (k, mount, 0.5));
+        // The old hello, without a lens, is a pinhole.
+        let s = validate(&hello(), &HelloLimits::default()).unwrap();
+        assert!(s.camera.distortion.is_none());
+        // A tangential coefficient on a fisheye is refused, naming the field.
+        let mut bad = h.clone();
+        bad.camera.distortion = Some(LensDistortion {
+            p1: 0.01,
+            ..LensDistortion::fisheye(0.0, 0.0, 0.0, 0.0)
+        });
+        let e = validate(&bad, &HelloLimits::default()).unwrap_err();
+        assert!(e.code == "bad_hello" && e.message.contains("distortion.p1"), "{e}");
+        // So is a lens whose model folds over inside the image.
+        bad.camera.distortion = Some(LensDistortion::radial_tangential(-1.0, 0.0, 0.0, 0.0, 0.0));
+        let e = validate(&bad, &HelloLimits::default()).unwrap_err();
+        assert!(e.message.contains("does not invert"), "{e}");
     }
 
     #[test]

@@ -54,7 +54,10 @@ pub use config::{
     APPROACH_MIN_GAIN_M, BACK_OFF_HISTORY, DEFAULT_OVERHANG_MIN_FACTOR, PARALLAX_BASELINE_M,
     REPEAT_BACK_OFF_M, REPEAT_BACK_OFF_RAD, SessionConfig, SettingError,
 };
-pub use hello::{HelloError, HelloLimits, OBS, Setup, default_vehicle, validate as validate_hello};
+pub use hello::{
+    HelloError, HelloLimits, OBS, Setup, camera_spec, default_vehicle, lens_distortion,
+    validate as validate_hello,
+};
 pub use pan::pan_toward_path;
 pub use recovery::Recovery;
 pub use session::Session;

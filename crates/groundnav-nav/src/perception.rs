@@ -162,6 +162,8 @@ pub(crate) fn decimate_columns(
         fy: k.fy,
         cx: (k.cx - half as f64) / s as f64,
         cy: k.cy,
+        // Column i of the narrow mask is column s i + half: the same normalised coordinates.
+        distortion: k.distortion,
     };
     (narrow, kn)
 }

@@ -18,6 +18,8 @@
 //! client or server without them still interoperates: a car whose hello declares
 //! [`CameraSpec::max_pan_rad`] gets [`Command::camera_pan_rad`] in every command and reports
 //! [`FrameHeader::camera_pan_rad`] in every frame; one that does not declares a fixed camera.
+//! A calibrated camera may give its [`CameraSpec::distortion`]; without it the frames are taken
+//! for a pinhole camera's.
 //!
 //! Units: metres, radians, metres per second, milliseconds. Poses are `(x, y, yaw)` in a
 //! right-handed floor frame, yaw measured from +x towards +y.
@@ -73,6 +75,80 @@ pub struct CameraSpec {
     /// frame should say where it pointed ([`FrameHeader::camera_pan_rad`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_pan_rad: Option<f64>,
+    /// The lens distortion of the frames, from a calibration. Absent: none — the server takes
+    /// the frames for a pinhole camera's (see [`LensDistortion`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distortion: Option<LensDistortion>,
+}
+
+/// Which lens model a [`LensDistortion`] is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LensModel {
+    /// Radial–tangential (OpenCV's default model, ROS's `plumb_bob`): `k1 k2 p1 p2 k3`.
+    RadialTangential,
+    /// Fisheye / equidistant (OpenCV's `fisheye`, Kannala–Brandt): `k1 k2 k3 k4`.
+    Fisheye,
+}
+
+/// Lens distortion in OpenCV's conventions, on normalised image coordinates, e.g.
+/// `{"model": "fisheye", "k1": -0.02, "k2": 0.004, "k3": 0, "k4": 0}`. Coefficients left out
+/// are 0; `p1`, `p2` belong to the radial–tangential model only and `k4` to the fisheye
+/// model only (the server refuses them on the other).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LensDistortion {
+    /// The model.
+    pub model: LensModel,
+    /// First radial coefficient (`r²`, or `θ²` for the fisheye).
+    #[serde(default)]
+    pub k1: f64,
+    /// Second radial coefficient.
+    #[serde(default)]
+    pub k2: f64,
+    /// First tangential coefficient (radial–tangential only).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub p1: f64,
+    /// Second tangential coefficient (radial–tangential only).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub p2: f64,
+    /// Third radial coefficient.
+    #[serde(default)]
+    pub k3: f64,
+    /// Fourth radial coefficient (fisheye only).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub k4: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+impl LensDistortion {
+    /// The radial–tangential model with `k1 k2 p1 p2 k3`.
+    pub fn radial_tangential(k1: f64, k2: f64, p1: f64, p2: f64, k3: f64) -> Self {
+        Self {
+            model: LensModel::RadialTangential,
+            k1,
+            k2,
+            p1,
+            p2,
+            k3,
+            k4: 0.0,
+        }
+    }
+
+    /// The fisheye model with `k1 k2 k3 k4`.
+    pub fn fisheye(k1: f64, k2: f64, k3: f64, k4: f64) -> Self {
+        Self {
+            model: LensModel::Fisheye,
+            k1,
+            k2,
+            p1: 0.0,
+            p2: 0.0,
+            k3,
+            k4,
+        }
+    }
 }
 
 /// An axis-aligned rectangle of the floor, metres, in the odometry frame.
@@ -437,6 +513,33 @@ mod tests {
             }
             other => panic!("expected hello, got {other:?}"),
         }
+    }
+
+    #[test]
+    fn an_old_hello_parses_and_a_new_one_carries_the_lens() {
+        // A hello from before distortion existed: no `distortion` field, parsed as none.
+        let camera = r#"{"width":224,"height":224,"fx":112.0,"fy":112.0,"cx":111.5,"cy":111.5,
+                         "height_m":0.1,"pitch_rad":0.2}"#;
+        let old: CameraSpec = serde_json::from_str(camera).unwrap();
+        assert_eq!(old.distortion, None);
+        assert!(!serde_json::to_string(&old).unwrap().contains("distortion"));
+        let with = camera.replace(
+            r#""pitch_rad":0.2"#,
+            r#""pitch_rad":0.2,"distortion":{"model":"fisheye","k1":-0.02,"k2":0.004}"#,
+        );
+        let new: CameraSpec = serde_json::from_str(&with).unwrap();
+        assert_eq!(
+            new.distortion,
+            Some(LensDistortion::fisheye(-0.02, 0.004, 0.0, 0.0))
+        );
+        let v = serde_json::to_value(new).unwrap();
+        assert_eq!(v["distortion"]["model"], "fisheye");
+        assert!(v["distortion"].get("p1").is_none());
+        let rt = LensDistortion::radial_tangential(0.1, 0.0, 0.01, 0.0, 0.0);
+        let v = serde_json::to_value(rt).unwrap();
+        assert_eq!(v["model"], "radial_tangential");
+        assert_eq!(v["p1"], 0.01);
+        assert!(serde_json::from_str::<LensDistortion>(r#"{"model":"mystery"}"#).is_err());
     }
 
     #[test]

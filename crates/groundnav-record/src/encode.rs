@@ -267,6 +267,7 @@ mod tests {
             height_m: 0.1,
             pitch_rad: 0.0,
             max_pan_rad: None,
+            distortion: None,
         };
         let pose = Pose {
             x_m: 0.0,

@@ -32,6 +32,7 @@ fn session() -> SessionInfo {
                 height_m: 0.1,
                 pitch_rad: 0.2,
                 max_pan_rad: None,
+                distortion: None,
             },
             mission: MissionSpec {
                 formula: "<> g1".into(),

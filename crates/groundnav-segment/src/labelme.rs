@@ -13,14 +13,18 @@
 //! separators `\` are accepted). The decoded image must be `imageWidth x imageHeight` when
 //! those fields are given.
 //!
-//! **Labels.** A shape is floor when its label is `floor` or `ground`, ignoring ASCII case and
-//! surrounding spaces; every other label is not floor.
+//! **Labels.** A shape is floor when its label is `floor` or `ground`, *ignore* when it is
+//! `ignore`, ignoring ASCII case and surrounding spaces ([`label_class`]); every other label
+//! (`notfloor`, `chair`, ...) is not floor. Ignore marks pixels whose label is uncertain:
+//! evaluation leaves them out of every score; training (which reads only the floor mask)
+//! takes them for non-floor.
 //!
 //! **Painting order (holes).** Shapes are painted in file order onto an all-non-floor mask,
-//! later shapes over earlier ones, as the tool's own `shapes_to_label` does: a floor shape sets
-//! its pixels to floor, any other shape sets them to non-floor. So an object (or a "hole")
-//! drawn after the floor polygon is cut out of it, while a floor polygon drawn after an
-//! object covers it again. Pixels under no shape are non-floor.
+//! later shapes over earlier ones, as the tool's own `shapes_to_label` does: a shape sets its
+//! pixels to its class (floor, ignore or non-floor). So an object (or a "hole") drawn after the
+//! floor polygon is cut out of it, an ignore shape drawn after it takes its pixels out of the
+//! scores, while a floor polygon drawn after an object covers it again. Pixels under no shape
+//! are non-floor.
 //!
 //! **Geometry.** Coordinates are in pixels with LabelMe's (Qt's) convention: pixel `(i, j)`
 //! covers `[i, i+1) x [j, j+1)`, so its centre is `(i + 0.5, j + 0.5)`. A pixel is inside a
@@ -87,6 +91,29 @@ pub fn is_floor_label(label: &str) -> bool {
     l.eq_ignore_ascii_case("floor") || l.eq_ignore_ascii_case("ground")
 }
 
+/// What a shape's label says about its pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LabelClass {
+    /// `floor` or `ground`.
+    Floor,
+    /// `ignore`: uncertain, left out of every score.
+    Ignore,
+    /// Anything else (`notfloor`, an object's name).
+    NotFloor,
+}
+
+/// The class of a LabelMe label (ASCII case and surrounding whitespace ignored): see
+/// [`LabelClass`].
+pub fn label_class(label: &str) -> LabelClass {
+    if is_floor_label(label) {
+        LabelClass::Floor
+    } else if label.trim().eq_ignore_ascii_case("ignore") {
+        LabelClass::Ignore
+    } else {
+        LabelClass::NotFloor
+    }
+}
+
 /// The pixels (row-major, `width x height`) whose centres are inside `shape`; `Ok(None)` for
 /// shapes without area. `Err` gives the reason for a shape that cannot be drawn.
 pub fn shape_pixels(
@@ -141,35 +168,56 @@ pub fn shape_pixels(
     }
 }
 
-/// The floor mask (255 = floor, 0 = not) of `shapes` on a `width x height` image, painted in
-/// order (see the module docs). `Err` names the shape (index from 0) that cannot be drawn.
-pub fn floor_mask(shapes: &[Shape], width: u32, height: u32) -> Result<GrayImage, String> {
+/// The labels of an image, row-major: floor pixels and ignored pixels (never both).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LabelMasks {
+    /// Pixels painted floor last.
+    pub floor: Vec<bool>,
+    /// Pixels painted ignore last.
+    pub ignore: Vec<bool>,
+}
+
+/// The class of every pixel of a `width x height` image under `shapes`, painted in order
+/// (see the module docs). `Err` names the floor or ignore shape (index from 0) that cannot be
+/// drawn; a non-floor shape that cannot be drawn is skipped (it could only clear floor).
+pub fn label_masks(shapes: &[Shape], width: u32, height: u32) -> Result<LabelMasks, String> {
     let (w, h) = (width as usize, height as usize);
-    let mut mask = vec![false; w * h];
+    let mut class = vec![LabelClass::NotFloor; w * h];
     for (i, shape) in shapes.iter().enumerate() {
-        let floor = is_floor_label(&shape.label);
+        let c = label_class(&shape.label);
         match shape_pixels(shape, w, h) {
-            Ok(Some(px)) => mask
+            Ok(Some(px)) => class
                 .iter_mut()
                 .zip(px)
                 .filter(|(_, inside)| *inside)
-                .for_each(|(m, _)| *m = floor),
+                .for_each(|(m, _)| *m = c),
             Ok(None) => {}
-            Err(reason) if floor => {
+            Err(reason) if c != LabelClass::NotFloor => {
                 return Err(format!("shape {i} (label \"{}\"): {reason}", shape.label));
             }
-            // A non-floor shape that cannot be drawn would only ever clear floor pixels;
-            // its points are still checked above, so only unsupported types land here.
+            // Its points are still checked above, so only unsupported types land here.
             Err(_) => {}
         }
     }
-    Ok(GrayImage::from_fn(width, height, |x, y| {
-        Luma([if mask[y as usize * w + x as usize] {
-            255
-        } else {
-            0
-        }])
-    }))
+    Ok(LabelMasks {
+        floor: class.iter().map(|&c| c == LabelClass::Floor).collect(),
+        ignore: class.iter().map(|&c| c == LabelClass::Ignore).collect(),
+    })
+}
+
+/// A row-major mask as a grey image (255 = set, 0 = not).
+fn mask_image(mask: &[bool], width: u32, height: u32) -> GrayImage {
+    GrayImage::from_fn(width, height, |x, y| {
+        Luma([if mask[(y * width + x) as usize] { 255 } else { 0 }])
+    })
+}
+
+/// The floor mask (255 = floor, 0 = not) of `shapes` on a `width x height` image, painted in
+/// order (see the module docs; ignored pixels are 0). `Err` names the shape (index from 0)
+/// that cannot be drawn.
+pub fn floor_mask(shapes: &[Shape], width: u32, height: u32) -> Result<GrayImage, String> {
+    let m = label_masks(shapes, width, height)?;
+    Ok(mask_image(&m.floor, width, height))
 }
 
 /// Decodes standard base64 (RFC 4648 alphabet `+/`, or the URL-safe `-_`), ignoring ASCII
@@ -196,7 +244,8 @@ pub fn decode_base64(text: &str) -> Result<Vec<u8>, String> {
     engine.decode(compact).map_err(|e| e.to_string())
 }
 
-/// One annotated image: the frame and its floor mask (255 = floor), same size.
+/// One annotated image: the frame, its floor mask (255 = floor) and its ignore mask (255 =
+/// uncertain, left out of scores), all the same size.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LabelmeImage {
     /// The JSON file it came from.
@@ -205,6 +254,8 @@ pub struct LabelmeImage {
     pub frame: RgbImage,
     /// The floor mask.
     pub floor: GrayImage,
+    /// The ignored pixels (never floor in `floor`).
+    pub ignore: GrayImage,
 }
 
 /// Reads a LabelMe JSON file, its image (embedded or next to it) and rasterises its floor.
@@ -237,11 +288,12 @@ pub fn load(json: &Path, limits: &DecodeLimits) -> Result<LabelmeImage, LabelmeE
             file.image_height.unwrap_or(h)
         )));
     }
-    let floor = floor_mask(&file.shapes, w, h).map_err(err)?;
+    let masks = label_masks(&file.shapes, w, h).map_err(err)?;
     Ok(LabelmeImage {
         json: json.to_path_buf(),
         frame,
-        floor,
+        floor: mask_image(&masks.floor, w, h),
+        ignore: mask_image(&masks.ignore, w, h),
     })
 }
 
@@ -360,6 +412,37 @@ mod tests {
         // The chair covered x 2..4, y 1..3; the ground put back x = 3.
         assert_eq!(hole, vec![8 + 2, 16 + 2]);
         assert!(is_floor_label("Ground") && !is_floor_label("floor mat"));
+    }
+
+    #[test]
+    fn notfloor_cuts_floor_and_ignore_is_its_own_class() {
+        let rect = |label: &str, a: [f64; 2], b: [f64; 2]| Shape {
+            label: label.into(),
+            points: vec![a, b],
+            shape_type: Some("rectangle".into()),
+        };
+        // 6x2: floor everywhere, a notfloor box over x 0..2, an ignore box over x 4..6 of the
+        // bottom row, then floor again over x 5..6 of the bottom row.
+        let shapes = vec![
+            rect("floor", [0.0, 0.0], [6.0, 2.0]),
+            rect("notfloor", [0.0, 0.0], [2.0, 2.0]),
+            rect(" Ignore", [4.0, 1.0], [6.0, 2.0]),
+            rect("floor", [5.0, 1.0], [6.0, 2.0]),
+        ];
+        let m = label_masks(&shapes, 6, 2).unwrap();
+        let bits = |v: &[bool]| v.iter().map(|&b| if b { '1' } else { '0' }).collect::<String>();
+        assert_eq!(bits(&m.floor), "001111001101");
+        assert_eq!(bits(&m.ignore), "000000000010");
+        assert_eq!(label_class("NOTFLOOR"), LabelClass::NotFloor);
+        assert_eq!(label_class("ignore "), LabelClass::Ignore);
+        assert_eq!(label_class("ground"), LabelClass::Floor);
+        // An ignore shape that cannot be drawn is an error, like a floor one.
+        let bad = Shape {
+            label: "ignore".into(),
+            points: vec![[0.0, 0.0], [1.0, 1.0]],
+            shape_type: None,
+        };
+        assert!(label_masks(&[bad], 4, 4).unwrap_err().contains("shape 0"));
     }
 
     #[test]

@@ -14,6 +14,9 @@
 //!   holding the trained SVM and KDE, [`training`] building them from DATASET.md scenes,
 //!   ([`labelme`]: LabelMe JSON polygon annotations as training labels),
 //!   and [`metrics`] scoring masks (IoU, precision, recall, boundary F).
+//! - [`free_space`]: the free space ahead on real frames (the free-space score of an image,
+//!   the free-row miss of a labelled frame, AUC and accuracy of blocked vs free), with
+//!   [`sheet`] drawing evaluation overlays and contact sheets.
 //!
 //! Helpers, private to the crate: sRGB to Lab / HSV / grey, the separable Gaussian blur,
 //! the AVX2 dispatch of the vectorised loops. The `f32` image is [`groundnav_core::Plane`].
@@ -39,6 +42,7 @@ pub mod edges;
 mod error;
 pub mod evaluation;
 pub mod features;
+pub mod free_space;
 pub mod fusion;
 mod gabor;
 pub mod geometry;
@@ -48,6 +52,7 @@ pub mod metrics;
 pub mod models;
 pub mod overlay;
 pub mod pipeline;
+pub mod sheet;
 pub mod polygon;
 mod simd;
 pub mod superpixels;
@@ -69,8 +74,12 @@ pub use geometry::{
 pub use hough::{
     AdaptiveHoughParams, HoughParams, HoughResult, HoughWorkspace, adaptive_hough, hough_segments,
 };
+pub use free_space::{
+    BLOCKED_SCORE_THRESHOLD, FREE_ROW_TOLERANCE, accuracy_at, auc, best_threshold,
+    central_columns, free_row_miss, free_space_score, mask_free_space_score,
+};
 pub use labelme::{LabelmeError, LabelmeFile, LabelmeImage, json_files};
-pub use metrics::{MaskScores, score_masks};
+pub use metrics::{MaskScores, score_masks, score_masks_ignoring};
 pub use models::{MODEL_FORMAT_VERSION, Models, TrainingMetadata, position_cue};
 pub use overlay::{draw_boundaries, draw_line, draw_polygon, tint_by_superpixel, tint_mask};
 pub use pipeline::{

@@ -1,4 +1,5 @@
-//! Mask quality measures: IoU, precision, recall, and the boundary F-score.
+//! Mask quality measures: IoU, precision, recall, and the boundary F-score, optionally
+//! leaving out pixels whose label is uncertain ([`score_masks_ignoring`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -72,11 +73,37 @@ pub fn score_masks(
     h: usize,
     tolerance: usize,
 ) -> MaskScores {
-    let inter = pred.iter().zip(truth).filter(|(a, b)| **a && **b).count();
-    let np = pred.iter().filter(|&&v| v).count();
-    let nt = truth.iter().filter(|&&v| v).count();
-    let bp = boundary(pred, w, h);
-    let bt = boundary(truth, w, h);
+    score_masks_ignoring(pred, truth, None, w, h, tolerance)
+}
+
+/// Scores of `pred` against `truth` (row-major `w x h`) leaving out the pixels set in
+/// `ignore` (labels marked uncertain): they count in neither mask's area, and the boundary
+/// pixels of either mask that are ignored or touch an ignored pixel (8-neighbourhood) are
+/// left out of the boundary F-score (so the edge of an ignored patch is no boundary).
+/// `None` ignores nothing, as [`score_masks`].
+pub fn score_masks_ignoring(
+    pred: &[bool],
+    truth: &[bool],
+    ignore: Option<&[bool]>,
+    w: usize,
+    h: usize,
+    tolerance: usize,
+) -> MaskScores {
+    let near_ignored = ignore.map(|i| dilate(i, w, h, 1));
+    let kept = |p: usize| ignore.is_none_or(|i| !i[p]);
+    let boundary_kept = |p: usize| near_ignored.as_ref().is_none_or(|n| !n[p]);
+    let count = |f: &dyn Fn(usize) -> bool| (0..w * h).filter(|&p| kept(p) && f(p)).count();
+    let inter = count(&|p| pred[p] && truth[p]);
+    let np = count(&|p| pred[p]);
+    let nt = count(&|p| truth[p]);
+    let keep_boundary = |mut b: Vec<bool>| {
+        b.iter_mut()
+            .enumerate()
+            .for_each(|(p, v)| *v = *v && boundary_kept(p));
+        b
+    };
+    let bp = keep_boundary(boundary(pred, w, h));
+    let bt = keep_boundary(boundary(truth, w, h));
     let dp = dilate(&bp, w, h, tolerance);
     let dt = dilate(&bt, w, h, tolerance);
     let nbp = bp.iter().filter(|&&v| v).count();
@@ -115,5 +142,36 @@ mod tests {
         assert_eq!(s0.boundary_f, 0.0);
         let same = score_masks(&truth, &truth, 10, 10, 0);
         assert_eq!((same.iou, same.boundary_f), (1.0, 1.0));
+    }
+
+    #[test]
+    fn ignored_pixels_count_in_no_score() {
+        // 10x10; truth = rows 5..10 (50 px); prediction = rows 5..10 plus row 4 in columns
+        // 0..5 (5 false floor pixels) minus column 9 of rows 5..10 (5 missed pixels).
+        let truth: Vec<bool> = (0..100).map(|i| i / 10 >= 5).collect();
+        let pred: Vec<bool> = (0..100)
+            .map(|i| (i / 10 >= 5 && i % 10 != 9) || (i / 10 == 4 && i % 10 < 5))
+            .collect();
+        let s = score_masks(&pred, &truth, 10, 10, 0);
+        assert!((s.iou - 45.0 / 55.0).abs() < 1e-12);
+        // Ignoring the false floor: IoU 45 / 50, precision 1.
+        let ignore: Vec<bool> = (0..100).map(|i| i / 10 == 4 && i % 10 < 5).collect();
+        let s = score_masks_ignoring(&pred, &truth, Some(&ignore), 10, 10, 0);
+        assert!((s.iou - 0.9).abs() < 1e-12 && s.precision == 1.0 && s.recall == 0.9);
+        // Ignoring column 9 too: a perfect score, boundaries included (the prediction's
+        // boundary left along column 8 touches the ignored column).
+        let ignore: Vec<bool> = (0..100)
+            .map(|i| (i / 10 == 4 && i % 10 < 5) || i % 10 == 9)
+            .collect();
+        let s = score_masks_ignoring(&pred, &truth, Some(&ignore), 10, 10, 0);
+        assert_eq!((s.iou, s.precision, s.recall), (1.0, 1.0, 1.0));
+        // The boundary pixels within one pixel of an ignored one are left out: of the
+        // prediction's (row 4 columns 0..5, row 5 columns 5..9, column 8) and the truth's (row
+        // 5) only row 5 columns 6 and 7 remain, on both sides: they coincide.
+        assert_eq!(s.boundary_f, 1.0);
+        assert_eq!(
+            score_masks_ignoring(&pred, &truth, None, 10, 10, 0),
+            score_masks(&pred, &truth, 10, 10, 0)
+        );
     }
 }

@@ -6,8 +6,9 @@ mod support;
 
 use futures_util::SinkExt;
 use groundnav_core::camera::{CameraPose, Intrinsics};
+use groundnav_nav::camera_spec;
 use groundnav_protocol::{
-    CameraSpec, ClientMessage, Command, FrameHeader, Hello, MissionSpec, PROTOCOL_VERSION, Pose,
+    ClientMessage, Command, FrameHeader, Hello, MissionSpec, PROTOCOL_VERSION, Pose,
     ServerMessage, decode_frame, encode_frame,
 };
 use groundnav_server::ServerConfig;
@@ -75,17 +76,7 @@ fn hello(formula: &str) -> Hello {
     Hello {
         protocol: PROTOCOL_VERSION,
         car_id: "sim-car".into(),
-        camera: CameraSpec {
-            width: s.k.width,
-            height: s.k.height,
-            fx: s.k.fx,
-            fy: s.k.fy,
-            cx: s.k.cx,
-            cy: s.k.cy,
-            height_m: s.cam.mount.height_m,
-            pitch_rad: s.cam.mount.pitch_rad,
-            max_pan_rad: None,
-        },
+        camera: camera_spec(&s.k, &s.cam.mount, None),
         mission: MissionSpec {
             formula: formula.into(),
             regions,

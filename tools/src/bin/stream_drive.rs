@@ -12,10 +12,11 @@
 use groundnav_core::camera::Intrinsics;
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_nav::{
-    HelloLimits, Session, SessionConfig, default_vehicle, validate_hello as validate,
+    HelloLimits, Session, SessionConfig, camera_spec, default_vehicle,
+    validate_hello as validate,
 };
 use groundnav_plan::control::{Pose as PlanPose, Vehicle};
-use groundnav_protocol::{CameraSpec, Hello, MissionSpec, PROTOCOL_VERSION, Pose, Rect};
+use groundnav_protocol::{Hello, MissionSpec, PROTOCOL_VERSION, Pose, Rect};
 use groundnav_sim::scene::{is_clear, place_camera};
 use groundnav_sim::{RenderParams, Simulator};
 use std::collections::BTreeMap;
@@ -68,17 +69,7 @@ fn main() {
     let hello = Hello {
         protocol: PROTOCOL_VERSION,
         car_id: "drive".into(),
-        camera: CameraSpec {
-            width: k.width,
-            height: k.height,
-            fx: k.fx,
-            fy: k.fy,
-            cx: k.cx,
-            cy: k.cy,
-            height_m: cam.mount.height_m,
-            pitch_rad: cam.mount.pitch_rad,
-            max_pan_rad: None,
-        },
+        camera: camera_spec(&k, &cam.mount, None),
         mission: MissionSpec {
             formula: formula.clone(),
             regions: regions.clone(),

@@ -2,6 +2,7 @@
 
 use crate::camera::{CameraMount, CameraPose, Intrinsics, Pose2};
 use crate::grid::{Cell, GridError, OccupancyGrid};
+use crate::lens::Distortion;
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
@@ -79,6 +80,10 @@ pub struct SceneMeta {
     pub cx: f64,
     /// Principal point `v`, pixels.
     pub cy: f64,
+    /// Lens distortion, `{"model": .., "coefficients": [..]}` (see [`crate::lens`]); absent:
+    /// none.
+    #[serde(default, skip_serializing_if = "Distortion::is_none")]
+    pub distortion: Distortion,
     /// Camera pose and mount.
     pub camera: CameraMeta,
     /// Length of the move from `frame0` to `frame1`, metres.
@@ -131,7 +136,7 @@ impl SceneMeta {
         Ok(meta)
     }
 
-    /// The pinhole intrinsics.
+    /// The intrinsics, with the lens distortion.
     pub fn intrinsics(&self) -> Intrinsics {
         Intrinsics {
             width: self.width,
@@ -140,6 +145,7 @@ impl SceneMeta {
             fy: self.fy,
             cx: self.cx,
             cy: self.cy,
+            distortion: self.distortion,
         }
     }
 

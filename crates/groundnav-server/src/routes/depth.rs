@@ -4,9 +4,14 @@
 //! - `frame0`, `frame1`: the two frames (JPEG or PNG, same size);
 //! - either `meta`: a DATASET.md `meta.json` (intrinsics, camera height and pitch, `baseline_m`
 //!   and `direction`), or `camera` (`{"intrinsics": {"width", "height", "fx", "fy", "cx",
-//!   "cy"}, "mount": {"height_m", "pitch_rad"}}`, mount optional) together with `motion`
+//!   "cy", "distortion"}, "mount": {"height_m", "pitch_rad"}}`, mount and distortion optional)
+//!   together with `motion`
 //!   (`{"translation_m": [right, down, forward], "rotation_rad": [rx, ry, rz]}`: the second
 //!   camera in the first camera's frame, metres and a rotation vector in radians);
+//! - the lens: `distortion` in the intrinsics or the meta.json, `{"model": "radial_tangential",
+//!   "k1", "k2", "p1", "p2", "k3"}` or `{"model": "fisheye", "k1", "k2", "k3", "k4"}`
+//!   (`groundnav_core::lens`); absent, the camera is taken for a pinhole. Pixels are undistorted
+//!   where they are back-projected (flow, depth, floor distances), the frames not resampled;
 //! - optionally `floor`: the first frame's floor mask (PNG, 255 = floor). Without it, and with a
 //!   mount, the server segments `frame0` with its models.
 //!

@@ -4,8 +4,9 @@
 
 use futures_util::{SinkExt, StreamExt};
 use groundnav_core::camera::{CameraPose, Intrinsics};
+use groundnav_nav::camera_spec;
 use groundnav_protocol::{
-    CameraSpec, ClientMessage, Command, FrameHeader, Hello, MissionSpec, PROTOCOL_VERSION, Pose,
+    ClientMessage, Command, FrameHeader, Hello, MissionSpec, PROTOCOL_VERSION, Pose,
     Rect, ServerMessage, encode_frame,
 };
 use groundnav_sim::{RenderParams, Simulator};
@@ -115,17 +116,7 @@ impl SimCar {
         let hello = Hello {
             protocol: PROTOCOL_VERSION,
             car_id: car_id.into(),
-            camera: CameraSpec {
-                width: k.width,
-                height: k.height,
-                fx: k.fx,
-                fy: k.fy,
-                cx: k.cx,
-                cy: k.cy,
-                height_m: cam.mount.height_m,
-                pitch_rad: cam.mount.pitch_rad,
-                max_pan_rad: None,
-            },
+            camera: camera_spec(&k, &cam.mount, None),
             mission: MissionSpec {
                 formula: "<> g1 && [] !obs".into(),
                 regions,

@@ -271,6 +271,7 @@ pub fn small_hello(car_id: &str) -> groundnav_protocol::Hello {
             height_m: 0.12,
             pitch_rad: 0.2,
             max_pan_rad: None,
+            distortion: None,
         },
         mission: MissionSpec {
             formula: "<> g1 && [] !obs".into(),
