@@ -137,7 +137,9 @@ impl Intrinsics {
     /// Checks that the lens distortion is one-to-one over the image: on 16 points of each
     /// segment from the principal point to 36 points of the image border (nine a side), the
     /// undistorted point lies in the same direction, farther out than the one before, and
-    /// projects back within 0.01 pixel.
+    /// projects back within 0.01 pixel. Points a fisheye puts beyond 90 degrees from the axis
+    /// (the black corners of a lens whose image circle is narrower than the image) are not
+    /// checked: no ray describes them ([`Distortion::sees`]).
     pub fn check_distortion_inverts(&self) -> Result<(), String> {
         let (w, h) = ((self.width - 1) as f64, (self.height - 1) as f64);
         let fail = |u: f64, v: f64| {
@@ -156,6 +158,11 @@ impl Intrinsics {
                     let (u, v) = (self.cx + f * (bu - self.cx), self.cy + f * (bv - self.cy));
                     let ray = self.ray(u, v);
                     let (xd, yd) = ((u - self.cx) / self.fx, (v - self.cy) / self.fy);
+                    if !self.distortion.sees(xd, yd) {
+                        // Beyond a fisheye's 90 degrees: the black corners outside its circle,
+                        // and every point farther out on this segment.
+                        break;
+                    }
                     let r = ray.x.hypot(ray.y);
                     let same_way = ray.x * xd + ray.y * yd > 0.0 || xd.hypot(yd) < 1e-12;
                     let back = self.project(&ray);
@@ -447,6 +454,25 @@ mod tests {
     }
 
     #[test]
+    fn a_fisheye_whose_circle_leaves_black_corners_is_valid() {
+        // 224x224, an equidistant lens of 80 degrees at 0.55 widths: the corners lie at 103
+        // degrees, beyond what a ray can describe, and are not checked; the rest inverts.
+        let f = 0.55 * 224.0 / 80f64.to_radians();
+        let k = Intrinsics {
+            width: 224,
+            height: 224,
+            fx: f,
+            fy: f,
+            cx: 111.5,
+            cy: 111.5,
+            distortion: Distortion::from_model("fisheye", &[0.0; 4]).unwrap(),
+        };
+        k.validate().unwrap();
+        assert!(!k.distortion.sees(-111.5 / f, -111.5 / f));
+        assert!(k.distortion.sees(0.0, -111.5 / f));
+    }
+
+    #[test]
     fn a_distortion_that_folds_over_inside_the_image_is_refused() {
         // k1 = -1 folds the radial map back at r = 1/sqrt(3), well inside a 120-degree image.
         let k = Intrinsics::from_hfov(64, 48, 120f64.to_radians())
@@ -472,13 +498,15 @@ mod tests {
             cy: 111.5,
             distortion: Distortion::None,
         };
-        let lens = pinhole.with_distortion(Distortion::from_model("equidistant", &[0.0; 4]).unwrap());
+        let lens =
+            pinhole.with_distortion(Distortion::from_model("equidistant", &[0.0; 4]).unwrap());
         let mount = CameraMount {
             height_m: 0.1,
             pitch_rad: 0.2,
         };
         let at = |k: &Intrinsics, u: f64, v: f64| mount.pixel_to_floor(k, u, v).unwrap();
-        let near = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-3 && (a[1] - b[1]).abs() < 1e-3;
+        let near =
+            |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-3 && (a[1] - b[1]).abs() < 1e-3;
         assert!(near(at(&lens, 111.5, 150.0), [0.165, 0.0]));
         assert!(near(at(&pinhole, 111.5, 150.0), [0.170, 0.0]));
         assert!(near(at(&lens, 111.5, 200.0), [0.066, 0.0]));

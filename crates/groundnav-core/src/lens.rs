@@ -180,6 +180,17 @@ impl Distortion {
         }
     }
 
+    /// Whether the distorted normalised point `(xd, yd)` lies within the model's field: for
+    /// the fisheye, at most [`MAX_FISHEYE_THETA_RAD`] from the axis (pixels beyond it, in the
+    /// corners of a lens whose image circle is narrower than the image, see nothing a ray of
+    /// the normalised plane can describe); every point for the other models.
+    pub fn sees(&self, xd: f64, yd: f64) -> bool {
+        match self {
+            Self::Fisheye { .. } => xd.hypot(yd) <= self.fisheye_theta_d(MAX_FISHEYE_THETA_RAD),
+            _ => true,
+        }
+    }
+
     /// `θd(θ)` of the fisheye model (θ itself for other models).
     fn fisheye_theta_d(&self, t: f64) -> f64 {
         match *self {
@@ -326,13 +337,31 @@ mod tests {
         let d = Distortion::parse("fisheye:-0.02, 0.004,0,0").unwrap();
         assert_eq!(d.coefficients(), vec![-0.02, 0.004, 0.0, 0.0]);
         assert_eq!(
-            Distortion::parse("RadTan:0.1,0,0,0").unwrap().coefficients(),
+            Distortion::parse("RadTan:0.1,0,0,0")
+                .unwrap()
+                .coefficients(),
             vec![0.1, 0.0, 0.0, 0.0, 0.0]
         );
-        assert!(Distortion::parse("fisheye:1,2,3").unwrap_err().contains("4 coefficients"));
-        assert!(Distortion::parse("radtan:1,2,3").unwrap_err().contains("4 or 5"));
-        assert!(Distortion::parse("fisheye:1,2,x,4").unwrap_err().contains("\"x\""));
-        assert!(Distortion::parse("mystery:1").unwrap_err().contains("unknown"));
+        assert!(
+            Distortion::parse("fisheye:1,2,3")
+                .unwrap_err()
+                .contains("4 coefficients")
+        );
+        assert!(
+            Distortion::parse("radtan:1,2,3")
+                .unwrap_err()
+                .contains("4 or 5")
+        );
+        assert!(
+            Distortion::parse("fisheye:1,2,x,4")
+                .unwrap_err()
+                .contains("\"x\"")
+        );
+        assert!(
+            Distortion::parse("mystery:1")
+                .unwrap_err()
+                .contains("unknown")
+        );
         assert!(Distortion::from_model("fisheye", &[f64::NAN, 0.0, 0.0, 0.0]).is_err());
         let json = serde_json::to_string(&d).unwrap();
         assert_eq!(

@@ -264,7 +264,10 @@ mod tests {
             let pos: Vec<f64> = (0..1 + case % 17).map(|_| next()).collect();
             let neg: Vec<f64> = (0..1 + case % 11).map(|_| next()).collect();
             let got = auc(&pos, &neg).unwrap();
-            assert!((got - auc_by_pairs(&pos, &neg)).abs() < 1e-12, "case {case}");
+            assert!(
+                (got - auc_by_pairs(&pos, &neg)).abs() < 1e-12,
+                "case {case}"
+            );
         }
     }
 
@@ -278,7 +281,10 @@ mod tests {
         // The best cut: between 0.3 and 0.4 (0.35) or between 0.5 and 0.6 (0.55) both give
         // 5 / 6; the lowest wins.
         let (t, a) = best_threshold(&pos, &neg).unwrap();
-        assert!((t - 0.35).abs() < 1e-12 && (a - 5.0 / 6.0).abs() < 1e-12, "{t} {a}");
+        assert!(
+            (t - 0.35).abs() < 1e-12 && (a - 5.0 / 6.0).abs() < 1e-12,
+            "{t} {a}"
+        );
         let (t, a) = best_threshold(&[0.9], &[0.1]).unwrap();
         assert!((t - 0.5).abs() < 1e-12 && a == 1.0);
         assert_eq!(median(&mut []), None);

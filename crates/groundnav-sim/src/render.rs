@@ -29,6 +29,10 @@ pub struct RenderParams {
     pub antialias: bool,
     /// Seed of the sensor noise.
     pub noise_seed: u64,
+    /// Rays more than this angle from the optical axis (radians) fall outside the lens's image
+    /// circle: black, not floor, depth 0 (the black corners of a wide fisheye). `None` (the
+    /// default): the whole image sees.
+    pub field_limit_rad: Option<f32>,
 }
 
 impl Default for RenderParams {
@@ -39,6 +43,7 @@ impl Default for RenderParams {
             exposure: None,
             antialias: true,
             noise_seed: 0,
+            field_limit_rad: None,
         }
     }
 }
@@ -105,10 +110,21 @@ struct View<'a> {
     solid_sin_cos: Vec<(f32, f32)>,
     /// `yaw.sin_cos()` of each rug.
     rug_sin_cos: Vec<(f32, f32)>,
+    /// The tangent of [`RenderParams::field_limit_rad`], squared (infinite without a limit).
+    field_limit_tan2: f32,
 }
 
+/// [`Surface::id`] of the pixels outside the lens's image circle.
+const OUTSIDE_ID: u32 = u32::MAX;
+
 impl<'a> View<'a> {
-    fn new(room: &'a Room, lighting: &'a Lighting, cam: &CameraPose, k: &Intrinsics) -> Self {
+    fn new(
+        room: &'a Room,
+        lighting: &'a Lighting,
+        cam: &CameraPose,
+        k: &Intrinsics,
+        opts: &RenderParams,
+    ) -> Self {
         let r = cam.camera_to_room();
         let col = |i: usize| V3::new(r[(0, i)] as f32, r[(1, i)] as f32, r[(2, i)] as f32);
         let c = cam.centre();
@@ -117,6 +133,11 @@ impl<'a> View<'a> {
         let tiles_x = (k.width as usize).div_ceil(TILE);
         let tiles_y = (k.height as usize).div_ceil(TILE);
         let mut tile_objects = vec![Vec::new(); tiles_x * tiles_y];
+        // With a distorted lens the culling works on normalised pinhole coordinates (x/z, y/z):
+        // a box's corners bound its projection there, and each tile's extent is the hull of
+        // the undistorted rays through its border.
+        let distorted = !k.distortion.is_none();
+        let tile_extent = distorted.then(|| normalised_tile_extents(k, tiles_x, tiles_y));
         for (i, (_, [lo, hi])) in room.object_parts.iter().enumerate() {
             let mut u0 = f32::INFINITY;
             let mut u1 = f32::NEG_INFINITY;
@@ -134,8 +155,14 @@ impl<'a> View<'a> {
                     behind += 1;
                     continue;
                 }
-                let u = k.fx as f32 * x / z + k.cx as f32;
-                let v = k.fy as f32 * y / z + k.cy as f32;
+                let (u, v) = if distorted {
+                    (x / z, y / z)
+                } else {
+                    (
+                        k.fx as f32 * x / z + k.cx as f32,
+                        k.fy as f32 * y / z + k.cy as f32,
+                    )
+                };
                 u0 = u0.min(u);
                 u1 = u1.max(u);
                 v0 = v0.min(v);
@@ -150,6 +177,14 @@ impl<'a> View<'a> {
                 u1 = f32::INFINITY;
                 v0 = f32::NEG_INFINITY;
                 v1 = f32::INFINITY;
+            }
+            if let Some(extents) = &tile_extent {
+                for (t, [x0, x1, y0, y1]) in extents.iter().enumerate() {
+                    if u1 >= *x0 && u0 <= *x1 && v1 >= *y0 && v0 <= *y1 {
+                        tile_objects[t].push(i as u32);
+                    }
+                }
+                continue;
             }
             let clamp_t = |v: f32, n: usize| (v.floor().max(0.0) as usize / TILE).min(n - 1);
             if u1 < 0.0 || v1 < 0.0 || u0 > k.width as f32 || v0 > k.height as f32 {
@@ -174,17 +209,28 @@ impl<'a> View<'a> {
             all_objects: (0..room.object_parts.len() as u32).collect(),
             solid_sin_cos: room.solids.iter().map(|s| s.shape.yaw_sin_cos()).collect(),
             rug_sin_cos: room.rugs.iter().map(|r| r.yaw.sin_cos()).collect(),
+            field_limit_tan2: opts
+                .field_limit_rad
+                .map_or(f32::INFINITY, |a| a.tan().powi(2)),
         }
     }
 
-    /// The primary ray through image point `(u, v)`: unit depth along the optical axis.
-    fn ray(&self, u: f32, v: f32) -> Ray {
-        let x = (u - self.k.cx as f32) / self.k.fx as f32;
-        let y = (v - self.k.cy as f32) / self.k.fy as f32;
-        Ray {
+    /// The primary ray through image point `(u, v)`, with the lens distortion undone: unit
+    /// depth along the optical axis; `None` outside the lens's image circle.
+    fn ray(&self, u: f32, v: f32) -> Option<Ray> {
+        let (x, y) = if self.k.distortion.is_none() {
+            (
+                (u - self.k.cx as f32) / self.k.fx as f32,
+                (v - self.k.cy as f32) / self.k.fy as f32,
+            )
+        } else {
+            let r = self.k.ray(u as f64, v as f64);
+            (r.x as f32, r.y as f32)
+        };
+        (x * x + y * y <= self.field_limit_tan2).then(|| Ray {
             origin: self.origin,
             dir: self.rot[0] * x + self.rot[1] * y + self.rot[2],
-        }
+        })
     }
 
     fn cast(&self, ray: &Ray, objects: &[u32]) -> Hit {
@@ -476,7 +522,7 @@ pub fn render(
     k: &Intrinsics,
     opts: &RenderParams,
 ) -> Frame {
-    let view = View::new(room, lighting, cam, k);
+    let view = View::new(room, lighting, cam, k, opts);
     let (w, h) = (k.width as usize, k.height as usize);
     let mut radiance = vec![[0.0f32; 3]; w * h];
     let mut ids = vec![0u32; w * h];
@@ -499,7 +545,10 @@ pub fn render(
                 for u in 0..w {
                     let i = r * w + u;
                     let objects = &view.tile_objects[tile_row + u / TILE];
-                    let ray = view.ray(u as f32, v as f32);
+                    let Some(ray) = view.ray(u as f32, v as f32) else {
+                        (rad[i], id[i], dep[i], flo[i]) = ([0.0; 3], OUTSIDE_ID, 0.0, 0);
+                        continue;
+                    };
                     let hit = view.cast(&ray, objects);
                     rad[i] = view.shade(&ray, &hit);
                     weights[i] = view.reflection_weight(&ray, &hit);
@@ -545,6 +594,43 @@ pub fn render(
     }
 }
 
+/// For each screen tile (row-major), the extent `[x0, x1, y0, y1]` of its pixels' rays in
+/// normalised pinhole coordinates: the hull of the rays through 9 points along each of its
+/// sides, widened by a pixel's worth (the distortion bends the sides between the points).
+fn normalised_tile_extents(k: &Intrinsics, tiles_x: usize, tiles_y: usize) -> Vec<[f32; 4]> {
+    let mut out = Vec::with_capacity(tiles_x * tiles_y);
+    for ty in 0..tiles_y {
+        for tx in 0..tiles_x {
+            let u0 = (tx * TILE) as f64 - 1.0;
+            let v0 = (ty * TILE) as f64 - 1.0;
+            let (u1, v1) = (u0 + TILE as f64 + 1.0, v0 + TILE as f64 + 1.0);
+            let mut e = [
+                f32::INFINITY,
+                f32::NEG_INFINITY,
+                f32::INFINITY,
+                f32::NEG_INFINITY,
+            ];
+            let mut widen = 0.0f64;
+            for i in 0..=8 {
+                let t = i as f64 / 8.0;
+                let (us, vs) = (u0 + t * (u1 - u0), v0 + t * (v1 - v0));
+                for (u, v) in [(us, v0), (us, v1), (u0, vs), (u1, vs)] {
+                    let r = k.ray(u, v);
+                    let step = k.ray(u + 1.0, v + 1.0);
+                    widen = widen.max((step.x - r.x).abs()).max((step.y - r.y).abs());
+                    e[0] = e[0].min(r.x as f32);
+                    e[1] = e[1].max(r.x as f32);
+                    e[2] = e[2].min(r.y as f32);
+                    e[3] = e[3].max(r.y as f32);
+                }
+            }
+            let w = widen as f32;
+            out.push([e[0] - w, e[1] + w, e[2] - w, e[3] + w]);
+        }
+    }
+    out
+}
+
 /// Re-renders pixels whose neighbours see another surface with 4 rotated-grid samples.
 fn antialias_edges(view: &View, ids: &[u32], radiance: &mut [Rgb], w: usize, h: usize) {
     let offsets = [
@@ -566,7 +652,9 @@ fn antialias_edges(view: &View, ids: &[u32], radiance: &mut [Rgb], w: usize, h: 
             let solids = &view.tile_objects[(v / TILE) * view.tiles_x + u / TILE];
             let mut acc = [0.0f32; 3];
             for (du, dv) in offsets {
-                let ray = view.ray(u as f32 + du, v as f32 + dv);
+                let Some(ray) = view.ray(u as f32 + du, v as f32 + dv) else {
+                    continue;
+                };
                 // Subsamples near a tile border may see solids of the neighbouring tile; the
                 // tile lists are padded by a pixel, so they are included.
                 let hit = view.cast(&ray, solids);
@@ -659,4 +747,62 @@ fn add_noise(rgb: &mut [u8], sigma: f32, seed: u64) {
                 *value = noisy.round().clamp(0.0, 255.0) as u8;
             }
         });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Simulator;
+    use crate::scene::place_camera;
+    use groundnav_core::lens::Distortion;
+
+    /// Every pixel's ray meets the same surface at the same distance whether it is tested
+    /// against its tile's culled list or against every object (the brute-force reference),
+    /// through distorted lenses.
+    #[test]
+    fn culling_through_distorted_lenses_loses_no_object() {
+        let fisheye = Intrinsics {
+            width: 224,
+            height: 224,
+            fx: 90.0,
+            fy: 90.0,
+            cx: 111.5,
+            cy: 111.5,
+            distortion: Distortion::from_model("fisheye", &[0.02, 0.0, 0.0, 0.0]).unwrap(),
+        };
+        let barrel = Intrinsics::from_hfov(320, 240, 80f64.to_radians())
+            .with_distortion(Distortion::from_model("radtan", &[-0.1, 0.0, 0.0, 0.0]).unwrap());
+        let opts = RenderParams {
+            field_limit_rad: Some(85f32.to_radians()),
+            ..RenderParams::default()
+        };
+        let mut compared = 0;
+        for (seed, k) in [(3u64, fisheye), (8, fisheye), (3, barrel), (12, barrel)] {
+            k.validate().unwrap();
+            let sim = Simulator::new(seed);
+            let cam = place_camera(
+                &mut crate::rng::Rng::new(seed),
+                &sim.room,
+                &sim.occupancy_map(),
+            );
+            let view = View::new(&sim.room, &sim.lighting, &cam, &k, &opts);
+            for v in 0..k.height as usize {
+                for u in 0..k.width as usize {
+                    let Some(ray) = view.ray(u as f32, v as f32) else {
+                        continue;
+                    };
+                    let tile = &view.tile_objects[(v / TILE) * view.tiles_x + u / TILE];
+                    let culled = view.cast(&ray, tile);
+                    let every = view.cast(&ray, &view.all_objects);
+                    assert_eq!(
+                        (culled.surface, culled.t),
+                        (every.surface, every.t),
+                        "seed {seed} pixel ({u}, {v})"
+                    );
+                    compared += 1;
+                }
+            }
+        }
+        assert!(compared > 150_000, "{compared}");
+    }
 }

@@ -176,6 +176,7 @@ pub(crate) fn random_camera_options(rng: &mut Rng, noise_seed: u64) -> RenderPar
         exposure: None,
         antialias: true,
         noise_seed,
+        field_limit_rad: None,
     }
 }
 
@@ -330,5 +331,11 @@ fn scene_meta(
         },
         "stats": {"floor_fraction": floor_px as f64 / (k.width * k.height) as f64},
     });
+    let mut value = value;
+    if !k.distortion.is_none()
+        && let (Some(map), Ok(lens)) = (value.as_object_mut(), serde_json::to_value(k.distortion))
+    {
+        map.insert("distortion".into(), lens);
+    }
     SceneMeta::from_json(&value.to_string()).expect("the simulator writes valid metadata")
 }

@@ -9,8 +9,9 @@
 //!   lamps and windows, painted concrete and wood with tape lanes, terrazzo, office carpet tiles;
 //! - **clutter** ([`furniture::SMALL_ROBOT_KINDS`]) added to the classic furniture: office chairs
 //!   on five spokes and castors, pairs of shoes, cables, bottles, pet-sized things;
-//! - **cameras** 5–30 cm above the floor, pitched 0–30° down, with lenses of 60–110° horizontal
-//!   field at 224x224, 320x240 or 640x480;
+//! - **cameras** 5–30 cm above the floor, pitched 0–30° down, at 224x224, 320x240 or 640x480,
+//!   with lenses of 60–110° horizontal field (some with barrel distortion) or equidistant
+//!   fisheyes of 140–170° whose image circle leaves black corners;
 //! - **looks** ([`CameraLook::random`]): casts of modules without an infrared filter, white
 //!   balance and exposure errors, motion blur, JPEG compression.
 //!
@@ -26,6 +27,7 @@ use crate::scene::{GeneratedScene, View, place_camera_for, random_camera_options
 use crate::truth::occupancy_map;
 use crate::{Simulator, lighting::Lighting};
 use groundnav_core::camera::{CameraMount, Intrinsics};
+use groundnav_core::lens::Distortion;
 
 /// The floors of the small-robot style, besides the classic ones.
 pub const SMALL_ROBOT_FLOOR_KINDS: [&str; 5] = [
@@ -127,8 +129,11 @@ pub fn small_robot_simulator(seed: u64) -> Simulator {
 /// A small robot's camera: its lens and image size, and its mount on the robot.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SmallRobotCamera {
-    /// Lens and image size.
+    /// Lens (with its distortion) and image size.
     pub intrinsics: Intrinsics,
+    /// Half the field of the lens's image circle, radians, for a fisheye whose circle does not
+    /// cover the whole image (black corners); `None` when the image is covered.
+    pub field_limit_rad: Option<f32>,
     /// Height above the floor and downward pitch.
     pub mount: CameraMount,
     /// What the camera module does after the lens.
@@ -136,13 +141,56 @@ pub struct SmallRobotCamera {
 }
 
 impl SmallRobotCamera {
-    /// A random small robot's camera: one of [`SMALL_ROBOT_RESOLUTIONS`], a horizontal field of
-    /// 60–110°, 5–30 cm above the floor, pitched 0–30° down, and a random [`CameraLook`].
+    /// A random small robot's camera: one of [`SMALL_ROBOT_RESOLUTIONS`]; in three of five a
+    /// pinhole-like lens of 60–110° horizontal field (half of them with the barrel distortion
+    /// of a cheap wide lens, radial `k1` from −0.15 to −0.03), in two of five an equidistant
+    /// fisheye whose image circle (140–170° across) spans 1.0–1.4 image widths, so that a
+    /// circle narrower than the diagonal leaves black corners; 5–30 cm above the floor,
+    /// pitched 0–30° down, and a random [`CameraLook`].
     pub fn random(rng: &mut Rng) -> Self {
         let (w, h) = *rng.pick(&SMALL_ROBOT_RESOLUTIONS);
-        let hfov = rng.range(60.0, 110.0).to_radians();
+        let (intrinsics, field_limit_rad) = if rng.chance(0.6) {
+            let hfov = rng.range(60.0, 110.0).to_radians();
+            let k = Intrinsics::from_hfov(w, h, hfov);
+            if rng.chance(0.5) {
+                let barrel = Distortion::RadialTangential {
+                    k1: rng.range(-0.15, -0.03),
+                    k2: 0.0,
+                    p1: 0.0,
+                    p2: 0.0,
+                    k3: 0.0,
+                };
+                let lens = k.with_distortion(barrel);
+                // A strong barrel on a wide lens can fold over inside the image: keep the
+                // pinhole then.
+                (if lens.validate().is_ok() { lens } else { k }, None)
+            } else {
+                (k, None)
+            }
+        } else {
+            let half_field = rng.range(70.0, 85.0).to_radians();
+            let circle_radius_px = rng.range(0.5, 0.7) * w as f64;
+            let f = circle_radius_px / half_field;
+            let fisheye = Distortion::Fisheye {
+                k1: rng.range(-0.03, 0.03),
+                k2: 0.0,
+                k3: 0.0,
+                k4: 0.0,
+            };
+            let k = Intrinsics {
+                width: w,
+                height: h,
+                fx: f,
+                fy: f,
+                cx: (w as f64 - 1.0) / 2.0,
+                cy: (h as f64 - 1.0) / 2.0,
+                distortion: fisheye,
+            };
+            (k, Some(half_field as f32))
+        };
         Self {
-            intrinsics: Intrinsics::from_hfov(w, h, hfov),
+            intrinsics,
+            field_limit_rad,
             mount: CameraMount {
                 height_m: rng.range(0.05, 0.30),
                 pitch_rad: rng.range(0.0, 30.0f64.to_radians()),
@@ -164,6 +212,7 @@ pub fn generate_small_robot_scene(seed: u64, index: u64, view: View) -> Generate
     let mut cam = place_camera_for(&mut rng, &sim.room, &map, view);
     cam.mount = camera.mount;
     let mut opts = random_camera_options(&mut rng, room_seed);
+    opts.field_limit_rad = camera.field_limit_rad;
     // Small sensors are noisier than the classic camera.
     opts.noise_sigma = rng.range(1.0, 6.0) as f32;
     let mut scene = scene_at(

@@ -19,6 +19,7 @@ fn clean() -> RenderParams {
         exposure: Some(1.0),
         antialias: false,
         noise_seed: 0,
+        field_limit_rad: None,
     }
 }
 
@@ -63,6 +64,73 @@ fn depth_and_floor_label_agree_with_ray_plane_intersection() {
             "seed {seed}: only {floor_px} floor pixels"
         );
     }
+}
+
+/// Through a fisheye whose image circle leaves black corners, the same holds inside the circle
+/// (depth and floor label from the undistorted ray agree with the ray–plane intersection that
+/// `CameraMount::floor_depth` computes through the lens model), and outside it every pixel is
+/// black, not floor, with depth 0.
+#[test]
+fn a_fisheye_frame_has_exact_truth_inside_its_circle_and_black_corners() {
+    use groundnav_core::lens::Distortion;
+    let half_field = 80f64.to_radians();
+    let f = 0.55 * 224.0 / half_field;
+    let k = Intrinsics {
+        width: 224,
+        height: 224,
+        fx: f,
+        fy: f,
+        cx: 111.5,
+        cy: 111.5,
+        distortion: Distortion::from_model("fisheye", &[0.01, 0.0, 0.0, 0.0]).unwrap(),
+    };
+    k.validate().unwrap();
+    let opts = RenderParams {
+        field_limit_rad: Some(half_field as f32),
+        ..clean()
+    };
+    let (mut inside, mut outside, mut floor_px) = (0, 0, 0);
+    for seed in [2u64, 5] {
+        let (sim, cam) = view(seed);
+        let frame = sim.render(&cam, &k, &opts);
+        for v in 0..k.height {
+            for u in 0..k.width {
+                let i = (v * k.width + u) as usize;
+                let ray = k.ray(u as f64, v as f64);
+                let theta = ray.x.hypot(ray.y).atan();
+                let floor = frame.floor.get_pixel(u, v).0[0] == 255;
+                if theta > half_field + 1e-6 {
+                    assert_eq!(frame.rgb.get_pixel(u, v).0, [0, 0, 0], "({u},{v})");
+                    assert!(!floor && frame.depth_m[i] == 0.0, "({u},{v})");
+                    outside += 1;
+                    continue;
+                }
+                inside += 1;
+                let z = frame.depth_m[i] as f64;
+                let plane = cam.mount.floor_depth(&k, u as f64, v as f64);
+                if floor {
+                    let zp = plane.expect("a floor pixel lies below the horizon");
+                    assert!((z - zp).abs() <= 1e-4 * zp + 1e-5, "({u},{v}): {z} vs {zp}");
+                    floor_px += 1;
+                } else if let Some(zp) = plane {
+                    assert!(
+                        z <= zp * (1.0 + 1e-4),
+                        "({u},{v}): {z} behind the floor at {zp}"
+                    );
+                }
+            }
+        }
+    }
+    // The corners outside a circle of radius f θd(80°) = 125.6 px about the centre hold about
+    // 5,300 pixels of each frame (5,596 for the circle of 123.2 px without k1, counted).
+    assert!(
+        outside > 2 * 4500 && outside < 2 * 6000,
+        "{outside} outside"
+    );
+    assert!(
+        inside > 2 * 45_000 && floor_px > 10_000,
+        "{inside} inside, {floor_px} floor"
+    );
 }
 
 /// In the frame pair, floor pixels move left by fx*B/Z: checked by where the floor point
