@@ -164,7 +164,7 @@ pub fn generate_scene_for(seed: u64, index: u64, k: &Intrinsics, view: View) -> 
 }
 
 /// Sensor noise and blur drawn per scene (or per sequence).
-fn random_camera_options(rng: &mut Rng, noise_seed: u64) -> RenderParams {
+pub(crate) fn random_camera_options(rng: &mut Rng, noise_seed: u64) -> RenderParams {
     let noise_sigma = if rng.chance(0.7) {
         rng.range(0.5, 3.0) as f32
     } else {
@@ -176,12 +176,13 @@ fn random_camera_options(rng: &mut Rng, noise_seed: u64) -> RenderParams {
         exposure: None,
         antialias: true,
         noise_seed,
+        field_limit_rad: None,
     }
 }
 
 /// Renders the frame pair of camera `cam` in `sim`'s room with all its truth.
 #[allow(clippy::too_many_arguments)]
-fn scene_at(
+pub(crate) fn scene_at(
     sim: &Simulator,
     map: &GrayImage,
     seed: u64,
@@ -330,5 +331,11 @@ fn scene_meta(
         },
         "stats": {"floor_fraction": floor_px as f64 / (k.width * k.height) as f64},
     });
+    let mut value = value;
+    if !k.distortion.is_none()
+        && let (Some(map), Ok(lens)) = (value.as_object_mut(), serde_json::to_value(k.distortion))
+    {
+        map.insert("distortion".into(), lens);
+    }
     SceneMeta::from_json(&value.to_string()).expect("the simulator writes valid metadata")
 }
