@@ -1,7 +1,7 @@
 //! The car's config file (`--config car.json`): which board drives it and how it is wired
 //! (one of `pca9685` or `robot_hat`, [`Pca9685Config`]'s fields), and the camera's calibration
 //! (`camera`, [`CameraCalibration`]), which goes into the hello in place of the mission file's
-//! intrinsics.
+//! intrinsics and distortion.
 //!
 //! ```json
 //! {"robot_hat": {"steering": {..}, "throttle": {"kind": "dir_pins", ..}, "reset_gpio": 5},
@@ -44,7 +44,7 @@ pub struct CameraCalibration {
     /// Principal point y, pixels.
     pub cy: f64,
     /// OpenCV's distortion coefficients `[k1, k2, p1, p2, k3]` (radial and tangential), as
-    /// `calibrateCamera` gives them. Kept for the hello; see [`CarConfig::apply_camera`].
+    /// `calibrateCamera` gives them; sent in the hello as the radial–tangential model.
     #[serde(default)]
     pub distortion: Option<Vec<f64>>,
 }
@@ -129,18 +129,16 @@ impl CarConfig {
         })
     }
 
-    /// Puts the calibration's intrinsics into the hello's camera (the mission file's mount,
-    /// height and pitch stay). Refused when the sizes differ: intrinsics belong to one size.
-    /// The protocol's hello has no distortion field yet, so distortion coefficients are not
-    /// sent; the returned flag says whether some were dropped (the CLI warns). When
-    /// `CameraSpec` gains one (`LensDistortion::radial_tangential(k1, k2, p1, p2, k3)` is being
-    /// added), this is where the five coefficients go.
+    /// Puts the calibration into the hello's camera: the intrinsics, and the distortion as
+    /// the radial–tangential model when the file gives one (none: the mission file's
+    /// distortion, if any, stays). The mission file's mount (`height_m`, `pitch_rad`) stays.
+    /// Refused when the sizes differ: a calibration belongs to one image size.
     pub fn apply_camera(
         &self,
         camera: &mut groundnav_protocol::CameraSpec,
-    ) -> Result<bool, ActuatorError> {
+    ) -> Result<(), ActuatorError> {
         let Some(c) = &self.camera else {
-            return Ok(false);
+            return Ok(());
         };
         if (c.width, c.height) != (camera.width, camera.height) {
             return Err(bad(format!(
@@ -153,7 +151,12 @@ impl CarConfig {
         camera.fy = c.fy;
         camera.cx = c.cx;
         camera.cy = c.cy;
-        Ok(c.distortion.is_some())
+        if let Some(&[k1, k2, p1, p2, k3]) = c.distortion.as_deref() {
+            camera.distortion = Some(groundnav_protocol::LensDistortion::radial_tangential(
+                k1, k2, p1, p2, k3,
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -185,11 +188,21 @@ mod tests {
                 "height_m":0.1,"pitch_rad":0.1}"#,
         )
         .unwrap();
-        assert!(c.apply_camera(&mut cam).unwrap(), "distortion dropped");
+        c.apply_camera(&mut cam).unwrap();
         assert_eq!(
             (cam.fx, cam.fy, cam.cx, cam.cy),
             (505.1, 504.8, 318.2, 243.9)
         );
+        assert_eq!(
+            cam.distortion,
+            Some(groundnav_protocol::LensDistortion::radial_tangential(
+                -0.31, 0.11, 0.0004, -0.0002, -0.018
+            ))
+        );
+        // In the hello's JSON as the protocol names it.
+        let json = serde_json::to_value(&cam).unwrap();
+        assert_eq!(json["distortion"]["model"], "radial_tangential");
+        assert_eq!(json["distortion"]["p1"], 0.0004);
         assert_eq!((cam.height_m, cam.pitch_rad), (0.1, 0.1), "the mount stays");
         cam.width = 320;
         assert!(
@@ -254,7 +267,11 @@ mod tests {
             Some(0.0),
             "the example keeps the camera fixed"
         );
-        assert!(!hat.apply_camera(&mut hello.camera).unwrap());
+        hat.apply_camera(&mut hello.camera).unwrap();
+        assert_eq!(
+            hello.camera.distortion, None,
+            "the example has no distortion"
+        );
         assert_eq!(hello.mission.regions.len(), 2);
     }
 }

@@ -298,12 +298,7 @@ fn load_car_config(cli: &Cli, hello: &mut groundnav_protocol::Hello) -> Result<O
         return Ok(None);
     };
     let car = CarConfig::load(path)?;
-    if car.apply_camera(&mut hello.camera)? {
-        tracing::warn!(
-            "the config's camera.distortion is not sent: this protocol's hello has no \
-             distortion field yet (the intrinsics are sent)"
-        );
-    }
+    car.apply_camera(&mut hello.camera)?;
     Ok(Some(car))
 }
 
