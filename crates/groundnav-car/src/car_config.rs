@@ -200,7 +200,7 @@ mod tests {
             ))
         );
         // In the hello's JSON as the protocol names it.
-        let json = serde_json::to_value(&cam).unwrap();
+        let json = serde_json::to_value(cam).unwrap();
         assert_eq!(json["distortion"]["model"], "radial_tangential");
         assert_eq!(json["distortion"]["p1"], 0.0004);
         assert_eq!((cam.height_m, cam.pitch_rad), (0.1, 0.1), "the mount stays");
