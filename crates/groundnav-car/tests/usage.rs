@@ -296,19 +296,21 @@ fn doctor_says_what_works_and_what_fails() {
     let d = tempfile::tempdir().unwrap();
     setup(d.path(), 1);
     // Nothing listens on port 1: the server checks fail; the folder and the log actuator work.
-    let out = car()
-        .current_dir(d.path())
-        .args(["doctor", "--server", "ws://127.0.0.1:1/v1/stream"])
-        .args([
-            "--car-id",
-            "c1",
-            "--source",
-            "frames",
-            "--mission",
-            "mission.json",
-        ])
-        .output()
-        .unwrap();
+    let run = |first: &str| {
+        car()
+            .current_dir(d.path())
+            .args([
+                first,
+                "--server",
+                "ws://127.0.0.1:1/v1/stream",
+                "--car-id",
+                "c1",
+            ])
+            .args(["--source", "frames", "--mission", "mission.json"])
+            .output()
+            .unwrap()
+    };
+    let out = run("doctor");
     assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
     let text = String::from_utf8_lossy(&out.stdout).into_owned();
     let tags: Vec<&str> = text.lines().map(|l| &l[..12]).collect();
@@ -330,18 +332,6 @@ fn doctor_says_what_works_and_what_fails() {
         "{}",
         stderr(&out)
     );
-    let out = car()
-        .current_dir(d.path())
-        .args(["--sweep", "--server", "ws://127.0.0.1:1/v1/stream"])
-        .args([
-            "--car-id",
-            "c1",
-            "--source",
-            "frames",
-            "--mission",
-            "mission.json",
-        ])
-        .output()
-        .unwrap();
+    let out = run("--sweep");
     assert!(stderr(&out).contains("--sweep is for `groundnav-car doctor`"));
 }
