@@ -69,6 +69,22 @@ pub struct ServeArgs {
     /// How stream sessions map, plan and steer.
     #[command(flatten)]
     pub session: SessionArgs,
+    /// Record every stream session to its own MCAP file in DIR (created when missing), with
+    /// the topics of `sim drive --record`; `groundnav replay` reads them.
+    #[arg(long, env = "GROUNDNAV_RECORD", value_name = "DIR")]
+    pub record: Option<PathBuf>,
+    /// Size bound of one recording file, MiB: past it the session goes on in NAME-001.mcap, ...
+    #[arg(long, env = "GROUNDNAV_RECORD_MAX_MIB", default_value_t = 1024, value_name = "MIB")]
+    pub record_max_mib: u64,
+    /// Size bound of every .mcap file in the --record directory together, MiB: past it the
+    /// oldest finished files are removed first.
+    #[arg(long, env = "GROUNDNAV_RECORD_MAX_TOTAL_MIB", default_value_t = 10240, value_name = "MIB")]
+    pub record_max_total_mib: u64,
+    /// Publish every stream session live over the Foxglove WebSocket protocol on this port
+    /// (on the host of --bind; 0: any free port). Read-only, and NOT behind --token: the
+    /// protocol has no authentication (default: off).
+    #[arg(long, env = "GROUNDNAV_FOXGLOVE_PORT", value_name = "PORT")]
+    pub foxglove_port: Option<u16>,
 }
 
 /// How `serve` writes its log lines.
@@ -103,6 +119,8 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
             .try_init(),
     };
     let models = args.models.clone();
+    let record = record_config(&args)?;
+    let foxglove_port = args.foxglove_port;
     anyhow::ensure!(
         (16..=16384).contains(&args.max_image_side),
         "--max-image-side must be in 16..=16384 pixels"
@@ -145,6 +163,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
     );
     config.session_idle_timeout = Duration::from_secs_f64(args.session_idle_timeout_s);
     config.session = args.session.config()?;
+    config.record = record;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
@@ -172,7 +191,22 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
         };
         let store = ModelStore::load(source).context("loading the segmentation models")?;
         tracing::info!(version = %store.current().info().version, source = %store.current().info().source, "models loaded");
+        let host = config.bind.ip().to_string();
+        let token = config.token.is_some();
         let state = AppState::new(config, store);
+        if let Some(port) = foxglove_port {
+            let port = state
+                .outlets
+                .start_live(&host, port)
+                .await
+                .map_err(anyhow::Error::msg)
+                .context("starting the Foxglove server")?;
+            if token {
+                tracing::warn!("the Foxglove port is not behind --token: anyone who reaches it sees every session");
+            }
+            tracing::info!(port, "Foxglove live view (read-only)");
+            println!("groundnav Foxglove live view on ws://{host}:{port}");
+        }
         reload_on_sighup(state.models.clone());
         groundnav_server::serve(listener, state, shutdown_signal())
             .await
@@ -180,6 +214,25 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
         anyhow::Ok(())
     })?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// The recording settings of `--record DIR` and its bounds (none without `--record`).
+fn record_config(
+    args: &ServeArgs,
+) -> anyhow::Result<Option<groundnav_server::outlet::record::RecordConfig>> {
+    let Some(dir) = &args.record else {
+        return Ok(None);
+    };
+    anyhow::ensure!(args.record_max_mib >= 1, "--record-max-mib must be at least 1");
+    anyhow::ensure!(
+        args.record_max_total_mib >= args.record_max_mib,
+        "--record-max-total-mib must be at least --record-max-mib"
+    );
+    Ok(Some(groundnav_server::outlet::record::RecordConfig {
+        dir: dir.clone(),
+        max_file_bytes: args.record_max_mib.saturating_mul(1 << 20),
+        max_total_bytes: args.record_max_total_mib.saturating_mul(1 << 20),
+    }))
 }
 
 /// Reloads the models on every SIGHUP; a failed reload keeps the old models and is logged.

@@ -5,7 +5,8 @@
 //! car sent, its header (odometry pose, camera pan), the floor mask, the map, the plan, the
 //! command, and for a simulated car its true pose. The same API serves the drive harness
 //! (`groundnav sim drive --record`) and the server. [`read_files`] reads a recording back for
-//! `groundnav replay`.
+//! `groundnav replay`. The messages are encoded once by a [`FrameEncoder`] ([`messages`]):
+//! the recorder writes them, the server's live Foxglove view publishes the same bytes.
 //!
 //! # Topics
 //!
@@ -45,11 +46,13 @@
 mod encode;
 pub mod frame;
 pub mod json_schema;
+pub mod messages;
 pub mod reader;
 pub mod topics;
 pub mod writer;
 
 pub use frame::{FrameRecord, MaskView, SessionInfo};
+pub use messages::{FrameEncoder, Message};
 pub use reader::{ReadError, RecordedFrame, Recording, read_files};
 pub use writer::{RecordError, RecordOptions, RecordSummary, Recorder};
 

@@ -1,22 +1,14 @@
 //! [`Recorder`]: a session written to MCAP, one chunk per frame, rotated to a new file when
 //! the current one reaches its size bound, finished with a summary on a clean stop.
 
-use crate::encode;
-use crate::frame::{FrameRecord, SessionInfo, image_format};
-use crate::json_schema;
-use crate::topics;
-use foxglove::Encode;
-use groundnav_protocol::{Command, Pose};
+use crate::frame::{FrameRecord, SessionInfo};
+use crate::messages::{FrameEncoder, Message, session_message};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-/// Most poses the `/path` topic carries; past it every other pose is dropped (the whole
-/// path stays, at half the density).
-pub const PATH_MAX_POSES: usize = 400;
-/// A pose joins the path when the car moved at least this far from the last one, metres.
-pub const PATH_STEP_M: f64 = 0.02;
+pub use crate::messages::{PATH_MAX_POSES, PATH_STEP_M};
 /// The default bound of one file, bytes (1 GiB).
 pub const DEFAULT_MAX_FILE_BYTES: u64 = 1 << 30;
 
@@ -108,7 +100,7 @@ pub struct Recorder {
     parts: u32,
     files: Vec<PathBuf>,
     frames: u64,
-    path: Vec<Pose>,
+    encoder: FrameEncoder,
 }
 
 impl std::fmt::Debug for Recorder {
@@ -144,7 +136,7 @@ impl Recorder {
             parts: 0,
             files: Vec::new(),
             frames: 0,
-            path: Vec::new(),
+            encoder: FrameEncoder::new(),
         };
         r.open_part()?;
         Ok(r)
@@ -190,11 +182,7 @@ impl Recorder {
             bytes: 0,
             frames: 0,
         };
-        let session = serde_json::to_vec(&self.session).map_err(|e| RecordError::Encode {
-            topic: topics::SESSION,
-            message: e.to_string(),
-        })?;
-        part.write_json(topics::SESSION, &session, self.session.started_unix_ns, 0)?;
+        part.write(&session_message(&self.session)?, self.session.started_unix_ns, 0)?;
         // The session in a chunk of its own: a file cut off at any later point still has it.
         part.writer.flush().map_err(mcap_err(&part.path))?;
         self.part = Some(part);
@@ -205,6 +193,19 @@ impl Recorder {
     /// crash loses at most the frame being written). Opens the next file first when the
     /// current one is full.
     pub fn write_frame(&mut self, f: &FrameRecord<'_>) -> Result<(), RecordError> {
+        let messages = self.encoder.encode(f, &self.session)?;
+        self.write_encoded(&messages, f.stamp_ns, f.header.seq)
+    }
+
+    /// Writes one frame's messages already encoded (by a [`FrameEncoder`] of the caller's,
+    /// which then keeps the path) as [`write_frame`](Self::write_frame) does, logged at `ns`
+    /// with sequence `seq`.
+    pub fn write_encoded(
+        &mut self,
+        messages: &[Message],
+        ns: u64,
+        seq: u64,
+    ) -> Result<(), RecordError> {
         if self
             .part
             .as_ref()
@@ -213,24 +214,17 @@ impl Recorder {
             self.finish_part()?;
             self.open_part()?;
         }
-        let pose = f.header.pose;
-        if self
-            .path
-            .last()
-            .is_none_or(|l| (l.x_m - pose.x_m).hypot(l.y_m - pose.y_m) >= PATH_STEP_M)
-        {
-            self.path.push(pose);
-            if self.path.len() > PATH_MAX_POSES {
-                let kept: Vec<Pose> = self.path.iter().step_by(2).copied().collect();
-                self.path = kept;
-            }
-        }
         let Some(part) = self.part.as_mut() else {
             return Ok(());
         };
-        part.frame(f, &self.session, &self.path)?;
+        part.frame(messages, ns, seq)?;
         self.frames += 1;
         Ok(())
+    }
+
+    /// The session this recording holds.
+    pub fn session(&self) -> &SessionInfo {
+        &self.session
     }
 
     fn finish_part(&mut self) -> Result<(), RecordError> {
@@ -257,144 +251,41 @@ impl Drop for Recorder {
 }
 
 impl Part {
-    fn channel(
-        &mut self,
-        topic: &'static str,
-        schema: (&str, &str, &[u8]),
-        encoding: &str,
-    ) -> Result<u16, RecordError> {
-        if let Some(&id) = self.channels.get(topic) {
+    fn channel(&mut self, m: &Message) -> Result<u16, RecordError> {
+        if let Some(&id) = self.channels.get(m.topic) {
             return Ok(id);
         }
-        let (name, schema_encoding, data) = schema;
         let w = &mut self.writer;
         let schema_id = w
-            .add_schema(name, schema_encoding, data)
+            .add_schema(&m.schema.name, &m.schema.encoding, &m.schema.data)
             .map_err(mcap_err(&self.path))?;
         let id = w
-            .add_channel(schema_id, topic, encoding, &BTreeMap::new())
+            .add_channel(schema_id, m.topic, m.encoding, &BTreeMap::new())
             .map_err(mcap_err(&self.path))?;
-        self.channels.insert(topic, id);
+        self.channels.insert(m.topic, id);
         Ok(id)
     }
 
-    fn write(&mut self, id: u16, data: &[u8], ns: u64, seq: u64) -> Result<(), RecordError> {
+    fn write(&mut self, m: &Message, ns: u64, seq: u64) -> Result<(), RecordError> {
         let header = mcap::records::MessageHeader {
-            channel_id: id,
+            channel_id: self.channel(m)?,
             sequence: seq as u32,
             log_time: ns,
             publish_time: ns,
         };
-        self.bytes += data.len() as u64;
+        self.bytes += m.data.len() as u64;
         self.writer
-            .write_to_known_channel(&header, data)
+            .write_to_known_channel(&header, &m.data)
             .map_err(mcap_err(&self.path))
     }
 
-    fn write_json(
-        &mut self,
-        topic: &'static str,
-        data: &[u8],
-        ns: u64,
-        seq: u64,
-    ) -> Result<(), RecordError> {
-        let schema = match topic {
-            topics::SESSION => ("groundnav.Session", json_schema::SESSION),
-            topics::CAR_FRAME => ("groundnav.FrameHeader", json_schema::FRAME_HEADER),
-            _ => ("groundnav.Command", json_schema::COMMAND),
-        };
-        let id = self.channel(topic, (schema.0, "jsonschema", schema.1.as_bytes()), "json")?;
-        self.write(id, data, ns, seq)
-    }
-
-    fn write_proto<T: Encode>(
-        &mut self,
-        topic: &'static str,
-        msg: &T,
-        ns: u64,
-        seq: u64,
-    ) -> Result<(), RecordError> {
-        let encode_err = |message: String| RecordError::Encode { topic, message };
-        let schema = T::get_schema().ok_or_else(|| encode_err("no schema".into()))?;
-        let id = self.channel(
-            topic,
-            (&schema.name, &schema.encoding, &schema.data),
-            &T::get_message_encoding(),
-        )?;
-        let mut buf = Vec::with_capacity(msg.encoded_len().unwrap_or(256));
-        msg.encode(&mut buf)
-            .map_err(|e| encode_err(e.to_string()))?;
-        self.write(id, &buf, ns, seq)
-    }
-
     /// Every message of one frame, then the chunk closed and flushed.
-    fn frame(
-        &mut self,
-        f: &FrameRecord<'_>,
-        session: &SessionInfo,
-        path: &[Pose],
-    ) -> Result<(), RecordError> {
-        let (ns, seq) = (f.stamp_ns, f.header.seq);
-        let json = |topic: &'static str, v: Result<Vec<u8>, serde_json::Error>| {
-            v.map_err(|e| RecordError::Encode {
-                topic,
-                message: e.to_string(),
-            })
-        };
-        let header = json(topics::CAR_FRAME, serde_json::to_vec(&f.header))?;
-        self.write_json(topics::CAR_FRAME, &header, ns, seq)?;
-        let image = encode::compressed_image(f.image.to_vec(), image_format(f.image), ns);
-        self.write_proto(topics::CAMERA_IMAGE, &image, ns, seq)?;
-        let camera = &session.hello.camera;
-        let (w, h) = image_size(f.image).unwrap_or((camera.width, camera.height));
-        let calibration = encode::calibration(camera, w, h, ns);
-        self.write_proto(topics::CAMERA_CALIBRATION, &calibration, ns, seq)?;
-        if let Some(mask) = &f.mask {
-            let png = encode::mask_png(mask).map_err(|e| RecordError::Encode {
-                topic: topics::FLOOR_MASK,
-                message: e.to_string(),
-            })?;
-            let msg = encode::compressed_image(png, "png", ns);
-            self.write_proto(topics::FLOOR_MASK, &msg, ns, seq)?;
-        }
-        if let Some(map) = f.map {
-            self.write_proto(topics::MAP, &encode::grid(map, ns), ns, seq)?;
-        }
-        let pose = &f.header.pose;
-        let msg = encode::pose_in_frame(pose, topics::FRAME_ODOM, ns);
-        self.write_proto(topics::POSE, &msg, ns, seq)?;
-        let pan = f.header.camera_pan_rad.unwrap_or(0.0);
-        let tf = encode::transforms(pose, camera, pan, ns);
-        self.write_proto(topics::TF, &tf, ns, seq)?;
-        let trail = encode::poses_in_frame(path.iter().copied(), topics::FRAME_ODOM, ns);
-        self.write_proto(topics::PATH, &trail, ns, seq)?;
-        if let Some(plan) = f.plan_m {
-            let msg = encode::poses_in_frame(encode::plan_poses(plan), topics::FRAME_MAP, ns);
-            self.write_proto(topics::PLAN, &msg, ns, seq)?;
-        }
-        if let Some(c) = f.command {
-            let c = Command {
-                map: None,
-                ..c.clone()
-            };
-            let bytes = json(topics::COMMAND, serde_json::to_vec(&c))?;
-            self.write_json(topics::COMMAND, &bytes, ns, seq)?;
-        }
-        if let Some(t) = &f.true_pose {
-            let msg = encode::pose_in_frame(t, topics::FRAME_MAP, ns);
-            self.write_proto(topics::TRUE_POSE, &msg, ns, seq)?;
+    fn frame(&mut self, messages: &[Message], ns: u64, seq: u64) -> Result<(), RecordError> {
+        for m in messages {
+            self.write(m, ns, seq)?;
         }
         self.writer.flush().map_err(mcap_err(&self.path))?;
         self.frames += 1;
         Ok(())
     }
-}
-
-/// The pixel size of a JPEG or PNG from its header, without decoding it.
-fn image_size(bytes: &[u8]) -> Option<(u32, u32)> {
-    image::ImageReader::new(std::io::Cursor::new(bytes))
-        .with_guessed_format()
-        .ok()?
-        .into_dimensions()
-        .ok()
 }

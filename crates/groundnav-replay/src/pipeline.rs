@@ -1,15 +1,15 @@
 //! [`Pipeline`]: what the server's `/v1/stream` route does with a frame, in process and in
 //! order: decode (the server's default limits), segment with the models in service, then the
-//! navigation [`Session`] step with the frame's pose and camera pan. The session is made from
+//! navigation [`Session`] step with the frame's pose and camera pan; the very functions the
+//! server calls ([`groundnav_pipeline::perceive`], [`groundnav_pipeline::Perceived::step`]). The session is made from
 //! the hello as the server makes it (default hello limits), so the same frames in the same
 //! order give the same commands.
 
-use groundnav_core::image_io::{DecodeLimits, decode};
-use groundnav_depth::floor_geometry::FloorMask;
-use groundnav_nav::{Answer, HelloLimits, Session, SessionConfig};
+use groundnav_core::image_io::DecodeLimits;
+use groundnav_nav::{Answer, Session, SessionConfig};
+use groundnav_pipeline::models::LoadedModels;
+use groundnav_pipeline::{ModelSource, ModelStore, hello_limits, perceive};
 use groundnav_protocol::{FrameHeader, Hello};
-use groundnav_server::models::LoadedModels;
-use groundnav_server::{ModelSource, ModelStore};
 use std::sync::Arc;
 
 /// Why the pipeline could not be made or could not process a frame.
@@ -80,11 +80,7 @@ impl Pipeline {
         models: Arc<LoadedModels>,
     ) -> Result<Self, PipelineError> {
         let limits = DecodeLimits::default();
-        let hello_limits = HelloLimits {
-            max_image_side: limits.max_width.max(limits.max_height),
-            ..HelloLimits::default()
-        };
-        let setup = groundnav_nav::validate_hello(hello, &hello_limits)
+        let setup = groundnav_nav::validate_hello(hello, &hello_limits(&limits))
             .map_err(|e| PipelineError::Hello(e.to_string()))?;
         let session =
             Session::new(setup, config).map_err(|e| PipelineError::Hello(e.to_string()))?;
@@ -107,28 +103,12 @@ impl Pipeline {
 
     /// Decodes and segments `image`, then steps the session with `header`'s pose and pan.
     pub fn step(&mut self, header: &FrameHeader, image: &[u8]) -> Result<Step, PipelineError> {
-        let fail = |message: String| PipelineError::Frame {
+        let seen = perceive(&self.models, &self.limits, image).map_err(|e| PipelineError::Frame {
             seq: header.seq,
-            message,
-        };
-        let rgb = decode(image, &self.limits)
-            .map_err(|e| fail(format!("image: {e}")))?
-            .to_rgb8();
-        let seg = self
-            .models
-            .with_segmenter(|s| s.segment(&rgb))
-            .map_err(fail)?
-            .map_err(|e| fail(e.to_string()))?;
-        let (w, h) = (seg.width as usize, seg.height as usize);
-        let mask = FloorMask::from_fn(w, h, |x, y| seg.mask[y * w + x]);
-        let declared = *self.session.camera();
-        let camera = if (declared.width, declared.height) == (seg.width, seg.height) {
-            declared
-        } else {
-            declared.scaled_to(seg.width, seg.height)
-        };
-        let pan = header.camera_pan_rad.unwrap_or(0.0);
-        let answer = self.session.step_looking(&header.pose, pan, &mask, &camera);
+            message: e.to_string(),
+        })?;
+        let answer = seen.step(&mut self.session, header);
+        let seg = seen.seg;
         Ok(Step {
             width: seg.width,
             height: seg.height,

@@ -41,6 +41,8 @@ pub struct ServerConfig {
     pub decode_limits: DecodeLimits,
     /// How stream sessions map, plan and steer.
     pub session: SessionConfig,
+    /// Where stream sessions are recorded to MCAP (`serve --record DIR`; default: none).
+    pub record: Option<crate::outlet::record::RecordConfig>,
 }
 
 impl Default for ServerConfig {
@@ -61,6 +63,7 @@ impl Default for ServerConfig {
             cors_origins: Vec::new(),
             decode_limits: DecodeLimits::default(),
             session: SessionConfig::default(),
+            record: None,
         }
     }
 }

@@ -15,8 +15,10 @@
 pub mod config;
 pub mod error;
 pub mod metrics;
-pub mod models;
+/// The models in service (moved to `groundnav-pipeline`, shared with the replay).
+pub use groundnav_pipeline::models;
 pub mod observe;
+pub mod outlet;
 pub mod pool;
 mod routes;
 pub mod stream;
@@ -63,6 +65,8 @@ pub struct AppState {
     pub sessions: Arc<stream::SessionSlots>,
     /// The observation taps of the sessions in service (the web page's live view).
     pub observers: Arc<observe::Observers>,
+    /// Where sessions' frames go besides the car: recordings and the Foxglove live view.
+    pub outlets: Arc<outlet::Outlets>,
 }
 
 /// A request's deadline, handed to its CPU job: the search, the flow and the cuts poll
@@ -98,10 +102,13 @@ impl AppState {
     pub fn new(config: ServerConfig, models: ModelStore) -> Self {
         let pool = CpuPool::with_lone_jobs(config.workers, config.queue, config.lone_jobs);
         let sessions = Arc::new(stream::SessionSlots::new(config.max_sessions));
+        let metrics = Arc::new(Metrics::default());
+        let outlets = outlet::Outlets::new(config.record.clone(), metrics.outlet().clone());
         Self {
             sessions,
             config: Arc::new(config),
-            metrics: Arc::new(Metrics::default()),
+            metrics,
+            outlets: Arc::new(outlets),
             pool,
             draining: Arc::new(AtomicBool::new(false)),
             models: Arc::new(models),
@@ -171,6 +178,11 @@ async fn refuse_oversized(State(state): State<AppState>, req: Request, next: Nex
     }
     next.run(req).await
 }
+
+/// How long a graceful shutdown waits for the stream sessions to close.
+const SHUTDOWN_SESSIONS_WAIT: std::time::Duration = std::time::Duration::from_secs(5);
+/// How long a graceful shutdown then waits for the sessions' recordings to be finished.
+const SHUTDOWN_OUTLETS_WAIT: std::time::Duration = std::time::Duration::from_secs(10);
 
 /// The admin route: it takes the admin token instead of the ordinary one when one is set.
 const ADMIN_ROUTE: &str = "/v1/models/reload";
@@ -344,6 +356,7 @@ pub async fn serve(
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<()> {
     let draining = state.draining.clone();
+    let (sessions, outlets) = (state.sessions.clone(), state.outlets.clone());
     let router = app(state);
     axum::serve(listener, router)
         .with_graceful_shutdown(async move {
@@ -351,5 +364,18 @@ pub async fn serve(
             draining.store(true, Ordering::SeqCst);
             tracing::info!("shutting down: finishing requests in flight");
         })
+        .await?;
+    // Stream sessions close themselves within a drain poll; then their recordings are
+    // finished (summary and footer) on their outlets' threads, which are waited for.
+    let started = Instant::now();
+    while sessions.open() > 0 && started.elapsed() < SHUTDOWN_SESSIONS_WAIT {
+        tokio::time::sleep(stream::DRAIN_POLL).await;
+    }
+    let finished = tokio::task::spawn_blocking(move || outlets.wait_finished(SHUTDOWN_OUTLETS_WAIT))
         .await
+        .unwrap_or(false);
+    if !finished {
+        tracing::warn!("shutting down before every recording was finished");
+    }
+    Ok(())
 }

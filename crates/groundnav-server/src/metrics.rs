@@ -90,6 +90,7 @@ pub struct Metrics {
     models: Family<VersionLabels, Gauge>,
     pool_waiting: Gauge,
     pool_running: Gauge,
+    outlet: crate::outlet::OutletCounters,
 }
 
 impl Default for Metrics {
@@ -219,6 +220,7 @@ impl Metrics {
             "The server's build (1, with its version as a label)",
             build,
         );
+        let outlet = crate::outlet::OutletCounters::register(&mut registry);
         registry.register_collector(Box::new(ProcessCollector));
         Self {
             registry,
@@ -240,6 +242,7 @@ impl Metrics {
             models,
             pool_waiting,
             pool_running,
+            outlet,
         }
     }
 
@@ -284,6 +287,11 @@ impl Metrics {
     /// saw it pass).
     pub fn count_stopped_at_deadline(&self) {
         self.stopped_at_deadline.inc();
+    }
+
+    /// The recording and live-view counters ([`crate::outlet`]).
+    pub fn outlet(&self) -> &crate::outlet::OutletCounters {
+        &self.outlet
     }
 
     /// A stream frame was dropped because a newer one arrived first.

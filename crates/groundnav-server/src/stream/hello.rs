@@ -4,7 +4,7 @@
 use super::{HELLO_TIMEOUT, error, text};
 use axum::extract::ws::{CloseFrame, Message, Utf8Bytes, WebSocket};
 use groundnav_nav::{HelloError, HelloLimits, Session, SessionConfig};
-use groundnav_protocol::ClientMessage;
+use groundnav_protocol::{ClientMessage, Hello};
 
 /// A session opened from a checked hello.
 pub(super) struct Opened {
@@ -13,6 +13,8 @@ pub(super) struct Opened {
     /// The session's car id, mission and area, as observers are told them (its id is set
     /// when it opens).
     pub info: crate::observe::SessionInfo,
+    /// The hello as the car sent it (a recording keeps it).
+    pub hello: Hello,
 }
 
 /// Reads the hello's text within [`HELLO_TIMEOUT`].
@@ -66,6 +68,7 @@ pub(super) fn open_session(
         session: Session::new(setup, config)?,
         max_pan_rad,
         info,
+        hello,
     })
 }
 

@@ -42,30 +42,35 @@
 //!    drains: axum's graceful shutdown does not wait for upgraded connections, so each session
 //!    watches `draining` (every [`DRAIN_POLL`]) and closes with 1001 "going away" itself.
 //!
+//! 8. Each answered frame goes to the session's observation tap ([`crate::observe`]) and,
+//!    with `--record` or `--foxglove-port`, to its outlet ([`crate::outlet`]); neither waits.
+//!
 //! What the session does with a frame and when it stops the car is documented in
 //! [`groundnav_nav`].
 
 mod hello;
 pub mod map_schedule;
 pub mod slot;
+mod watchers;
 
 use crate::AppState;
 use crate::error::ApiError;
-use crate::observe::SessionTap;
+use crate::outlet::Seen;
 use axum::extract::State;
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
-use groundnav_core::image_io::{DecodeLimits, decode};
-use groundnav_depth::floor_geometry::FloorMask;
-use groundnav_nav::{Answer, HelloError, HelloLimits, Session};
+use groundnav_core::image_io::DecodeLimits;
+use groundnav_pipeline::perceive;
+use groundnav_nav::{Answer, HelloError, Session};
 use groundnav_protocol::{
     ClientMessage, Command, FrameHeader, PROTOCOL_VERSION, Reason, ServerMessage, decode_frame,
 };
 use hello::{Opened, open_session, read_hello, refuse};
 use map_schedule::MapSchedule;
 use slot::FrameSlot;
+use watchers::{Watchers, recorded_session};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -94,6 +99,8 @@ struct Incoming {
     header: FrameHeader,
     image: axum::body::Bytes,
     arrived: Instant,
+    /// The arrival, nanoseconds since the Unix epoch (a recording's time of the frame).
+    arrived_unix_ns: u64,
 }
 
 /// Admission of stream sessions: at most `max` open at once. Counting and admitting are one
@@ -222,14 +229,7 @@ fn error(code: &str, message: impl Into<String>, seq: Option<u64>) -> ServerMess
 /// One connection, from the upgrade to the end of the session; `_slot` is its admission slot,
 /// given back when the session ends.
 async fn connection(state: AppState, mut socket: WebSocket, _slot: SessionGuard) {
-    let limits = HelloLimits {
-        max_image_side: state
-            .config
-            .decode_limits
-            .max_width
-            .max(state.config.decode_limits.max_height),
-        ..HelloLimits::default()
-    };
+    let limits = groundnav_pipeline::hello_limits(&state.config.decode_limits);
     let config = state.config.session.clone();
     let opened = match read_hello(&mut socket).await {
         Ok(text) => {
@@ -277,6 +277,7 @@ async fn session_loop(state: AppState, mut socket: WebSocket, opened: Opened) {
         session,
         max_pan_rad,
         mut info,
+        hello,
     } = opened;
     let id = session_id();
     let mission = info.mission.clone();
@@ -289,6 +290,11 @@ async fn session_loop(state: AppState, mut socket: WebSocket, opened: Opened) {
         protocol: PROTOCOL_VERSION,
         models_version,
     };
+    // The recording and the Foxglove view, when on: a thread of their own, fed without waiting.
+    let outlet = state
+        .outlets
+        .open(recorded_session(&state, &id, hello))
+        .map(Arc::new);
     if socket.send(text(&ready)).await.is_err() {
         return;
     }
@@ -303,7 +309,10 @@ async fn session_loop(state: AppState, mut socket: WebSocket, opened: Opened) {
             session.clone(),
             slot.clone(),
             tx.clone(),
-            observed.tap().clone(),
+            Watchers {
+                tap: observed.tap().clone(),
+                outlet,
+            },
         )
         .in_current_span(),
     );
@@ -414,6 +423,7 @@ fn accept_frame(
         header,
         image,
         arrived,
+        arrived_unix_ns: groundnav_record::unix_ns_now(),
     }) {
         state.metrics.count_frame_dropped();
     }
@@ -442,11 +452,14 @@ struct Processed {
     memory_bytes: usize,
     command: Command,
     text: Message,
+    /// What the frame's outlet gets besides (only when it wants it).
+    seen: Option<Seen>,
 }
 
-/// The CPU work of one frame: decode, segment, session step, the map when it is due
-/// ([`map_schedule`]), the command and its JSON; what observers see is kept in `tap` (only
-/// while someone watches).
+/// The CPU work of one frame: decode, segment, session step (`groundnav_pipeline`'s, which
+/// the replay runs too), the map when it is due
+/// ([`map_schedule`]), the command and its JSON; what observers see is kept in the tap (only
+/// while someone watches), the mask, map and plan for the outlet (only while it wants them).
 fn process_frame(
     session: &Mutex<Session>,
     schedule: &Mutex<MapSchedule>,
@@ -454,48 +467,34 @@ fn process_frame(
     limits: &DecodeLimits,
     frame: &Incoming,
     frames_dropped: u64,
-    tap: &SessionTap,
+    watchers: &Watchers,
 ) -> Result<Processed, FrameFailure> {
     let header = &frame.header;
-    let mut times = FrameMs::default();
-    let t = Instant::now();
-    let rgb = decode(&frame.image, limits)
-        .map_err(|e| FrameFailure {
-            code: "bad_frame",
-            message: format!("image: {e}"),
-        })?
-        .to_rgb8();
-    times.decode = ms(t);
-    let t = Instant::now();
-    let seg = models
-        .with_segmenter(|s| s.segment(&rgb))
-        .map_err(|e| FrameFailure {
-            code: "internal",
-            message: e,
-        })?
-        .map_err(|e| FrameFailure {
-            code: "segment_failed",
-            message: e.to_string(),
-        })?;
-    let (w, h) = (seg.width as usize, seg.height as usize);
-    let mask = FloorMask::from_fn(w, h, |x, y| seg.mask[y * w + x]);
-    times.segment = ms(t);
-    let mut session = lock(session);
-    let declared = *session.camera();
-    let camera = if (declared.width, declared.height) == (seg.width, seg.height) {
-        declared
-    } else {
-        declared.scaled_to(seg.width, seg.height)
+    let seen = perceive(models, limits, &frame.image).map_err(|e| FrameFailure {
+        code: e.code(),
+        message: e.to_string(),
+    })?;
+    let times = FrameMs {
+        decode: seen.decode_ms,
+        segment: seen.segment_ms,
     };
-    let pan_rad = header.camera_pan_rad.unwrap_or(0.0);
-    let answer = session.step_looking(&header.pose, pan_rad, &mask, &camera);
-    tap.keep(
+    let mut session = lock(session);
+    let answer = seen.step(&mut session, header);
+    let seg = &seen.seg;
+    watchers.tap.keep(
         header.seq,
-        &seg,
+        seg,
         (times.decode, times.segment),
         &answer,
         &session,
     );
+    let seen = watchers.outlet.as_ref().filter(|o| o.wants_frame()).map(|_| Seen {
+        width: seg.width,
+        height: seg.height,
+        floor: seg.mask.clone(),
+        map: session.map_grid(),
+        plan_m: session.plan_path_m(),
+    });
     let map = {
         let mut schedule = lock(schedule);
         if schedule.frame(answer.stop) {
@@ -521,6 +520,7 @@ fn process_frame(
         memory_bytes,
         command,
         text: Message::Text(text),
+        seen,
     })
 }
 
@@ -533,10 +533,6 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     }
 }
 
-fn ms(t: Instant) -> f64 {
-    t.elapsed().as_secs_f64() * 1e3
-}
-
 /// The processing loop: newest frame, CPU pool, command out.
 async fn process(
     state: AppState,
@@ -544,8 +540,9 @@ async fn process(
     session: Arc<Mutex<Session>>,
     slot: Arc<FrameSlot<Incoming>>,
     tx: mpsc::Sender<Message>,
-    tap: Arc<SessionTap>,
+    watchers: Watchers,
 ) {
+    let watchers = Arc::new(watchers);
     let schedule = Arc::new(Mutex::new(MapSchedule::default()));
     // This session's share of `groundnav_stream_session_memory_bytes`, taken back however the
     // task ends (it is aborted when the session closes).
@@ -559,10 +556,10 @@ async fn process(
             let models = state.models.current();
             let limits = state.config.decode_limits;
             let (session, schedule, job_frame) = (session.clone(), schedule.clone(), frame.clone());
-            let (dropped, tap) = (slot.dropped(), tap.clone());
+            let (dropped, watchers) = (slot.dropped(), watchers.clone());
             let job = move || {
                 process_frame(
-                    &session, &schedule, &models, &limits, &job_frame, dropped, &tap,
+                    &session, &schedule, &models, &limits, &job_frame, dropped, &watchers,
                 )
             };
             match state.pool.run(&state.metrics, job).await {
@@ -593,6 +590,7 @@ async fn process(
                     memory_bytes,
                     command,
                     text: msg,
+                    seen,
                 } = done;
                 memory.set(memory_bytes);
                 let m = &state.metrics;
@@ -644,7 +642,8 @@ async fn process(
                     "stream frame"
                 );
                 // The observation tap: never waits, and keeps nothing while nobody watches.
-                tap.publish(&frame.header, &frame.image, &command);
+                watchers.tap.publish(&frame.header, &frame.image, &command);
+                watchers.offer(&frame, seen, &command);
                 msg
             }
             Some(Err(f)) => text(&error(f.code, f.message, Some(seq))),
@@ -652,7 +651,8 @@ async fn process(
                 let answer = lock(&session).stop_answer(Reason::Overloaded);
                 match to_command(&frame, &answer, slot.dropped()) {
                     Ok(c) => {
-                        tap.publish(&frame.header, &frame.image, &c);
+                        watchers.tap.publish(&frame.header, &frame.image, &c);
+                        watchers.offer(&frame, None, &c);
                         text(&ServerMessage::Command(c))
                     }
                     Err(e) => text(&error("internal", format!("command: {e}"), Some(seq))),

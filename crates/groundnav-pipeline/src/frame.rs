@@ -1,0 +1,104 @@
+//! One frame of a stream session: [`perceive`] (decode within the server's limits, segment
+//! with the models in service) then [`Perceived::step`] (the navigation session's step with
+//! the frame's pose and camera pan, the camera scaled to the mask's size); [`hello_limits`]
+//! says what hello a session opens with. The two halves are
+//! apart so that a caller holding the session behind a lock takes it only for the step.
+
+use crate::models::LoadedModels;
+use groundnav_core::image_io::{DecodeLimits, decode};
+use groundnav_depth::floor_geometry::FloorMask;
+use groundnav_nav::{Answer, HelloLimits, Session};
+use groundnav_protocol::FrameHeader;
+use groundnav_segment::Segmentation;
+use std::time::Instant;
+
+/// Why a frame could not be perceived; [`code`](Self::code) is the stream's error code.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FrameError {
+    /// The image does not decode within the limits (`bad_frame`).
+    #[error("image: {0}")]
+    Image(String),
+    /// No segmenter could be made from the models (`internal`).
+    #[error("{0}")]
+    Segmenter(String),
+    /// Segmentation failed on the image (`segment_failed`).
+    #[error("{0}")]
+    Segment(String),
+}
+
+impl FrameError {
+    /// The stream's error code for it: `bad_frame`, `internal` or `segment_failed`.
+    pub fn code(&self) -> &'static str {
+        match self {
+            FrameError::Image(_) => "bad_frame",
+            FrameError::Segmenter(_) => "internal",
+            FrameError::Segment(_) => "segment_failed",
+        }
+    }
+}
+
+/// A frame's image, decoded and segmented.
+#[derive(Debug, Clone)]
+pub struct Perceived {
+    /// The segmentation (mask, free-space boundary, size).
+    pub seg: Segmentation,
+    /// Decoding time, milliseconds.
+    pub decode_ms: f64,
+    /// Segmentation time, milliseconds.
+    pub segment_ms: f64,
+}
+
+/// Decodes `image` (JPEG or PNG) within `limits` and segments it with `models`. CPU work:
+/// call it on a worker, not on an async runtime.
+pub fn perceive(
+    models: &LoadedModels,
+    limits: &DecodeLimits,
+    image: &[u8],
+) -> Result<Perceived, FrameError> {
+    let t = Instant::now();
+    let rgb = decode(image, limits)
+        .map_err(|e| FrameError::Image(e.to_string()))?
+        .to_rgb8();
+    let decode_ms = ms(t);
+    let t = Instant::now();
+    let seg = models
+        .with_segmenter(|s| s.segment(&rgb))
+        .map_err(FrameError::Segmenter)?
+        .map_err(|e| FrameError::Segment(e.to_string()))?;
+    Ok(Perceived {
+        seg,
+        decode_ms,
+        segment_ms: ms(t),
+    })
+}
+
+impl Perceived {
+    /// Steps `session` with this frame's floor mask at `header`'s pose and camera pan (0
+    /// when absent), the hello's camera scaled to the mask's size when they differ.
+    pub fn step(&self, session: &mut Session, header: &FrameHeader) -> Answer {
+        let seg = &self.seg;
+        let (w, h) = (seg.width as usize, seg.height as usize);
+        let mask = FloorMask::from_fn(w, h, |x, y| seg.mask[y * w + x]);
+        let declared = *session.camera();
+        let camera = if (declared.width, declared.height) == (seg.width, seg.height) {
+            declared
+        } else {
+            declared.scaled_to(seg.width, seg.height)
+        };
+        let pan_rad = header.camera_pan_rad.unwrap_or(0.0);
+        session.step_looking(&header.pose, pan_rad, &mask, &camera)
+    }
+}
+
+/// The hello limits the server derives from its decode limits: images up to the decoder's
+/// largest side, the rest [`HelloLimits::default`].
+pub fn hello_limits(limits: &DecodeLimits) -> HelloLimits {
+    HelloLimits {
+        max_image_side: limits.max_width.max(limits.max_height),
+        ..HelloLimits::default()
+    }
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}

@@ -1,0 +1,16 @@
+//! The work the server does on one `/v1/stream` frame, in one place for every caller: the
+//! server's stream route, `groundnav replay` and the drive harness's shadow session call
+//! the same functions, so what a replay reproduces is what the server runs.
+//!
+//! - [`models`]: the segmentation models in service ([`ModelStore`], reloadable) and one
+//!   generation of them ([`models::LoadedModels`], with reusable segmenters);
+//! - [`frame`]: a frame's image decoded and segmented ([`frame::perceive`]), then the
+//!   navigation session stepped with its pose and camera pan ([`frame::Perceived::step`]),
+//!   and the hello limits a session is opened with ([`frame::hello_limits`]).
+#![warn(missing_docs)]
+
+pub mod frame;
+pub mod models;
+
+pub use frame::{FrameError, Perceived, hello_limits, perceive};
+pub use models::{ModelSource, ModelStore};

@@ -1,0 +1,80 @@
+//! `groundnav serve --record DIR` end to end: a simulated car drives against the served
+//! binary, the server stops on SIGTERM (gracefully), and `groundnav replay` of the session's
+//! file reproduces every command the server sent.
+
+use assert_cmd::Command;
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::process::Stdio;
+
+/// Frames of the drive: a few, so the test is quick.
+const FRAMES: u64 = 8;
+
+fn groundnav() -> Command {
+    Command::cargo_bin("groundnav").unwrap()
+}
+
+#[test]
+fn replay_of_a_served_recording_reproduces_its_commands() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let bin = assert_cmd::cargo::cargo_bin("groundnav");
+    let mut serve = std::process::Command::new(&bin)
+        .args(["serve", "--bind", "127.0.0.1:0", "--record"])
+        .arg(&rec)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // "groundnav listening on http://127.0.0.1:PORT" names the port it bound.
+    let mut stdout = BufReader::new(serve.stdout.take().unwrap());
+    let mut line = String::new();
+    stdout.read_line(&mut line).unwrap();
+    let addr = line
+        .trim()
+        .strip_prefix("groundnav listening on http://")
+        .unwrap_or_else(|| panic!("the listening line: {line:?}"))
+        .to_string();
+    let drive = groundnav()
+        .args(["sim", "drive", "--room", "2", "--json"])
+        .args(["--max-frames", &FRAMES.to_string()])
+        .args(["--server", &format!("ws://{addr}/v1/stream")])
+        .arg("--out")
+        .arg(dir.path().join("drive"))
+        .output()
+        .unwrap();
+    assert!(
+        drive.status.success(),
+        "{}",
+        String::from_utf8_lossy(&drive.stderr)
+    );
+    let killed = std::process::Command::new("kill")
+        .args(["-TERM", &serve.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    assert!(serve.wait().unwrap().success(), "serve stops cleanly");
+
+    let files: Vec<PathBuf> = std::fs::read_dir(&rec)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(files.len(), 1, "{files:?}");
+    let recording = groundnav_record::read_files(&files).unwrap();
+    assert!(recording.cut_off.is_empty(), "finished with its summary");
+    assert_eq!(recording.session.source, "serve");
+    let answered = recording.frames.len() as u64;
+    assert!((1..=FRAMES).contains(&answered), "{answered} frames");
+
+    let run = groundnav().arg("replay").arg(&files[0]).output().unwrap();
+    let out = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{out}{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(
+        out.contains(&format!("commands {answered} of {answered} identical")),
+        "{out}"
+    );
+}
