@@ -3,7 +3,7 @@
 //! file reproduces every command the server sent.
 
 use assert_cmd::Command;
-use std::io::{BufRead, BufReader};
+use std::io::{BufRead, BufReader, Read};
 use std::path::PathBuf;
 use std::process::Stdio;
 
@@ -26,15 +26,22 @@ fn replay_of_a_served_recording_reproduces_its_commands() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    // "groundnav listening on http://127.0.0.1:PORT" names the port it bound.
+    // "groundnav listening on http://127.0.0.1:PORT" names the port it bound; the log lines
+    // (on stdout too) are read on to the end, so the pipe never fills.
     let mut stdout = BufReader::new(serve.stdout.take().unwrap());
     let mut line = String::new();
-    stdout.read_line(&mut line).unwrap();
-    let addr = line
-        .trim()
-        .strip_prefix("groundnav listening on http://")
-        .unwrap_or_else(|| panic!("the listening line: {line:?}"))
-        .to_string();
+    let addr = loop {
+        line.clear();
+        assert!(stdout.read_line(&mut line).unwrap() > 0, "serve ended early");
+        if let Some(a) = line.trim().strip_prefix("groundnav listening on http://") {
+            break a.to_string();
+        }
+    };
+    let log = std::thread::spawn(move || {
+        let mut rest = String::new();
+        let _ = stdout.read_to_string(&mut rest);
+        rest
+    });
     let drive = groundnav()
         .args(["sim", "drive", "--room", "2", "--json"])
         .args(["--max-frames", &FRAMES.to_string()])
@@ -54,6 +61,8 @@ fn replay_of_a_served_recording_reproduces_its_commands() {
         .unwrap();
     assert!(killed.success());
     assert!(serve.wait().unwrap().success(), "serve stops cleanly");
+    let log = log.join().unwrap();
+    assert!(log.contains("recording finished"), "{log}");
 
     let files: Vec<PathBuf> = std::fs::read_dir(&rec)
         .unwrap()

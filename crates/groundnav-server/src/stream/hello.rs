@@ -68,7 +68,7 @@ pub(super) fn open_session(
         session: Session::new(setup, config)?,
         max_pan_rad,
         info,
-        hello,
+        hello: *hello,
     })
 }
 
