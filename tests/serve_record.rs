@@ -32,7 +32,10 @@ fn replay_of_a_served_recording_reproduces_its_commands() {
     let mut line = String::new();
     let addr = loop {
         line.clear();
-        assert!(stdout.read_line(&mut line).unwrap() > 0, "serve ended early");
+        assert!(
+            stdout.read_line(&mut line).unwrap() > 0,
+            "serve ended early"
+        );
         if let Some(a) = line.trim().strip_prefix("groundnav listening on http://") {
             break a.to_string();
         }

@@ -74,11 +74,21 @@ pub struct ServeArgs {
     #[arg(long, env = "GROUNDNAV_RECORD", value_name = "DIR")]
     pub record: Option<PathBuf>,
     /// Size bound of one recording file, MiB: past it the session goes on in NAME-001.mcap, ...
-    #[arg(long, env = "GROUNDNAV_RECORD_MAX_MIB", default_value_t = 1024, value_name = "MIB")]
+    #[arg(
+        long,
+        env = "GROUNDNAV_RECORD_MAX_MIB",
+        default_value_t = 1024,
+        value_name = "MIB"
+    )]
     pub record_max_mib: u64,
     /// Size bound of every .mcap file in the --record directory together, MiB: past it the
     /// oldest finished files are removed first.
-    #[arg(long, env = "GROUNDNAV_RECORD_MAX_TOTAL_MIB", default_value_t = 10240, value_name = "MIB")]
+    #[arg(
+        long,
+        env = "GROUNDNAV_RECORD_MAX_TOTAL_MIB",
+        default_value_t = 10240,
+        value_name = "MIB"
+    )]
     pub record_max_total_mib: u64,
     /// Publish every stream session live over the Foxglove WebSocket protocol on this port
     /// (on the host of --bind; 0: any free port). Read-only, and NOT behind --token: the
@@ -223,7 +233,10 @@ fn record_config(
     let Some(dir) = &args.record else {
         return Ok(None);
     };
-    anyhow::ensure!(args.record_max_mib >= 1, "--record-max-mib must be at least 1");
+    anyhow::ensure!(
+        args.record_max_mib >= 1,
+        "--record-max-mib must be at least 1"
+    );
     anyhow::ensure!(
         args.record_max_total_mib >= args.record_max_mib,
         "--record-max-total-mib must be at least --record-max-mib"

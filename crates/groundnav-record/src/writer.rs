@@ -182,7 +182,11 @@ impl Recorder {
             bytes: 0,
             frames: 0,
         };
-        part.write(&session_message(&self.session)?, self.session.started_unix_ns, 0)?;
+        part.write(
+            &session_message(&self.session)?,
+            self.session.started_unix_ns,
+            0,
+        )?;
         // The session in a chunk of its own: a file cut off at any later point still has it.
         part.writer.flush().map_err(mcap_err(&part.path))?;
         self.part = Some(part);

@@ -103,10 +103,11 @@ impl Pipeline {
 
     /// Decodes and segments `image`, then steps the session with `header`'s pose and pan.
     pub fn step(&mut self, header: &FrameHeader, image: &[u8]) -> Result<Step, PipelineError> {
-        let seen = perceive(&self.models, &self.limits, image).map_err(|e| PipelineError::Frame {
-            seq: header.seq,
-            message: e.to_string(),
-        })?;
+        let seen =
+            perceive(&self.models, &self.limits, image).map_err(|e| PipelineError::Frame {
+                seq: header.seq,
+                message: e.to_string(),
+            })?;
         let answer = seen.step(&mut self.session, header);
         let seg = seen.seg;
         Ok(Step {

@@ -371,9 +371,10 @@ pub async fn serve(
     while sessions.open() > 0 && started.elapsed() < SHUTDOWN_SESSIONS_WAIT {
         tokio::time::sleep(stream::DRAIN_POLL).await;
     }
-    let finished = tokio::task::spawn_blocking(move || outlets.wait_finished(SHUTDOWN_OUTLETS_WAIT))
-        .await
-        .unwrap_or(false);
+    let finished =
+        tokio::task::spawn_blocking(move || outlets.wait_finished(SHUTDOWN_OUTLETS_WAIT))
+            .await
+            .unwrap_or(false);
     if !finished {
         tracing::warn!("shutting down before every recording was finished");
     }

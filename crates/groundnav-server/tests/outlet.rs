@@ -31,7 +31,11 @@ fn mcap_files(dir: &Path) -> Vec<PathBuf> {
 
 /// A car drives `frames` frames on a server recording to `config`, says bye, and the
 /// server stops gracefully; returns the commands the car got.
-async fn record_a_drive(config: RecordConfig, car_id: &str, frames: usize) -> BTreeMap<u64, Command> {
+async fn record_a_drive(
+    config: RecordConfig,
+    car_id: &str,
+    frames: usize,
+) -> BTreeMap<u64, Command> {
     let server = start(ServerConfig {
         record: Some(config),
         ..ServerConfig::default()
@@ -78,9 +82,17 @@ async fn a_served_session_is_recorded_with_the_commands_the_car_got() {
             topics::TRUE_POSE => 0,
             _ => 6,
         };
-        assert_eq!(per_topic.get(topic).copied().unwrap_or(0), expected, "{topic}");
+        assert_eq!(
+            per_topic.get(topic).copied().unwrap_or(0),
+            expected,
+            "{topic}"
+        );
         if expected > 0 {
-            let ch = summary.channels.values().find(|c| c.topic == topic).unwrap();
+            let ch = summary
+                .channels
+                .values()
+                .find(|c| c.topic == topic)
+                .unwrap();
             assert_eq!(ch.schema.as_ref().unwrap().name, schema, "{topic}");
         }
     }
@@ -159,7 +171,8 @@ async fn next_fox(ws: &mut support::car::Ws) -> FoxMessage {
     }
 }
 
-/// A client connects with the protocol's subprotocol while a car drives: the server names
+/// A client connects with the protocol's subprotocol while a car drives (the older name
+/// `foxglove.websocket.v1` alone is refused with 400): the server names
 /// itself, advertises the car's channels (`/CAR/...` with Foxglove's schema names), and
 /// after a subscription sends the camera's frames as `foxglove.CompressedImage` messages
 /// (binary opcode 1: subscription id, log time, the protobuf) holding the very JPEG the car
@@ -168,13 +181,34 @@ async fn next_fox(ws: &mut support::car::Ws) -> FoxMessage {
 async fn a_foxglove_client_sees_the_cars_channels_and_frames() {
     use foxglove::Decode;
     let server = start(ServerConfig::default()).await;
-    let port = server.state.outlets.start_live("127.0.0.1", 0).await.unwrap();
+    let port = server
+        .state
+        .outlets
+        .start_live("127.0.0.1", 0)
+        .await
+        .unwrap();
     let mut car = SimCar::start(server.addr, None, "fox-car", (320, 240), Encoding::Jpeg).await;
 
-    let mut req = format!("ws://127.0.0.1:{port}").into_client_request().unwrap();
+    // The crate speaks `foxglove.sdk.v1` (and v1.1); the protocol's older name alone is refused.
+    let mut old = format!("ws://127.0.0.1:{port}")
+        .into_client_request()
+        .unwrap();
+    old.headers_mut().insert(
+        "sec-websocket-protocol",
+        "foxglove.websocket.v1".parse().unwrap(),
+    );
+    match tokio_tungstenite::connect_async(old).await {
+        Err(tokio_tungstenite::tungstenite::Error::Http(r)) => assert_eq!(r.status(), 400),
+        other => panic!("foxglove.websocket.v1 alone: {:?}", other.map(|_| ())),
+    }
+    let mut req = format!("ws://127.0.0.1:{port}")
+        .into_client_request()
+        .unwrap();
     req.headers_mut()
         .insert("sec-websocket-protocol", "foxglove.sdk.v1".parse().unwrap());
-    let (mut fox, resp) = tokio_tungstenite::connect_async(req).await.expect("upgrade");
+    let (mut fox, resp) = tokio_tungstenite::connect_async(req)
+        .await
+        .expect("upgrade");
     assert_eq!(
         resp.headers().get("sec-websocket-protocol").unwrap(),
         "foxglove.sdk.v1"
@@ -216,7 +250,9 @@ async fn a_foxglove_client_sees_the_cars_channels_and_frames() {
         "op": "subscribe",
         "subscriptions": [{"id": 1, "channelId": camera}, {"id": 2, "channelId": command}],
     });
-    fox.send(Message::text(subscribe.to_string())).await.unwrap();
+    fox.send(Message::text(subscribe.to_string()))
+        .await
+        .unwrap();
     // The server takes the subscription on its own task: drive until a frame comes back.
     let mut images = BTreeMap::new();
     let (mut image_seen, mut command_seen) = (None, None);

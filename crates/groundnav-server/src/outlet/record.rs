@@ -280,21 +280,16 @@ mod tests {
     }
 
     /// Four closed files of 100 bytes and one open one under a 250-byte bound: the oldest
-    /// closed ones go until 250 or less remain, the open one stays although it is the oldest.
+    /// closed ones go until 250 or less remain, the open one stays although it is the oldest;
+    /// files that are not `.mcap` are neither counted nor removed.
     #[test]
     fn prune_removes_the_oldest_closed_files_first() {
         let dir = tempfile::tempdir().unwrap();
         let mut paths = Vec::new();
         for i in 0..5 {
             let p = dir.path().join(format!("f{i}.mcap"));
+            // Written in order: their times do not decrease, and ties go by name.
             std::fs::write(&p, [0u8; 100]).unwrap();
-            let t = std::time::SystemTime::UNIX_EPOCH + std::time::Duration::from_secs(1000 + i);
-            std::fs::File::options()
-                .write(true)
-                .open(&p)
-                .unwrap()
-                .set_modified(t)
-                .unwrap();
             paths.push(p);
         }
         std::fs::write(dir.path().join("notes.txt"), [0u8; 1000]).unwrap();
@@ -305,7 +300,10 @@ mod tests {
         };
         let open = BTreeSet::from([paths[0].clone()]);
         let removed = prune(&config, &open);
-        assert_eq!(removed, vec![paths[1].clone(), paths[2].clone(), paths[3].clone()]);
+        assert_eq!(
+            removed,
+            vec![paths[1].clone(), paths[2].clone(), paths[3].clone()]
+        );
         assert!(paths[0].exists() && paths[4].exists());
         assert!(dir.path().join("notes.txt").exists());
     }

@@ -62,20 +62,20 @@ use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use groundnav_core::image_io::DecodeLimits;
-use groundnav_pipeline::perceive;
 use groundnav_nav::{Answer, HelloError, Session};
+use groundnav_pipeline::perceive;
 use groundnav_protocol::{
     ClientMessage, Command, FrameHeader, PROTOCOL_VERSION, Reason, ServerMessage, decode_frame,
 };
 use hello::{Opened, open_session, read_hello, refuse};
 use map_schedule::MapSchedule;
 use slot::FrameSlot;
-use watchers::{Watchers, recorded_session};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
 use tracing::Instrument;
+use watchers::{Watchers, recorded_session};
 
 /// How long a new connection may take to send its hello.
 pub const HELLO_TIMEOUT: Duration = Duration::from_secs(5);
@@ -457,9 +457,9 @@ struct Processed {
 }
 
 /// The CPU work of one frame: decode, segment, session step (`groundnav_pipeline`'s, which
-/// the replay runs too), the map when it is due
-/// ([`map_schedule`]), the command and its JSON; what observers see is kept in the tap (only
-/// while someone watches), the mask, map and plan for the outlet (only while it wants them).
+/// the replay runs too), the map when it is due ([`map_schedule`]), the command and its JSON;
+/// what observers see is kept in the tap (only while someone watches), the mask, map and plan
+/// for the outlet (only while it wants them).
 fn process_frame(
     session: &Mutex<Session>,
     schedule: &Mutex<MapSchedule>,
@@ -488,13 +488,17 @@ fn process_frame(
         &answer,
         &session,
     );
-    let seen = watchers.outlet.as_ref().filter(|o| o.wants_frame()).map(|_| Seen {
-        width: seg.width,
-        height: seg.height,
-        floor: seg.mask.clone(),
-        map: session.map_grid(),
-        plan_m: session.plan_path_m(),
-    });
+    let seen = watchers
+        .outlet
+        .as_ref()
+        .filter(|o| o.wants_frame())
+        .map(|_| Seen {
+            width: seg.width,
+            height: seg.height,
+            floor: seg.mask.clone(),
+            map: session.map_grid(),
+            plan_m: session.plan_path_m(),
+        });
     let map = {
         let mut schedule = lock(schedule);
         if schedule.frame(answer.stop) {

@@ -43,4 +43,3 @@ pub(super) fn recorded_session(state: &AppState, id: &str, hello: Hello) -> Reco
         part: 0,
     }
 }
-
