@@ -179,9 +179,7 @@ async fn refuse_oversized(State(state): State<AppState>, req: Request, next: Nex
     next.run(req).await
 }
 
-/// How long a graceful shutdown waits for the stream sessions to close.
-const SHUTDOWN_SESSIONS_WAIT: std::time::Duration = std::time::Duration::from_secs(5);
-/// How long a graceful shutdown then waits for the sessions' recordings to be finished.
+/// How long a graceful shutdown waits for the sessions' recordings to be finished.
 const SHUTDOWN_OUTLETS_WAIT: std::time::Duration = std::time::Duration::from_secs(10);
 
 /// The admin route: it takes the admin token instead of the ordinary one when one is set.
@@ -356,7 +354,7 @@ pub async fn serve(
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<()> {
     let draining = state.draining.clone();
-    let (sessions, outlets) = (state.sessions.clone(), state.outlets.clone());
+    let outlets = state.outlets.clone();
     let router = app(state);
     axum::serve(listener, router)
         .with_graceful_shutdown(async move {
@@ -365,12 +363,9 @@ pub async fn serve(
             tracing::info!("shutting down: finishing requests in flight");
         })
         .await?;
-    // Stream sessions close themselves within a drain poll; then their recordings are
-    // finished (summary and footer) on their outlets' threads, which are waited for.
-    let started = Instant::now();
-    while sessions.open() > 0 && started.elapsed() < SHUTDOWN_SESSIONS_WAIT {
-        tokio::time::sleep(stream::DRAIN_POLL).await;
-    }
+    // Stream sessions close themselves within a drain poll, and their outlets' threads then
+    // finish their recordings (summary and footer): those are waited for. Without a
+    // recording or a live view there is none, and nothing waits.
     let finished =
         tokio::task::spawn_blocking(move || outlets.wait_finished(SHUTDOWN_OUTLETS_WAIT))
             .await
