@@ -54,7 +54,12 @@ fn eval_labelme_scores_against_floor_notfloor_and_ignore_shapes() {
     let (dir, out) = (tmp.path().join("labelme"), tmp.path().join("out"));
     std::fs::create_dir_all(&dir).unwrap();
     // a: floor exactly the bottom 60 % (rows 19..48 = round(0.4 x 48)..48).
-    labelled(&dir, "a", &frame(false, 1), vec![rect("floor", [0, 19], [64, 48])]);
+    labelled(
+        &dir,
+        "a",
+        &frame(false, 1),
+        vec![rect("floor", [0, 19], [64, 48])],
+    );
     // b: the same floor with a box cut out of the middle by a notfloor shape.
     labelled(
         &dir,
@@ -66,7 +71,12 @@ fn eval_labelme_scores_against_floor_notfloor_and_ignore_shapes() {
         ],
     );
     // c: everything uncertain: no pixel is scored.
-    labelled(&dir, "c", &frame(false, 3), vec![rect("ignore", [0, 0], [64, 48])]);
+    labelled(
+        &dir,
+        "c",
+        &frame(false, 3),
+        vec![rect("ignore", [0, 0], [64, 48])],
+    );
     let run = groundnav()
         .args(["eval", "--labelme"])
         .arg(&dir)
@@ -111,7 +121,12 @@ fn eval_labelme_scores_against_floor_notfloor_and_ignore_shapes() {
     let worst = read_csv(&out.join("labelme-worst.csv"));
     let mut by_iou: Vec<(f64, &str)> = per
         .iter()
-        .map(|r| (r["mask"]["iou"].as_f64().unwrap(), r["file"].as_str().unwrap()))
+        .map(|r| {
+            (
+                r["mask"]["iou"].as_f64().unwrap(),
+                r["file"].as_str().unwrap(),
+            )
+        })
         .collect();
     by_iou.sort_by(|a, b| a.0.total_cmp(&b.0));
     let sheet_files: Vec<&str> = worst.iter().map(|r| r[1].as_str()).collect();
@@ -143,7 +158,8 @@ fn ahead(dataset: &Path, out: &Path, threshold: &str) -> serde_json::Value {
         .arg(dataset)
         .arg("--out")
         .arg(out)
-        .args(["--threshold", threshold, "--worst", "3", "--json"])
+        .arg(format!("--threshold={threshold}"))
+        .args(["--worst", "3", "--json"])
         .assert()
         .success();
     serde_json::from_slice(&run.get_output().stdout).unwrap()
@@ -155,7 +171,10 @@ fn eval_ahead_scores_free_and_blocked_frames() {
     let (ds, out) = (tmp.path().join("ds"), tmp.path().join("out"));
     free_blocked(&ds);
     let v = ahead(&ds, &out, "0.5");
-    assert_eq!((v["free"].as_u64(), v["blocked"].as_u64()), (Some(3), Some(3)));
+    assert_eq!(
+        (v["free"].as_u64(), v["blocked"].as_u64()),
+        (Some(3), Some(3))
+    );
     let rows = read_csv(&out.join("ahead-per-image.csv"));
     assert_eq!(rows.len(), 6);
     // Parts alternate within each class's sorted list: 0 and 2 in A, 1 in B.
@@ -173,13 +192,23 @@ fn eval_ahead_scores_free_and_blocked_frames() {
     let mut pairs = 0.0;
     for p in &pos {
         for n in &neg {
-            pairs += if p > n { 1.0 } else if p == n { 0.5 } else { 0.0 };
+            pairs += if p > n {
+                1.0
+            } else if p == n {
+                0.5
+            } else {
+                0.0
+            };
         }
     }
     assert!((v["auc"].as_f64().unwrap() - pairs / 9.0).abs() < 1e-12);
     // Accuracy at the threshold: the share of rows called right, each called by score > 0.5.
     for r in &rows {
-        let called = if r[3].parse::<f64>().unwrap() > 0.5 { "blocked" } else { "free" };
+        let called = if r[3].parse::<f64>().unwrap() > 0.5 {
+            "blocked"
+        } else {
+            "free"
+        };
         assert_eq!(r[4], called);
         assert_eq!(r[5], (r[0] == r[4]).to_string());
     }

@@ -179,7 +179,11 @@ pub fn run(args: EvalAheadArgs) -> anyhow::Result<ExitCode> {
         let img = read_file(&f.path, &limits)?.to_rgb8();
         let s = seg.segment(&img)?;
         ranked.push(Ranked {
-            file: format!("{}/{}", if f.blocked { "blocked" } else { "free" }, file_name(&f.path)),
+            file: format!(
+                "{}/{}",
+                if f.blocked { "blocked" } else { "free" },
+                file_name(&f.path)
+            ),
             key: format!("score {:.3}", f.score),
             picture: ahead_overlay(&img, &s.mask, &s.free_space_rows, f.score),
         });

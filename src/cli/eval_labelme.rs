@@ -124,8 +124,12 @@ pub fn run(dir: &Path, seg: &mut Segmenter, output: &LabelmeOutput) -> anyhow::R
             summary["mean_boundary_f"].as_f64().unwrap_or(0.0),
             summary["mean_free_row_miss"].as_f64().unwrap_or(0.0),
             summary["bottom_60"]["mean_iou"].as_f64().unwrap_or(0.0),
-            summary["bottom_60"]["mean_boundary_f"].as_f64().unwrap_or(0.0),
-            summary["bottom_60"]["mean_free_row_miss"].as_f64().unwrap_or(0.0),
+            summary["bottom_60"]["mean_boundary_f"]
+                .as_f64()
+                .unwrap_or(0.0),
+            summary["bottom_60"]["mean_free_row_miss"]
+                .as_f64()
+                .unwrap_or(0.0),
         );
     }
     if let Some(out) = output.out {
@@ -179,7 +183,10 @@ pub fn run(dir: &Path, seg: &mut Segmenter, output: &LabelmeOutput) -> anyhow::R
             );
             ranked.push(Ranked {
                 file: rows[i].file.clone(),
-                key: format!("iou {:.3} miss {:.3}", rows[i].mask.iou, rows[i].free_row_miss),
+                key: format!(
+                    "iou {:.3} miss {:.3}",
+                    rows[i].mask.iou, rows[i].free_row_miss
+                ),
                 picture,
             });
         }

@@ -472,13 +472,15 @@ mod tests {
             cy: 111.5,
             distortion: Distortion::None,
         };
-        let lens = pinhole.with_distortion(Distortion::from_model("equidistant", &[0.0; 4]).unwrap());
+        let lens =
+            pinhole.with_distortion(Distortion::from_model("equidistant", &[0.0; 4]).unwrap());
         let mount = CameraMount {
             height_m: 0.1,
             pitch_rad: 0.2,
         };
         let at = |k: &Intrinsics, u: f64, v: f64| mount.pixel_to_floor(k, u, v).unwrap();
-        let near = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-3 && (a[1] - b[1]).abs() < 1e-3;
+        let near =
+            |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-3 && (a[1] - b[1]).abs() < 1e-3;
         assert!(near(at(&lens, 111.5, 150.0), [0.165, 0.0]));
         assert!(near(at(&pinhole, 111.5, 150.0), [0.170, 0.0]));
         assert!(near(at(&lens, 111.5, 200.0), [0.066, 0.0]));

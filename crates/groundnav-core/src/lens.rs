@@ -326,13 +326,31 @@ mod tests {
         let d = Distortion::parse("fisheye:-0.02, 0.004,0,0").unwrap();
         assert_eq!(d.coefficients(), vec![-0.02, 0.004, 0.0, 0.0]);
         assert_eq!(
-            Distortion::parse("RadTan:0.1,0,0,0").unwrap().coefficients(),
+            Distortion::parse("RadTan:0.1,0,0,0")
+                .unwrap()
+                .coefficients(),
             vec![0.1, 0.0, 0.0, 0.0, 0.0]
         );
-        assert!(Distortion::parse("fisheye:1,2,3").unwrap_err().contains("4 coefficients"));
-        assert!(Distortion::parse("radtan:1,2,3").unwrap_err().contains("4 or 5"));
-        assert!(Distortion::parse("fisheye:1,2,x,4").unwrap_err().contains("\"x\""));
-        assert!(Distortion::parse("mystery:1").unwrap_err().contains("unknown"));
+        assert!(
+            Distortion::parse("fisheye:1,2,3")
+                .unwrap_err()
+                .contains("4 coefficients")
+        );
+        assert!(
+            Distortion::parse("radtan:1,2,3")
+                .unwrap_err()
+                .contains("4 or 5")
+        );
+        assert!(
+            Distortion::parse("fisheye:1,2,x,4")
+                .unwrap_err()
+                .contains("\"x\"")
+        );
+        assert!(
+            Distortion::parse("mystery:1")
+                .unwrap_err()
+                .contains("unknown")
+        );
         assert!(Distortion::from_model("fisheye", &[f64::NAN, 0.0, 0.0, 0.0]).is_err());
         let json = serde_json::to_string(&d).unwrap();
         assert_eq!(

@@ -33,9 +33,7 @@ use car::CarParams;
 use groundnav_core::camera::{CameraMount, Intrinsics};
 use groundnav_core::grid::OccupancyGrid;
 use groundnav_nav::{SessionConfig, camera_spec};
-use groundnav_protocol::{
-    Hello, MapSnapshot, MissionSpec, PROTOCOL_VERSION, Rect, VehicleSpec,
-};
+use groundnav_protocol::{Hello, MapSnapshot, MissionSpec, PROTOCOL_VERSION, Rect, VehicleSpec};
 use link::{Progress, Record};
 use mission::MissionLayout;
 use serde::Serialize;

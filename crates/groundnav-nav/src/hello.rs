@@ -440,7 +440,10 @@ pub(crate) mod tests {
             ..LensDistortion::fisheye(0.0, 0.0, 0.0, 0.0)
         });
         let e = validate(&bad, &HelloLimits::default()).unwrap_err();
-        assert!(e.code == "bad_hello" && e.message.contains("distortion.p1"), "{e}");
+        assert!(
+            e.code == "bad_hello" && e.message.contains("distortion.p1"),
+            "{e}"
+        );
         // So is a lens whose model folds over inside the image.
         bad.camera.distortion = Some(LensDistortion::radial_tangential(-1.0, 0.0, 0.0, 0.0, 0.0));
         let e = validate(&bad, &HelloLimits::default()).unwrap_err();

@@ -253,18 +253,16 @@ mod tests {
         // each 0.6 beats 0.2 (1) and ties 0.6 (0.5): (1 + 1.5 + 1.5) / 6.
         assert_eq!(auc(&[0.3, 0.6, 0.6], &[0.2, 0.6]), Some(4.0 / 6.0));
         // Pseudo-random scores on a coarse grid (many ties) against the brute force.
-        let mut s = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s % 21) as f64 / 20.0
-        };
+        let mut rng = groundnav_core::rng::Xoshiro256::new(30);
+        let mut next = move || (rng.next_u64() % 21) as f64 / 20.0;
         for case in 0..50 {
             let pos: Vec<f64> = (0..1 + case % 17).map(|_| next()).collect();
             let neg: Vec<f64> = (0..1 + case % 11).map(|_| next()).collect();
             let got = auc(&pos, &neg).unwrap();
-            assert!((got - auc_by_pairs(&pos, &neg)).abs() < 1e-12, "case {case}");
+            assert!(
+                (got - auc_by_pairs(&pos, &neg)).abs() < 1e-12,
+                "case {case}"
+            );
         }
     }
 
@@ -278,7 +276,10 @@ mod tests {
         // The best cut: between 0.3 and 0.4 (0.35) or between 0.5 and 0.6 (0.55) both give
         // 5 / 6; the lowest wins.
         let (t, a) = best_threshold(&pos, &neg).unwrap();
-        assert!((t - 0.35).abs() < 1e-12 && (a - 5.0 / 6.0).abs() < 1e-12, "{t} {a}");
+        assert!(
+            (t - 0.35).abs() < 1e-12 && (a - 5.0 / 6.0).abs() < 1e-12,
+            "{t} {a}"
+        );
         let (t, a) = best_threshold(&[0.9], &[0.1]).unwrap();
         assert!((t - 0.5).abs() < 1e-12 && a == 1.0);
         assert_eq!(median(&mut []), None);

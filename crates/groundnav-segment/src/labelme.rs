@@ -208,7 +208,11 @@ pub fn label_masks(shapes: &[Shape], width: u32, height: u32) -> Result<LabelMas
 /// A row-major mask as a grey image (255 = set, 0 = not).
 fn mask_image(mask: &[bool], width: u32, height: u32) -> GrayImage {
     GrayImage::from_fn(width, height, |x, y| {
-        Luma([if mask[(y * width + x) as usize] { 255 } else { 0 }])
+        Luma([if mask[(y * width + x) as usize] {
+            255
+        } else {
+            0
+        }])
     })
 }
 
@@ -430,7 +434,11 @@ mod tests {
             rect("floor", [5.0, 1.0], [6.0, 2.0]),
         ];
         let m = label_masks(&shapes, 6, 2).unwrap();
-        let bits = |v: &[bool]| v.iter().map(|&b| if b { '1' } else { '0' }).collect::<String>();
+        let bits = |v: &[bool]| {
+            v.iter()
+                .map(|&b| if b { '1' } else { '0' })
+                .collect::<String>()
+        };
         assert_eq!(bits(&m.floor), "001111001101");
         assert_eq!(bits(&m.ignore), "000000000010");
         assert_eq!(label_class("NOTFLOOR"), LabelClass::NotFloor);

@@ -52,8 +52,8 @@ pub mod metrics;
 pub mod models;
 pub mod overlay;
 pub mod pipeline;
-pub mod sheet;
 pub mod polygon;
+pub mod sheet;
 mod simd;
 pub mod superpixels;
 pub mod threshold;
@@ -65,6 +65,10 @@ pub use edges::{CannyParams, EdgeMap, canny};
 pub use error::{Result, SegmentError};
 pub use evaluation::{BOUNDARY_TOLERANCE_PX, FrameEval, evaluate_frame};
 pub use features::{FEATURE_COUNT, FEATURE_NAMES, Features, compute_features};
+pub use free_space::{
+    BLOCKED_SCORE_THRESHOLD, FREE_ROW_TOLERANCE, accuracy_at, auc, best_threshold, central_columns,
+    free_row_miss, free_space_score, mask_free_space_score,
+};
 pub use fusion::{FUSION_FOLDS, FusionSamples, LearnedFusion};
 pub use gabor::GaborScale;
 pub use geometry::{
@@ -73,10 +77,6 @@ pub use geometry::{
 };
 pub use hough::{
     AdaptiveHoughParams, HoughParams, HoughResult, HoughWorkspace, adaptive_hough, hough_segments,
-};
-pub use free_space::{
-    BLOCKED_SCORE_THRESHOLD, FREE_ROW_TOLERANCE, accuracy_at, auc, best_threshold,
-    central_columns, free_row_miss, free_space_score, mask_free_space_score,
 };
 pub use labelme::{LabelmeError, LabelmeFile, LabelmeImage, json_files};
 pub use metrics::{MaskScores, score_masks, score_masks_ignoring};

@@ -52,9 +52,24 @@ pub fn comparison_overlay(
             .map(|p| f(mask[p], truth[p], ignore[p]))
             .collect()
     };
-    tint_mask(&mut o, &pick(&|m, t, i| m && t && !i), colours::AGREED_FLOOR, 0.4);
-    tint_mask(&mut o, &pick(&|m, t, i| m && !t && !i), colours::FALSE_FLOOR, 0.55);
-    tint_mask(&mut o, &pick(&|m, t, i| !m && t && !i), colours::MISSED_FLOOR, 0.55);
+    tint_mask(
+        &mut o,
+        &pick(&|m, t, i| m && t && !i),
+        colours::AGREED_FLOOR,
+        0.4,
+    );
+    tint_mask(
+        &mut o,
+        &pick(&|m, t, i| m && !t && !i),
+        colours::FALSE_FLOOR,
+        0.55,
+    );
+    tint_mask(
+        &mut o,
+        &pick(&|m, t, i| !m && t && !i),
+        colours::MISSED_FLOOR,
+        0.55,
+    );
     tint_mask(&mut o, ignore, colours::IGNORED, 0.6);
     draw_free_space_rows(&mut o, label_rows, colours::LABEL_ROWS);
     draw_free_space_rows(&mut o, mask_rows, colours::MASK_ROWS);

@@ -448,6 +448,9 @@ async fn depth_refuses_bad_requests_naming_the_part() {
     let server = start(ServerConfig::default()).await;
     let (f0, f1, meta) = (read("frame0.png"), read("frame1.png"), read("meta.json"));
     let camera = br#"{"intrinsics": {"width": 640, "height": 480, "fx": 532.6, "fy": 532.6, "cx": 319.5, "cy": 239.5}}"#;
+    // Lens distortion inside the intrinsics (`groundnav_core::lens`): read, and checked.
+    let folding_lens = br#"{"intrinsics": {"width": 640, "height": 480, "fx": 532.6, "fy": 532.6, "cx": 319.5, "cy": 239.5, "distortion": {"model": "radial_tangential", "k1": -3.0}}}"#;
+    let unknown_lens = br#"{"intrinsics": {"width": 640, "height": 480, "fx": 532.6, "fy": 532.6, "cx": 319.5, "cy": 239.5, "distortion": {"model": "tilted", "k1": 0.1}}}"#;
     let huge = png_header(100_000, 100_000);
     let small = {
         let img = image::RgbImage::from_pixel(64, 48, image::Rgb([90, 90, 90]));
@@ -489,6 +492,30 @@ async fn depth_refuses_bad_requests_naming_the_part() {
             422,
             "invalid_camera",
             "translation_m",
+        ),
+        (
+            "a lens that folds over inside the frame",
+            vec![
+                ("frame0", &f0),
+                ("frame1", &f1),
+                ("camera", folding_lens),
+                ("motion", br#"{"translation_m": [0.1, 0, 0]}"#),
+            ],
+            422,
+            "invalid_camera",
+            "does not invert",
+        ),
+        (
+            "an unknown lens model",
+            vec![
+                ("frame0", &f0),
+                ("frame1", &f1),
+                ("camera", unknown_lens),
+                ("motion", br#"{"translation_m": [0.1, 0, 0]}"#),
+            ],
+            422,
+            "invalid_camera",
+            "radial_tangential",
         ),
         (
             "bad meta",

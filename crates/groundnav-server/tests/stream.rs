@@ -8,8 +8,8 @@ use futures_util::SinkExt;
 use groundnav_core::camera::{CameraPose, Intrinsics};
 use groundnav_nav::camera_spec;
 use groundnav_protocol::{
-    ClientMessage, Command, FrameHeader, Hello, MissionSpec, PROTOCOL_VERSION, Pose,
-    ServerMessage, decode_frame, encode_frame,
+    ClientMessage, Command, FrameHeader, Hello, MissionSpec, PROTOCOL_VERSION, Pose, ServerMessage,
+    decode_frame, encode_frame,
 };
 use groundnav_server::ServerConfig;
 use groundnav_sim::{RenderParams, Simulator};

@@ -12,8 +12,7 @@
 use groundnav_core::camera::Intrinsics;
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_nav::{
-    HelloLimits, Session, SessionConfig, camera_spec, default_vehicle,
-    validate_hello as validate,
+    HelloLimits, Session, SessionConfig, camera_spec, default_vehicle, validate_hello as validate,
 };
 use groundnav_plan::control::{Pose as PlanPose, Vehicle};
 use groundnav_protocol::{Hello, MissionSpec, PROTOCOL_VERSION, Pose, Rect};

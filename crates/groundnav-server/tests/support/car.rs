@@ -6,8 +6,8 @@ use futures_util::{SinkExt, StreamExt};
 use groundnav_core::camera::{CameraPose, Intrinsics};
 use groundnav_nav::camera_spec;
 use groundnav_protocol::{
-    ClientMessage, Command, FrameHeader, Hello, MissionSpec, PROTOCOL_VERSION, Pose,
-    Rect, ServerMessage, encode_frame,
+    ClientMessage, Command, FrameHeader, Hello, MissionSpec, PROTOCOL_VERSION, Pose, Rect,
+    ServerMessage, encode_frame,
 };
 use groundnav_sim::{RenderParams, Simulator};
 use std::collections::BTreeMap;
