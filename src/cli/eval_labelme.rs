@@ -6,7 +6,7 @@
 use super::sheets::{Ranked, write_csv, write_sheet};
 use anyhow::{Context, bail};
 use groundnav_core::image_io::DecodeLimits;
-use groundnav_segment::labelme::load;
+use groundnav_segment::labelme::{LabelmeImage, load};
 use groundnav_segment::sheet::comparison_overlay;
 use groundnav_segment::{
     BOUNDARY_TOLERANCE_PX, MaskScores, Segmenter, free_row_miss, free_space_rows, json_files,
@@ -54,6 +54,15 @@ fn bottom_mask(w: usize, h: usize, share: f64) -> Vec<bool> {
     (0..w * h).map(|p| p / w >= top).collect()
 }
 
+/// The labels of `img`, row-major: floor, ignored, and floor-or-ignored (what the free-space
+/// rows of the labels are taken from).
+fn label_pixels(img: &LabelmeImage) -> (Vec<bool>, Vec<bool>, Vec<bool>) {
+    let truth: Vec<bool> = img.floor.as_raw().iter().map(|&v| v > 127).collect();
+    let ignore: Vec<bool> = img.ignore.as_raw().iter().map(|&v| v > 127).collect();
+    let labels = truth.iter().zip(&ignore).map(|(&t, &i)| t || i).collect();
+    (truth, ignore, labels)
+}
+
 fn mean(v: impl Iterator<Item = f64>) -> f64 {
     let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
     if n == 0 { 0.0 } else { s / n as f64 }
@@ -73,9 +82,7 @@ pub fn run(dir: &Path, seg: &mut Segmenter, output: &LabelmeOutput) -> anyhow::R
             .segment(&img.frame)
             .with_context(|| format!("segmenting {}", json.display()))?;
         let (w, h) = (s.width as usize, s.height as usize);
-        let truth: Vec<bool> = img.floor.as_raw().iter().map(|&v| v > 127).collect();
-        let ignore: Vec<bool> = img.ignore.as_raw().iter().map(|&v| v > 127).collect();
-        let labels: Vec<bool> = truth.iter().zip(&ignore).map(|(&t, &i)| t || i).collect();
+        let (truth, ignore, labels) = label_pixels(&img);
         let bottom = bottom_mask(w, h, BOTTOM_SHARE);
         let tol = BOUNDARY_TOLERANCE_PX;
         let r = FrameScores {
@@ -170,9 +177,7 @@ pub fn run(dir: &Path, seg: &mut Segmenter, output: &LabelmeOutput) -> anyhow::R
             let img = load(json, &limits)?;
             let s = seg.segment(&img.frame)?;
             let (w, h) = (s.width as usize, s.height as usize);
-            let truth: Vec<bool> = img.floor.as_raw().iter().map(|&v| v > 127).collect();
-            let ignore: Vec<bool> = img.ignore.as_raw().iter().map(|&v| v > 127).collect();
-            let labels: Vec<bool> = truth.iter().zip(&ignore).map(|(&t, &i)| t || i).collect();
+            let (truth, ignore, labels) = label_pixels(&img);
             let picture = comparison_overlay(
                 &img.frame,
                 &s.mask,
