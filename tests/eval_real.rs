@@ -158,7 +158,8 @@ fn ahead(dataset: &Path, out: &Path, threshold: &str) -> serde_json::Value {
         .arg(dataset)
         .arg("--out")
         .arg(out)
-        .args(["--threshold", threshold, "--worst", "3", "--json"])
+        .arg(format!("--threshold={threshold}"))
+        .args(["--worst", "3", "--json"])
         .assert()
         .success();
     serde_json::from_slice(&run.get_output().stdout).unwrap()
