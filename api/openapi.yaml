@@ -736,6 +736,10 @@ components:
         camera_pan_rad:
           type: [number, "null"]
           description: "Where the camera pointed, radians from the car's heading, positive to the left; within the hello's camera.max_pan_rad (0 without one), else error bad_frame. Absent: straight ahead."
+        pose_source:
+          type: [string, "null"]
+          enum: [truth, encoders, commands, none, null]
+          description: "Where pose came from. truth and encoders (and absent): used as it is; commands (dead-reckoned from the commands the car applied) and none (pose is only the start): the server fuses its floor visual odometry with it and sends pose_estimate and pose_quality."
     StreamCommand:
       type: object
       required: [type, seq, steering_rad, speed_m_s, stop, reason, goals_reached, plan_version, frames_dropped, server_ms]
@@ -755,6 +759,14 @@ components:
         camera_pan_rad:
           type: [number, "null"]
           description: "Where to point the camera, radians from the car's heading, positive to the left (the plan about 0.6 m ahead while driving forwards, 0 otherwise). Only when the hello declared camera.max_pan_rad."
+        pose_estimate:
+          description: "The session's pose estimate at this frame (the pose it mapped and planned on). Only when the frame's pose_source was commands or none."
+          oneOf:
+            - {$ref: "#/components/schemas/Pose"}
+            - {type: "null"}
+        pose_quality:
+          type: [number, "null"]
+          description: "Trust in this frame's motion estimate, 0..1: the visual odometry's inlier fraction when used, 0 when the car's pose alone gave the motion. With pose_estimate."
         map:
           type: [object, "null"]
           description: The session's fused map (every few frames and on stop), as an occupancy grid.

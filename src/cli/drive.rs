@@ -89,6 +89,12 @@ pub struct DriveSettings {
     /// The client's command watchdog, milliseconds.
     #[arg(long, default_value_t = 300)]
     pub deadline_ms: u64,
+    /// What pose the simulated car sends: encoders (its simulated wheel encoders and gyro,
+    /// the default), truth (the true pose), commands (dead-reckoned from its commands with a
+    /// seeded ±15 % speed-calibration error and a steering bias; the server fuses it with its
+    /// visual odometry) or none (only the start: the server's visual odometry alone).
+    #[arg(long, default_value = "encoders", value_name = "encoders|truth|commands|none")]
+    pub odometry: drive::odometry::OdometryMode,
 }
 
 impl DriveSettings {
@@ -123,6 +129,7 @@ impl DriveSettings {
         cfg.car.speed_m_s = self.speed;
         cfg.car.camera_max_pan_rad = self.camera_max_pan_deg.to_radians();
         cfg.deadline = Duration::from_millis(self.deadline_ms);
+        cfg.odometry = self.odometry;
         Ok(cfg)
     }
 }
@@ -171,6 +178,12 @@ pub fn run(args: DriveArgs) -> anyhow::Result<ExitCode> {
                 .map_or("n/a".to_string(), |v| format!("{v:.3}")),
             s.ended_by
         );
+        if let Some(e) = &s.pose_error {
+            println!(
+                "pose error of the server's estimate (--odometry {}): {:.3} m after {:.2} m driven ({:.2} %), largest {:.3} m",
+                s.odometry, e.final_m, e.distance_m, e.final_pct, e.max_m
+            );
+        }
         if let Some(l) = &s.latency {
             println!(
                 "latency frame->command (client): p50 {:.0} ms, p95 {:.0} ms, max {:.0} ms",

@@ -46,6 +46,8 @@ pub struct EvalDriveArgs {
 struct Report {
     /// The mission formula every drive ran.
     formula: String,
+    /// What pose the cars sent (`--odometry`).
+    odometry: String,
     /// One entry per room, in the order given.
     rooms: Vec<RoomResult>,
     /// The tally over them.
@@ -116,6 +118,7 @@ pub fn run(args: EvalDriveArgs) -> anyhow::Result<ExitCode> {
     });
     let report = Report {
         formula: args.settings.mission.clone(),
+        odometry: args.settings.odometry.to_string(),
         tally: rooms::tally(&results),
         rooms: results,
     };
@@ -185,13 +188,13 @@ fn room_line(r: &RoomResult) -> String {
 
 fn print_table(report: &Report) {
     println!(
-        "| room | regions reached | mission done | collisions | frames | map IoU (free) | ended by | clean |"
+        "| room | regions reached | mission done | collisions | frames | map IoU (free) | pose error (final, % of distance) | ended by | clean |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for r in &report.rooms {
         match &r.summary {
             Some(s) => println!(
-                "| {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 r.room,
                 s.goals_reached_names.join(" "),
                 if s.mission_done { "yes" } else { "no" },
@@ -199,6 +202,10 @@ fn print_table(report: &Report) {
                 s.frames,
                 s.map_iou_free
                     .map_or("n/a".to_string(), |v| format!("{v:.3}")),
+                s.pose_error.as_ref().map_or("n/a".to_string(), |e| format!(
+                    "{:.3} m / {:.1} m = {:.2} %",
+                    e.final_m, e.distance_m, e.final_pct
+                )),
                 if r.rerun_alone {
                     format!("{} (driven again alone)", s.ended_by)
                 } else {
@@ -207,7 +214,7 @@ fn print_table(report: &Report) {
                 if r.clean { "yes" } else { "no" }
             ),
             None => println!(
-                "| {} | — | no | — | — | — | failed: {} | no |",
+                "| {} | — | no | — | — | — | — | failed: {} | no |",
                 r.room,
                 r.error.as_deref().unwrap_or("unknown")
             ),
@@ -238,4 +245,10 @@ fn print_table(report: &Report) {
             _ => "n/a".to_string(),
         }
     );
+    if let Some(worst) = t.pose_error_pct_max {
+        println!(
+            "server's pose error at the end of each drive: largest {worst:.2} % of the distance driven (--odometry {})",
+            report.odometry
+        );
+    }
 }

@@ -8,8 +8,12 @@
 //! `[-1, 1]`), turned into a speed and a steering angle by a [`MotionCalibration`]. Its error
 //! grows with the distance (a wrong speed calibration scales the path; a steering bias bends
 //! it): the server's own estimate is what corrects it.
+//!
+//! [`CommandOdometry`] is the live car's use of it: the session tells it each command it
+//! applied (and each stop) with the time, and asks for the pose at a frame's capture time.
 
 use groundnav_protocol::Pose;
+use std::time::Instant;
 
 /// How normalised commands become motion.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -100,6 +104,70 @@ impl DeadReckoning {
     }
 }
 
+/// Dead reckoning of a live car from the commands its session applied, on the monotonic
+/// clock: between two changes the car is taken to drive the last applied speed and steering
+/// (speed 0 after a stop, a watchdog stop included). Speeds are the commanded metres per
+/// second as the actuator's calibration turns them into throttle (so a wrong calibration
+/// scales the path); steering is clamped to `±max_steer_rad`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandOdometry {
+    /// The pose at `since`.
+    at_change: DeadReckoning,
+    /// When the current motion began.
+    since: Instant,
+    speed_m_s: f64,
+    steering_rad: f64,
+    max_steer_rad: f64,
+}
+
+impl CommandOdometry {
+    /// Standing at `start` at time `now`, for a car of wheelbase `wheelbase_m` (metres) whose
+    /// steering turns at most `max_steer_rad` either way (radians).
+    pub fn new(start: Pose, wheelbase_m: f64, max_steer_rad: f64, now: Instant) -> Self {
+        Self {
+            at_change: DeadReckoning::new(start, wheelbase_m),
+            since: now,
+            speed_m_s: 0.0,
+            steering_rad: 0.0,
+            max_steer_rad: max_steer_rad.abs(),
+        }
+    }
+
+    /// From `now` on the car drives at `speed_m_s` (negative: reversing) with its wheels at
+    /// `steering_rad` (positive left); a non-finite value counts as 0. A time before the last
+    /// change counts as that change's time.
+    pub fn apply(&mut self, speed_m_s: f64, steering_rad: f64, now: Instant) {
+        let now = now.max(self.since);
+        self.at_change = self.dead_reckoning_at(now);
+        self.since = now;
+        let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
+        self.speed_m_s = finite(speed_m_s);
+        self.steering_rad = finite(steering_rad).clamp(-self.max_steer_rad, self.max_steer_rad);
+    }
+
+    /// The car stopped at `now`.
+    pub fn stop(&mut self, now: Instant) {
+        self.apply(0.0, 0.0, now);
+    }
+
+    /// The pose at time `at` (at the last change if `at` is earlier).
+    pub fn pose_at(&self, at: Instant) -> Pose {
+        self.dead_reckoning_at(at).pose()
+    }
+
+    /// Path length driven by time `at`, metres.
+    pub fn distance_at(&self, at: Instant) -> f64 {
+        self.dead_reckoning_at(at).distance_m()
+    }
+
+    fn dead_reckoning_at(&self, at: Instant) -> DeadReckoning {
+        let mut d = self.at_change;
+        let dt = at.saturating_duration_since(self.since).as_secs_f64();
+        d.advance(self.speed_m_s, self.steering_rad, dt);
+        d
+    }
+}
+
 /// An angle in `(-π, π]`.
 fn wrap(a: f64) -> f64 {
     let t = a.rem_euclid(std::f64::consts::TAU);
@@ -178,6 +246,34 @@ mod tests {
         back.advance(0.5, 0.0, -1.0);
         back.advance(0.5, f64::INFINITY, 1.0);
         assert_eq!(back, before);
+    }
+
+    /// Live dead reckoning: 2 s at 0.5 m/s straight, a stop, then time passes without
+    /// motion; a turn is clamped to the steering lock; a frame older than the last change gets
+    /// the pose of that change.
+    #[test]
+    fn command_odometry_integrates_what_was_applied_over_time() {
+        use std::time::Duration;
+        let t0 = Instant::now();
+        let at = |s: f64| t0 + Duration::from_secs_f64(s);
+        let mut o = CommandOdometry::new(ORIGIN, 0.2, 0.4, t0);
+        assert_eq!(o.pose_at(at(5.0)), ORIGIN, "standing until a command");
+        o.apply(0.5, 0.0, at(1.0));
+        let p = o.pose_at(at(2.0));
+        assert!((p.x_m - 0.5).abs() < 1e-9 && p.y_m.abs() < 1e-12, "{p:?}");
+        o.stop(at(3.0));
+        let p = o.pose_at(at(10.0));
+        assert!((p.x_m - 1.0).abs() < 1e-9, "{p:?}");
+        assert!((o.distance_at(at(10.0)) - 1.0).abs() < 1e-9);
+        // Older than the stop: the stop's pose.
+        assert!((o.pose_at(at(2.5)).x_m - 1.0).abs() < 1e-9);
+        // A turn asked beyond the lock drives the lock's circle: yaw rate v tan(0.4) / L.
+        o.apply(0.5, 2.0, at(10.0));
+        let yaw = o.pose_at(at(11.0)).yaw_rad;
+        assert!((yaw - 0.5 * 0.4f64.tan() / 0.2).abs() < 1e-9, "{yaw}");
+        // Nonsense speeds stand still.
+        o.apply(f64::NAN, 0.0, at(11.0));
+        assert_eq!(o.pose_at(at(11.0)), o.pose_at(at(20.0)));
     }
 
     /// Donkey-style commands: positive steering turns right, throttle scales the speed.

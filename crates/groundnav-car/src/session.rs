@@ -13,17 +13,24 @@
 //!   the link counted as lost.
 //! - **Reconnection** with exponential backoff and jitter ([`Backoff`]); the hello is sent
 //!   again on every connection.
+//! - **Poses.** A source with poses of its own sends them (tagged with its
+//!   [`FrameSource::pose_source`]); a live camera's frames get the dead reckoning of the
+//!   commands applied so far ([`CommandOdometry`]), from the first frame's pose, tagged
+//!   `commands`.
 
 use crate::actuator::{Actuator, DriveCommand, StopReason};
 use crate::backoff::{Backoff, XorShift64};
 use crate::connect::{self, Failure};
 use crate::error::ClientError;
+use crate::odometry::CommandOdometry;
 use crate::seq_filter::SeqFilter;
 use crate::slot::{Feed, FeedItem};
 use crate::source::{Frame, FrameSource, SourceError};
 use crate::watchdog::Watchdog;
 use futures_util::{SinkExt, StreamExt};
-use groundnav_protocol::{ClientMessage, Command, FrameHeader, Hello, ServerMessage, encode_frame};
+use groundnav_protocol::{
+    ClientMessage, Command, FrameHeader, Hello, Pose, PoseSource, ServerMessage, encode_frame,
+};
 use std::future::Future;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -135,6 +142,53 @@ struct Driver {
     /// The pan the actuator was last told to point the camera at, radians (`None` until a
     /// command carried one: a fixed camera, or none received yet).
     camera_pan_rad: Option<f64>,
+    /// How frames get their poses.
+    poses: PoseStamp,
+}
+
+/// How the session stamps frames with poses.
+enum PoseStamp {
+    /// The source's own, tagged with its pose source (if any).
+    Own(Option<PoseSource>),
+    /// Dead reckoning of the commands applied (started at the first frame's pose), for a car
+    /// of this wheelbase and steering lock (metres, radians).
+    Commands {
+        wheelbase_m: f64,
+        max_steer_rad: f64,
+        odometry: Option<CommandOdometry>,
+    },
+}
+
+impl PoseStamp {
+    /// The pose to send with `frame` and its source.
+    fn stamp(&mut self, frame: &Frame) -> (Pose, Option<PoseSource>) {
+        match self {
+            PoseStamp::Own(source) => (frame.pose, *source),
+            PoseStamp::Commands {
+                wheelbase_m,
+                max_steer_rad,
+                odometry,
+            } => {
+                // The pose when the frame is sent: the newest frame, read at most one frame
+                // interval ago (`captured_ms` may have any epoch, so it is not used).
+                let taken = Instant::now().into_std();
+                let o = odometry.get_or_insert_with(|| {
+                    CommandOdometry::new(frame.pose, *wheelbase_m, *max_steer_rad, taken)
+                });
+                (o.pose_at(taken), Some(PoseSource::Commands))
+            }
+        }
+    }
+
+    /// The car drives `speed_m_s` at `steering_rad` from now on (0, 0: stopped).
+    fn applied(&mut self, speed_m_s: f64, steering_rad: f64) {
+        if let PoseStamp::Commands {
+            odometry: Some(o), ..
+        } = self
+        {
+            o.apply(speed_m_s, steering_rad, Instant::now().into_std());
+        }
+    }
 }
 
 impl Driver {
@@ -146,6 +200,7 @@ impl Driver {
             _ => {}
         }
         self.actuator.stop(&reason)?;
+        self.poses.applied(0.0, 0.0);
         Ok(())
     }
 
@@ -173,6 +228,7 @@ impl Driver {
                 speed_m_s: c.speed_m_s,
                 reason: c.reason,
             })?;
+            self.poses.applied(c.speed_m_s, c.steering_rad);
             self.watchdog.feed(Instant::now());
             Ok(())
         }
@@ -339,12 +395,14 @@ async fn drive<S: Future<Output = ()>>(
             }
             Event::Feed(FeedItem::Ended(done)) => source_done = Some(done),
             Event::Feed(FeedItem::Item(frame)) => {
+                let (pose, pose_source) = driver.poses.stamp(&frame);
                 let header = FrameHeader {
                     seq: driver.next_seq,
-                    pose: frame.pose,
+                    pose,
                     captured_ms: Some(frame.captured_ms),
                     // The source's own reading when it has one, else the pan last commanded.
                     camera_pan_rad: frame.camera_pan_rad.or(driver.camera_pan_rad),
+                    pose_source,
                 };
                 let bytes = encode_frame(&header, &frame.image);
                 let now = Instant::now();
@@ -397,8 +455,21 @@ where
     config.validate()?;
     let connector = connect::prepare(&config)?;
     let car_id = hello.car_id.clone();
+    let hello_vehicle = hello.vehicle;
     let hello_json = serde_json::to_string(&ClientMessage::Hello(Box::new(hello)))
         .map_err(|e| ClientError::Config(format!("hello: {e}")))?;
+    let poses = if source.has_own_poses() {
+        PoseStamp::Own(source.pose_source())
+    } else {
+        // The server's defaults when the hello names no vehicle (groundnav-nav).
+        let (wheelbase_m, max_steer_rad) = hello_vehicle
+            .map_or((0.16, 30f64.to_radians()), |v| (v.wheelbase_m, v.max_steer_rad));
+        PoseStamp::Commands {
+            wheelbase_m,
+            max_steer_rad,
+            odometry: None,
+        }
+    };
     let feed: Arc<Feed<Frame, SourceError>> = Arc::new(Feed::default());
     let _producer = AbortOnDrop(tokio::spawn(produce(
         source,
@@ -412,6 +483,7 @@ where
         report: RunReport::default(),
         next_seq: 1,
         camera_pan_rad: None,
+        poses,
     };
     driver.stop(StopReason::Startup)?;
     let rng = config

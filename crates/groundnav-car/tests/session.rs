@@ -62,6 +62,32 @@ impl FrameSource for CountingSource {
     }
 }
 
+/// A live camera: no poses of its own (every frame says the start, (1, 2) heading 0).
+struct LiveCamera {
+    left: u64,
+}
+impl FrameSource for LiveCamera {
+    fn next_frame(&mut self) -> Result<Option<Frame>, SourceError> {
+        if self.left == 0 {
+            return Ok(None);
+        }
+        self.left -= 1;
+        Ok(Some(Frame {
+            image: b"\x89PNG fake".to_vec(),
+            pose: Pose {
+                x_m: 1.0,
+                y_m: 2.0,
+                yaw_rad: 0.0,
+            },
+            captured_ms: 0,
+            camera_pan_rad: None,
+        }))
+    }
+    fn has_own_poses(&self) -> bool {
+        false
+    }
+}
+
 #[derive(Clone, Default)]
 struct SharedLog(Arc<Mutex<Vec<u8>>>);
 impl Write for SharedLog {
@@ -375,6 +401,10 @@ async fn commands_are_applied_in_order_and_frames_carry_seq_and_pose() {
     assert_eq!(seqs, [1, 2, 3, 4, 5]);
     assert_eq!(seen.frames[2].0.pose.x_m, 1.5);
     assert_eq!(seen.frames[2].0.captured_ms, Some(300));
+    assert_eq!(
+        seen.frames[2].0.pose_source, None,
+        "a source's own poses go untagged, as before pose_source"
+    );
     assert_eq!(seen.frames[0].1, b"\x89PNG fake");
     assert_eq!(seen.byes, 1, "a finished source says bye");
 
@@ -395,6 +425,46 @@ async fn commands_are_applied_in_order_and_frames_carry_seq_and_pose() {
         .collect();
     for w in t.windows(2) {
         assert!((w[1] - w[0] - 100.0).abs() < 1.0, "{t:?}");
+    }
+}
+
+/// A live camera's frames carry the dead reckoning of the commands applied: the first frame
+/// the start pose, then the path driven at the commanded 0.3 m/s from 20 ms after the first
+/// frame (the fake server's answer time) to each frame's sending, 100 ms apart, turning left
+/// (the commands steer +0.01 rad per seq); every frame tagged `commands`.
+#[tokio::test(flavor = "current_thread", start_paused = true)]
+async fn a_live_cameras_frames_carry_the_dead_reckoning_of_the_commands_applied() {
+    let server = FakeServer::start("127.0.0.1:0", Behaviour::Answer, u64::MAX).await;
+    let log = SharedLog::default();
+    let report = run(
+        config(server.url()),
+        hello(),
+        Box::new(LiveCamera { left: 5 }),
+        Box::new(LogActuator::new(Box::new(log.clone()))),
+        std::future::pending(),
+    )
+    .await
+    .unwrap();
+    assert_eq!(report.frames_sent, 5);
+    let seen = server.kill();
+    let seen = seen.lock().unwrap();
+    let headers: Vec<FrameHeader> = seen.frames.iter().map(|(h, _)| *h).collect();
+    assert!(
+        headers
+            .iter()
+            .all(|h| h.pose_source == Some(groundnav_protocol::PoseSource::Commands)),
+        "{headers:?}"
+    );
+    let p0 = headers[0].pose;
+    assert_eq!((p0.x_m, p0.y_m, p0.yaw_rad), (1.0, 2.0, 0.0));
+    for (k, h) in headers.iter().enumerate().skip(1) {
+        let driven = (h.pose.x_m - 1.0).hypot(h.pose.y_m - 2.0);
+        let expected = 0.3 * (0.1 * k as f64 - 0.02);
+        assert!(
+            (driven - expected).abs() < 0.003,
+            "frame {k}: {driven} m from the start, expected {expected}"
+        );
+        assert!(h.pose.y_m > 2.0 && h.pose.yaw_rad > 0.0, "a left turn: {h:?}");
     }
 }
 

@@ -11,6 +11,7 @@
 //! - [`mapping`]: occupancy grids from frames, fused over poses with bounded log-odds.
 //! - [`parallax`]: how high a floor-boundary point is, from its estimates in two frames.
 //! - [`pictures`]: coloured depth and validity pictures.
+//! - [`visual_odometry`]: the camera's planar motion between two frames, from the floor.
 //!
 //! The images are [`groundnav_core::Plane`]s (single-channel `f32`).
 #![warn(missing_docs)]
@@ -26,3 +27,4 @@ pub mod photometric;
 pub mod pictures;
 pub mod texture;
 pub mod triangulation;
+pub mod visual_odometry;

@@ -5,10 +5,12 @@
 //! - [`world`]: the room, its true map at 2 cm, collision and reachability questions;
 //! - [`mission`]: the start and the regions `s`, `g1`, `g2`, `g3`, placed from the seed;
 //! - [`car`]: the kinematic bicycle with noise, and odometry with drift;
+//! - [`odometry`]: what pose the car sends (`--odometry`), and its dead reckoning of commands;
 //! - [`link`]: the simulator as the client's `FrameSource` and `Actuator`, in simulated time;
 //! - [`rig`]: one simulated car's source, actuator and hello, before its session;
 //! - [`server`]: a real server in this process (started, killed, restarted by tests);
-//! - [`summary`] and [`picture`]: what the drive writes;
+//! - [`summary`] and [`picture`]: what the drive writes; [`pose_error`]: the server's pose
+//!   error per metre driven;
 //! - [`record`]: the drive as an MCAP recording (`--record`), with a shadow pipeline for
 //!   the masks, maps and plans the server does not send;
 //! - [`rooms`]: many drives at once and their tally (`groundnav eval-drive`).
@@ -21,7 +23,9 @@
 pub mod car;
 pub mod link;
 pub mod mission;
+pub mod odometry;
 pub mod picture;
+pub mod pose_error;
 pub mod record;
 pub mod rig;
 pub mod rooms;
@@ -87,6 +91,8 @@ pub struct DriveConfig {
     pub keep_frames: Option<std::path::PathBuf>,
     /// Record the drive to MCAP ([`record`]).
     pub record: Option<record::RecordSettings>,
+    /// What pose the car sends with its frames (default: its simulated encoders').
+    pub odometry: odometry::OdometryMode,
 }
 
 impl DriveConfig {
@@ -112,6 +118,7 @@ impl DriveConfig {
             progress: None,
             keep_frames: None,
             record: None,
+            odometry: odometry::OdometryMode::default(),
         }
     }
 }
@@ -324,6 +331,7 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
         built.as_ref(),
         frames_sent,
         error.as_deref(),
+        cfg.odometry,
     );
     Ok(DriveOutcome {
         world,

@@ -10,13 +10,14 @@
 //! watchdog or link-down stop left it. Real latencies are measured separately.
 
 use super::car::{Control, SimCar};
+use super::odometry::{CommandReckoner, OdometryMode};
 use super::record::Tap;
 use super::world::World;
 use groundnav_car::{
     Actuator, ActuatorError, DriveCommand, Frame, FrameSource, SourceError, StopReason,
 };
 use groundnav_core::camera::{CameraMount, CameraPose, Intrinsics, Pose2};
-use groundnav_protocol::{Command, MapSnapshot, Pose, Reason};
+use groundnav_protocol::{Command, MapSnapshot, Pose, PoseSource, Reason};
 use groundnav_sim::RenderParams;
 use serde::Serialize;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -91,7 +92,7 @@ pub struct StepRecord {
     pub real_ms: f64,
     /// True pose `[x, y, yaw]` (metres, radians).
     pub truth: [f64; 3],
-    /// Odometry pose sent with the frame.
+    /// Pose sent with the frame (what `--odometry` says: by default the simulated encoders').
     pub odometry: [f64; 3],
     /// The control driven during the step into this frame.
     pub control: Control,
@@ -102,6 +103,8 @@ pub struct StepRecord {
     /// The camera's pan from the heading when the frame was rendered, radians (0 for a
     /// fixed camera).
     pub camera_pan_rad: f64,
+    /// The frame's `captured_ms` (echoed by the command answering it).
+    pub captured_ms: u64,
 }
 
 /// A true pose at a simulation sub-step.
@@ -149,6 +152,12 @@ pub struct ObservedCommand {
     pub latency_ms: Option<f64>,
     /// The server's own processing time, milliseconds.
     pub server_ms: f64,
+    /// The answered frame's `captured_ms`, echoed.
+    pub captured_ms: Option<u64>,
+    /// The server's pose estimate `[x, y, yaw]`, when it sent one (metres, radians).
+    pub pose_estimate: Option<[f64; 3]>,
+    /// The quality the server gave it.
+    pub pose_quality: Option<f64>,
 }
 
 /// Why the source stopped handing out frames.
@@ -338,6 +347,9 @@ impl Actuator for SimActuator {
             next_goal: c.next_goal.clone(),
             latency_ms,
             server_ms: c.server_ms,
+            captured_ms: c.captured_ms,
+            pose_estimate: c.pose_estimate.map(|p| [p.x_m, p.y_m, p.yaw_rad]),
+            pose_quality: c.pose_quality,
         });
     }
 }
@@ -362,6 +374,8 @@ pub struct SourceSettings {
     /// Where to keep every frame sent (`frame-NNNN.jpg`, the bytes sent) and its true floor
     /// mask (`floor-NNNN.png`, 255 = floor), for looking at what the server saw.
     pub keep_frames: Option<std::path::PathBuf>,
+    /// What pose the car sends ([`OdometryMode`]).
+    pub odometry: OdometryMode,
 }
 
 /// The simulator as a frame source.
@@ -376,6 +390,10 @@ pub struct SimSource {
     frames: u64,
     /// The last frame's `captured_ms` (each frame's is larger, so commands echo a unique one).
     last_captured_ms: u64,
+    /// Where the car started (the `none` mode's pose).
+    start: Pose,
+    /// The `commands` mode's dead reckoning.
+    reckoner: CommandReckoner,
 }
 
 impl SimSource {
@@ -387,7 +405,15 @@ impl SimSource {
         shared: Arc<Shared>,
     ) -> Self {
         let in_contact = world.disc_hits(car.truth.x_m, car.truth.y_m, car.params.radius_m);
+        let start = Pose {
+            x_m: car.truth.x_m,
+            y_m: car.truth.y_m,
+            yaw_rad: car.truth.heading_rad,
+        };
+        let reckoner = CommandReckoner::new(start, car.params.wheelbase_m, world.seed);
         SimSource {
+            start,
+            reckoner,
             world,
             car,
             settings,
@@ -532,11 +558,31 @@ impl FrameSource for SimSource {
         }
         if self.frames > 0 {
             self.step(control);
+            self.reckoner
+                .advance(control, &self.car.params, self.settings.dt_s);
         }
         let image = self.render()?;
         let now_ms = self.shared.now_ms();
         let t_s = self.frames as f64 * self.settings.dt_s;
-        let odo = self.car.odometry;
+        let odo = match self.settings.odometry {
+            OdometryMode::Encoders => self.car.odometry,
+            OdometryMode::Truth => self.car.truth,
+            OdometryMode::Commands => {
+                let p = self.reckoner.pose();
+                groundnav_plan::control::Pose {
+                    x_m: p.x_m,
+                    y_m: p.y_m,
+                    heading_rad: p.yaw_rad,
+                }
+            }
+            OdometryMode::None => groundnav_plan::control::Pose {
+                x_m: self.start.x_m,
+                y_m: self.start.y_m,
+                heading_rad: self.start.yaw_rad,
+            },
+        };
+        let captured_ms = groundnav_car::source::unix_ms().max(self.last_captured_ms + 1);
+        self.last_captured_ms = captured_ms;
         {
             let mut r = self.shared.lock();
             let collisions = r.collisions.len() as u64;
@@ -550,6 +596,7 @@ impl FrameSource for SimSource {
                 decided_by,
                 collisions,
                 camera_pan_rad: self.car.camera_pan_rad,
+                captured_ms,
             });
             r.answer = None;
             r.handed_out = Some(Instant::now());
@@ -562,8 +609,6 @@ impl FrameSource for SimSource {
             y_m: odo.y_m,
             yaw_rad: odo.heading_rad,
         };
-        let captured_ms = groundnav_car::source::unix_ms().max(self.last_captured_ms + 1);
-        self.last_captured_ms = captured_ms;
         let camera_pan_rad =
             (self.car.params.camera_max_pan_rad > 0.0).then_some(self.car.camera_pan_rad);
         let truth = Pose {
@@ -580,5 +625,9 @@ impl FrameSource for SimSource {
             captured_ms,
             camera_pan_rad,
         }))
+    }
+
+    fn pose_source(&self) -> Option<PoseSource> {
+        Some(self.settings.odometry.pose_source())
     }
 }

@@ -165,6 +165,7 @@ impl Tap {
                 pose: p.pose,
                 captured_ms: Some(p.captured_ms),
                 camera_pan_rad: p.pan,
+                pose_source: None,
             },
             image: p.image,
             truth: p.truth,

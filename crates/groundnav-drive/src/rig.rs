@@ -64,6 +64,7 @@ impl SimRig {
             jpeg_quality: 90,
             noise_sigma: 1.5,
             keep_frames: cfg.keep_frames.clone(),
+            odometry: cfg.odometry,
         };
         if let Some(dir) = &cfg.keep_frames {
             std::fs::create_dir_all(dir).map_err(|e| DriveError::Write {

@@ -100,6 +100,9 @@ pub struct Tally {
     pub map_iou_free_min: Option<f64>,
     /// Mean map IoU of free cells over the drives that have one.
     pub map_iou_free_mean: Option<f64>,
+    /// Largest final pose error of the server's estimate over the drives, percent of the
+    /// distance driven ([`crate::pose_error::PoseError::final_pct`]).
+    pub pose_error_pct_max: Option<f64>,
 }
 
 /// One room's result: its summary, or why the drive could not run.
@@ -171,6 +174,10 @@ pub fn tally(results: &[RoomResult]) -> Tally {
         frames_without_answer: summaries.iter().map(|s| s.frames_without_answer).sum(),
         map_iou_free_min: ious.iter().copied().reduce(f64::min),
         map_iou_free_mean: (!ious.is_empty()).then(|| ious.iter().sum::<f64>() / ious.len() as f64),
+        pose_error_pct_max: summaries
+            .iter()
+            .filter_map(|s| s.pose_error.as_ref().map(|e| e.final_pct))
+            .reduce(f64::max),
     }
 }
 
@@ -299,6 +306,8 @@ mod tests {
             odometry_error_m: 0.0,
             stops: BTreeMap::new(),
             frames_without_answer,
+            odometry: "encoders".into(),
+            pose_error: None,
         }
     }
 

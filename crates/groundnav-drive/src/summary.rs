@@ -82,6 +82,11 @@ pub struct Summary {
     pub stops: BTreeMap<String, usize>,
     /// Frames driven without an answer (the server was gone).
     pub frames_without_answer: usize,
+    /// What pose the car sent (`--odometry`).
+    pub odometry: String,
+    /// The server's pose error against the truth, per metre driven (`None` without an
+    /// answered frame).
+    pub pose_error: Option<crate::pose_error::PoseError>,
 }
 
 /// Whether `(x, y)` lies in `r` grown by `margin_m` on every side.
@@ -159,6 +164,7 @@ pub fn summarise(
     built: Option<&OccupancyGrid>,
     frames_sent: u64,
     error: Option<&str>,
+    odometry: crate::odometry::OdometryMode,
 ) -> Summary {
     let mut reached: Vec<String> = Vec::new();
     for c in &record.commands {
@@ -221,6 +227,8 @@ pub fn summarise(
             .iter()
             .filter(|s| s.decided_by == "no_answer")
             .count(),
+        odometry: odometry.to_string(),
+        pose_error: crate::pose_error::pose_error(record),
     }
 }
 

@@ -4,6 +4,9 @@
 //! A session is made from a checked hello ([`validate_hello`] gives the [`Setup`]) and a
 //! [`SessionConfig`]. Per frame ([`Session::step`], [`Session::step_looking`]):
 //!
+//! 0. **Pose** ([`pose_estimate`], [`Session::estimate_pose`]): the car's pose, or, when it
+//!    is dead-reckoned from commands or absent, the session's fusion of it with the floor's
+//!    visual odometry.
 //! 1. **Perception** ([`perception`]): the floor mask's columns into free floor and obstacles'
 //!    feet (flat-floor inverse perspective), overhangs seen by motion parallax mapped at their
 //!    distance.
@@ -40,6 +43,7 @@ pub mod memory;
 pub mod pan;
 pub mod perception;
 pub mod planning;
+pub mod pose_estimate;
 pub mod progress;
 pub mod recovery;
 mod session;

@@ -10,6 +10,7 @@ use crate::memory::MapMemory;
 use crate::pan::pan_toward_path;
 use crate::perception::{FrameView, Perception};
 use crate::planning::{PlanGoal, PlanState};
+use crate::pose_estimate::{FusionParams, PoseEstimator, PoseFix};
 use crate::progress::{MissionProgress, rect_region};
 use crate::recovery::Recovery;
 use groundnav_core::camera::{CameraMount, Intrinsics, Pose2};
@@ -17,7 +18,8 @@ use groundnav_core::grid::OccupancyGrid;
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_plan::control::{Kinematics, Stepper, TrackerParams, Vehicle};
 use groundnav_plan::world::World;
-use groundnav_protocol::{Pose, Reason};
+use groundnav_core::Plane;
+use groundnav_protocol::{Pose, PoseSource, Reason};
 use std::time::Instant;
 
 /// The car's shape and motion, from the hello.
@@ -47,6 +49,8 @@ pub struct Session {
     pub(crate) progress: MissionProgress,
     pub(crate) plan: PlanState,
     pub(crate) back_off: BackOff,
+    /// The session's own pose estimate ([`Session::estimate_pose`]).
+    pub(crate) pose_estimator: PoseEstimator,
 }
 
 impl std::fmt::Debug for Session {
@@ -104,13 +108,37 @@ impl Session {
             progress,
             plan: PlanState::new(),
             back_off: BackOff::default(),
+            pose_estimator: PoseEstimator::new(
+                FusionParams::default(),
+                kinematics.vehicle.clone(),
+                kinematics.period_s,
+            ),
         })
     }
 
     /// Bytes held by the session's map and planner: the map's per-cell buffers and the
     /// planner's search buffers (the large allocations; a few small ones are not counted).
     pub fn memory_bytes(&self) -> usize {
-        self.memory.buffer_bytes() + self.plan.planner.buffer_bytes()
+        self.memory.buffer_bytes()
+            + self.plan.planner.buffer_bytes()
+            + self.pose_estimator.memory_bytes()
+    }
+
+    /// The pose to map and plan a frame on, when the session estimates it itself: for a frame
+    /// whose pose came from `source` ([`crate::pose_estimate`]: `commands` and `none` are
+    /// fused with the floor's visual odometry), taken with the camera panned `pan_rad`, with
+    /// the grey levels `gray` gives (at the hello's frame size; called only when fusing) and
+    /// its floor `mask`. `None`: use the car's pose.
+    pub fn estimate_pose(
+        &mut self,
+        car: &Pose,
+        source: Option<PoseSource>,
+        pan_rad: f64,
+        gray: impl FnOnce() -> Plane,
+        mask: &FloorMask,
+    ) -> Option<PoseFix> {
+        self.pose_estimator
+            .estimate(car, source, pan_rad, gray, mask, &self.camera, &self.mount)
     }
 
     /// The camera's intrinsics at the size the hello declared.
@@ -277,6 +305,8 @@ impl Session {
         answer.approach_plan = self.plan.approach_plans > approach_before;
         answer.camera_pan_rad =
             (self.max_pan_rad > 0.0).then(|| self.pan_for(&world, pose, &answer));
+        let speed = if answer.stop { 0.0 } else { answer.speed_m_s };
+        self.pose_estimator.commanded(speed, answer.steering_rad);
         answer
     }
 

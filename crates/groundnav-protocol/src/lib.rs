@@ -157,6 +157,48 @@ pub struct FrameHeader {
     /// [`CameraSpec::max_pan_rad`]. Absent: straight ahead.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub camera_pan_rad: Option<f64>,
+    /// Where `pose` came from ([`PoseSource`]). Absent: as before this field, the server
+    /// takes `pose` as the car's odometry and trusts it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose_source: Option<PoseSource>,
+}
+
+/// Where a frame's pose came from, sent as one snake_case word.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PoseSource {
+    /// The true pose (a simulator, a motion-capture rig): the server uses it as it is.
+    Truth,
+    /// Wheel encoders (and a gyro when fitted): the server uses it as it is.
+    Encoders,
+    /// Dead-reckoned from the commands the car applied (no sensor of its motion): the
+    /// server fuses it with its visual odometry.
+    Commands,
+    /// No odometry: `pose` is only where the car started; the server's visual odometry
+    /// alone tracks the motion.
+    None,
+    /// A source this version does not know (from a newer client): treated as `commands`.
+    #[serde(other)]
+    Unknown,
+}
+
+impl PoseSource {
+    /// The word sent on the wire.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PoseSource::Truth => "truth",
+            PoseSource::Encoders => "encoders",
+            PoseSource::Commands => "commands",
+            PoseSource::None => "none",
+            PoseSource::Unknown => "unknown",
+        }
+    }
+}
+
+impl std::fmt::Display for PoseSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
 /// Why the server answered a frame as it did, sent as one snake_case word
@@ -260,6 +302,17 @@ pub struct Command {
     /// `groundnav_core::grid::OccupancyGrid::to_json` (same names, same row order).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub map: Option<MapSnapshot>,
+    /// The session's own estimate of the car's pose at this frame (odometry frame, metres,
+    /// radians), the pose it mapped and planned on. Sent when the frame's
+    /// [`FrameHeader::pose_source`] was `commands` or `none` (the server then fuses its
+    /// visual odometry with the car's pose); absent otherwise (the car's pose was used).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose_estimate: Option<Pose>,
+    /// How much the session trusts this frame's motion estimate, in `[0, 1]`: the visual
+    /// odometry's inlier fraction when it was used, 0 when the motion came from the car's
+    /// pose alone. Sent with [`Command::pose_estimate`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose_quality: Option<f64>,
 }
 
 /// How often (in frames answered) a server attaches its map to a [`Command`].
@@ -379,7 +432,51 @@ mod tests {
             },
             captured_ms: Some(1234),
             camera_pan_rad: Some(-0.5),
+            pose_source: Some(PoseSource::Commands),
         }
+    }
+
+    /// A header without `pose_source` (an older car) still reads, as `None`; one with it
+    /// names it in a word; an older server's view of the JSON (unknown fields are ignored by
+    /// serde) loses nothing else; a newer client's unknown source still parses.
+    #[test]
+    fn pose_source_is_optional_and_additive() {
+        let old = r#"{"seq":3,"pose":{"x_m":1,"y_m":2,"yaw_rad":0.5},"captured_ms":7}"#;
+        let h: FrameHeader = serde_json::from_str(old).unwrap();
+        assert_eq!(h.pose_source, None);
+        assert_eq!(h.pose.y_m, 2.0);
+        let json = serde_json::to_value(header()).unwrap();
+        assert_eq!(json["pose_source"], "commands");
+        let without = FrameHeader {
+            pose_source: None,
+            ..header()
+        };
+        let json = serde_json::to_string(&without).unwrap();
+        assert!(!json.contains("pose_source"), "{json}");
+        for (s, word) in [
+            (PoseSource::Truth, "truth"),
+            (PoseSource::Encoders, "encoders"),
+            (PoseSource::Commands, "commands"),
+            (PoseSource::None, "none"),
+        ] {
+            assert_eq!(serde_json::to_value(s).unwrap(), word);
+            assert_eq!(s.to_string(), word);
+        }
+        let newer: PoseSource = serde_json::from_str(r#""lidar""#).unwrap();
+        assert_eq!(newer, PoseSource::Unknown);
+        // A command without the estimate (an older server) reads; one with it round-trips.
+        let c = r#"{"seq":1,"steering_rad":0,"speed_m_s":0,"stop":true,"reason":"done",
+            "goals_reached":[],"plan_version":0,"frames_dropped":0,"server_ms":1}"#;
+        let c: Command = serde_json::from_str(c).unwrap();
+        assert_eq!((c.pose_estimate, c.pose_quality), (None, None));
+        let with = Command {
+            pose_estimate: Some(header().pose),
+            pose_quality: Some(0.75),
+            ..c
+        };
+        let back: Command =
+            serde_json::from_str(&serde_json::to_string(&with).unwrap()).unwrap();
+        assert_eq!(back, with);
     }
 
     #[test]

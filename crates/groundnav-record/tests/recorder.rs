@@ -104,6 +104,7 @@ fn record(path: &Path, n: u64, options: RecordOptions) -> (Vec<u64>, Vec<PathBuf
                 },
                 captured_ms: Some(i),
                 camera_pan_rad: None,
+                pose_source: None,
             },
             stamp_ns: 1_700_000_000_000_000_000 + i * 250_000_000,
             image: &image,

@@ -48,6 +48,8 @@ pub fn answer_command(answer: &Answer, seq: u64) -> Command {
         captured_ms: None,
         camera_pan_rad: answer.camera_pan_rad,
         map: None,
+        pose_estimate: None,
+        pose_quality: None,
     }
 }
 
@@ -274,6 +276,8 @@ mod tests {
             captured_ms: Some(7),
             camera_pan_rad: None,
             map: None,
+            pose_estimate: None,
+            pose_quality: None,
         };
         let mut b = Command {
             server_ms: 99.0,

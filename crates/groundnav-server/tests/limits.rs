@@ -34,6 +34,7 @@ fn frame(seq: u64) -> Vec<u8> {
         },
         captured_ms: None,
         camera_pan_rad: None,
+        pose_source: None,
     };
     encode_frame(&header, &png)
 }

@@ -414,6 +414,7 @@ async fn every_route_answers_as_the_spec_says() {
         },
         captured_ms: Some(7),
         camera_pan_rad: Some(0.3),
+        pose_source: None,
     };
     assert!(
         v.errors(

@@ -163,6 +163,7 @@ fn frame(seq: u64, which: usize) -> Vec<u8> {
         },
         captured_ms: Some(1000 + seq),
         camera_pan_rad: None,
+        pose_source: None,
     };
     encode_frame(&header, &s.jpegs[which])
 }
@@ -300,6 +301,7 @@ async fn bad_frames_are_answered_and_the_session_goes_on() {
         },
         captured_ms: None,
         camera_pan_rad: None,
+        pose_source: None,
     };
     ws.send(Message::binary(encode_frame(&header, b"\xff\xd8garbage")))
         .await

@@ -11,7 +11,8 @@ use tokio::time::Instant;
 /// `{"t_ms":1234.5,"unix_ms":1765600000000,"event":"apply","seq":3,"steering_rad":0.1,"speed_m_s":0.3,"reason":"tracking"}` and
 /// `{"t_ms":1540.0,"unix_ms":1765600000306,"event":"stop","reason":"watchdog","deadline_ms":300}`;
 /// a pan-mounted camera's new direction is a line
-/// `{"t_ms":1234.4,"unix_ms":1765600000000,"event":"pan","pan_rad":0.4}` (only when it changes).
+/// `{"t_ms":1234.4,"unix_ms":1765600000000,"event":"pan","pan_rad":0.4}` (only when it changes);
+/// a command carrying the server's pose estimate adds a `pose_estimate` line (below).
 /// `t_ms` is milliseconds since the logger was made, on tokio's clock (so tests on a paused
 /// clock read virtual time); `unix_ms` is the system clock.
 pub struct LogActuator {
@@ -24,6 +25,14 @@ pub struct LogActuator {
 #[derive(Serialize)]
 struct Pan {
     pan_rad: f64,
+}
+
+#[derive(Serialize)]
+struct Estimate {
+    seq: u64,
+    captured_ms: Option<u64>,
+    pose: groundnav_protocol::Pose,
+    quality: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -68,6 +77,23 @@ impl Actuator for LogActuator {
 
     fn stop(&mut self, reason: &StopReason) -> Result<(), ActuatorError> {
         self.write("stop", reason)
+    }
+
+    /// Logs the server's pose estimate when the command carries one:
+    /// `{"event":"pose_estimate","seq":3,"captured_ms":..,"pose":{"x_m":..,"y_m":..,"yaw_rad":..},"quality":0.8}`
+    /// (`captured_ms` echoed from the frame).
+    fn observe(&mut self, command: &groundnav_protocol::Command) {
+        if let Some(pose) = command.pose_estimate {
+            let body = Estimate {
+                seq: command.seq,
+                captured_ms: command.captured_ms,
+                pose,
+                quality: command.pose_quality,
+            };
+            if let Err(e) = self.write("pose_estimate", &body) {
+                tracing::warn!("log: {e}");
+            }
+        }
     }
 
     fn point_camera(&mut self, pan_rad: f64) -> Result<(), ActuatorError> {
@@ -139,5 +165,35 @@ mod tests {
         assert_eq!(lines[3]["event"], "pan");
         assert_eq!(lines[3]["pan_rad"], 0.5);
         assert_eq!(lines[4]["pan_rad"], -0.25);
+    }
+
+    /// A command with the server's pose estimate logs it; one without logs nothing.
+    #[test]
+    fn the_servers_pose_estimate_is_logged_when_sent() {
+        let buf = Buf::default();
+        let mut log = LogActuator::new(Box::new(buf.clone()));
+        let c: groundnav_protocol::Command = serde_json::from_value(serde_json::json!({
+            "seq": 9, "steering_rad": 0.0, "speed_m_s": 0.2, "stop": false,
+            "reason": "tracking", "goals_reached": [], "plan_version": 1,
+            "frames_dropped": 0, "server_ms": 1.0,
+            "pose_estimate": {"x_m": 1.5, "y_m": -0.5, "yaw_rad": 0.25}, "pose_quality": 0.75
+        }))
+        .unwrap();
+        log.observe(&c);
+        log.observe(&groundnav_protocol::Command {
+            pose_estimate: None,
+            pose_quality: None,
+            ..c
+        });
+        let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+        let lines: Vec<serde_json::Value> = text
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        assert_eq!(lines.len(), 1);
+        assert_eq!(lines[0]["event"], "pose_estimate");
+        assert_eq!(lines[0]["seq"], 9);
+        assert_eq!(lines[0]["pose"]["x_m"], 1.5);
+        assert_eq!(lines[0]["quality"], 0.75);
     }
 }

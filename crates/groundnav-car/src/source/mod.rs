@@ -19,7 +19,7 @@ pub use tub::TubSource;
 #[cfg(feature = "v4l2")]
 pub use v4l2::V4l2Source;
 
-use groundnav_protocol::Pose;
+use groundnav_protocol::{Pose, PoseSource};
 use std::path::PathBuf;
 
 /// One frame to send: the encoded image, where the car was, and when.
@@ -77,11 +77,34 @@ pub trait FrameSource: Send {
     /// `Ok(None)` when the source is exhausted. The session calls this at most at its frame
     /// rate, on a blocking thread, and sends only the newest frame.
     fn next_frame(&mut self) -> Result<Option<Frame>, SourceError>;
+
+    /// Whether the frames' poses are the source's own (a poses file, a tub's records, a
+    /// simulator); `false` for a live camera that knows nothing of the car's motion: the
+    /// session then replaces each frame's pose by its dead reckoning of the commands it
+    /// applied ([`crate::odometry::CommandOdometry`]), starting at the first frame's pose, and
+    /// tags it [`PoseSource::Commands`]. Default `true`.
+    fn has_own_poses(&self) -> bool {
+        true
+    }
+
+    /// Where the source's own poses come from, sent as the frame's `pose_source`; `None`
+    /// (the default) sends none, as before the field existed.
+    fn pose_source(&self) -> Option<PoseSource> {
+        None
+    }
 }
 
 impl<S: FrameSource + ?Sized> FrameSource for Box<S> {
     fn next_frame(&mut self) -> Result<Option<Frame>, SourceError> {
         (**self).next_frame()
+    }
+
+    fn has_own_poses(&self) -> bool {
+        (**self).has_own_poses()
+    }
+
+    fn pose_source(&self) -> Option<PoseSource> {
+        (**self).pose_source()
     }
 }
 

@@ -10,7 +10,7 @@
 
 use super::{Frame, FrameSource, SourceError, looks_like_image};
 use crate::odometry::{DeadReckoning, MotionCalibration};
-use groundnav_protocol::Pose;
+use groundnav_protocol::{Pose, PoseSource};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -137,6 +137,10 @@ impl FrameSource for TubSource {
             captured_ms: f.timestamp_ms,
             camera_pan_rad: None,
         }))
+    }
+
+    fn pose_source(&self) -> Option<PoseSource> {
+        Some(PoseSource::Commands)
     }
 }
 

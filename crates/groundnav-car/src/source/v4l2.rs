@@ -32,7 +32,8 @@ fn cam(path: &str, what: &str, e: impl std::fmt::Display) -> SourceError {
 
 impl V4l2Source {
     /// Opens `device` (e.g. `/dev/video0`) for `width` x `height` MJPEG; every frame gets
-    /// `pose` (this source has no odometry of its own).
+    /// `pose` (this source has no odometry of its own: the session replaces it by its dead
+    /// reckoning from `pose` on, see [`FrameSource::has_own_poses`]).
     pub fn open(device: &Path, width: u32, height: u32, pose: Pose) -> Result<Self, SourceError> {
         let path = device.display().to_string();
         let dev = Device::with_path(device).map_err(|e| cam(&path, "open", e))?;
@@ -80,6 +81,10 @@ impl FrameSource for V4l2Source {
             captured_ms: unix_ms(),
             camera_pan_rad: None,
         }))
+    }
+
+    fn has_own_poses(&self) -> bool {
+        false
     }
 }
 

@@ -396,6 +396,7 @@ mod tests {
             },
             captured_ms: None,
             camera_pan_rad: None,
+            pose_source: None,
         }
     }
 
@@ -414,6 +415,8 @@ mod tests {
             captured_ms: None,
             camera_pan_rad: None,
             map,
+            pose_estimate: None,
+            pose_quality: None,
         }
     }
 

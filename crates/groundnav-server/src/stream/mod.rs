@@ -57,6 +57,7 @@ use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
+use groundnav_core::Plane;
 use groundnav_core::image_io::{DecodeLimits, decode};
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_nav::{Answer, HelloError, HelloLimits, Session};
@@ -488,7 +489,15 @@ fn process_frame(
         declared.scaled_to(seg.width, seg.height)
     };
     let pan_rad = header.camera_pan_rad.unwrap_or(0.0);
-    let answer = session.step_looking(&header.pose, pan_rad, &mask, &camera);
+    let fix = session.estimate_pose(
+        &header.pose,
+        header.pose_source,
+        pan_rad,
+        || Plane::from_rgb(&rgb),
+        &mask,
+    );
+    let pose = fix.map_or(header.pose, |f| f.pose);
+    let answer = session.step_looking(&pose, pan_rad, &mask, &camera);
     tap.keep(
         header.seq,
         &seg,
@@ -512,6 +521,8 @@ fn process_frame(
     };
     let mut command = to_command(frame, &answer, frames_dropped).map_err(internal)?;
     command.map = map;
+    command.pose_estimate = fix.map(|f| f.pose);
+    command.pose_quality = fix.map(|f| f.quality);
     let text = serde_json::to_string(&ServerMessage::Command(command.clone()))
         .map_err(internal)?
         .into();

@@ -185,6 +185,7 @@ impl SimCar {
             },
             captured_ms: Some(self.seq),
             camera_pan_rad: None,
+            pose_source: None,
         };
         self.ws
             .send(Message::Binary(encode_frame(&header, image).into()))
