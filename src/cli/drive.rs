@@ -93,7 +93,11 @@ pub struct DriveSettings {
     /// the default), truth (the true pose), commands (dead-reckoned from its commands with a
     /// seeded ±15 % speed-calibration error and a steering bias; the server fuses it with its
     /// visual odometry) or none (only the start: the server's visual odometry alone).
-    #[arg(long, default_value = "encoders", value_name = "encoders|truth|commands|none")]
+    #[arg(
+        long,
+        default_value = "encoders",
+        value_name = "encoders|truth|commands|none"
+    )]
     pub odometry: drive::odometry::OdometryMode,
 }
 

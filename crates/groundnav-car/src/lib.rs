@@ -51,6 +51,7 @@ mod connect;
 mod error;
 pub mod mission;
 pub mod odometry;
+pub mod reanchor;
 pub mod seq_filter;
 pub mod session;
 pub mod slot;

@@ -16,13 +16,15 @@
 //! - **Poses.** A source with poses of its own sends them (tagged with its
 //!   [`FrameSource::pose_source`]); a live camera's frames get the dead reckoning of the
 //!   commands applied so far ([`CommandOdometry`]), from the first frame's pose, tagged
-//!   `commands`.
+//!   `commands`. When the server sends its own pose estimate, a new connection (a new server
+//!   session) continues from the last one ([`Reanchor`]).
 
 use crate::actuator::{Actuator, DriveCommand, StopReason};
 use crate::backoff::{Backoff, XorShift64};
 use crate::connect::{self, Failure};
 use crate::error::ClientError;
 use crate::odometry::CommandOdometry;
+use crate::reanchor::Reanchor;
 use crate::seq_filter::SeqFilter;
 use crate::slot::{Feed, FeedItem};
 use crate::source::{Frame, FrameSource, SourceError};
@@ -144,6 +146,8 @@ struct Driver {
     camera_pan_rad: Option<f64>,
     /// How frames get their poses.
     poses: PoseStamp,
+    /// The server's estimate kept across connections.
+    reanchor: Reanchor,
 }
 
 /// How the session stamps frames with poses.
@@ -211,6 +215,7 @@ impl Driver {
             return Ok(());
         }
         self.report.commands_applied += 1;
+        self.reanchor.answered(c.seq, c.pose_estimate);
         self.actuator.observe(&c);
         if let Some(pan) = c.camera_pan_rad.filter(|p| p.is_finite()) {
             self.actuator.point_camera(pan)?;
@@ -313,6 +318,7 @@ async fn drive<S: Future<Output = ()>>(
     cfg: &SessionConfig,
     shutdown: &mut std::pin::Pin<&mut S>,
 ) -> Result<SessionEnd, ClientError> {
+    driver.reanchor.new_connection();
     let mut in_flight: Option<(u64, Instant)> = None;
     let mut source_done: Option<Result<(), SourceError>> = None;
     let mut last_rx = Instant::now();
@@ -395,7 +401,8 @@ async fn drive<S: Future<Output = ()>>(
             }
             Event::Feed(FeedItem::Ended(done)) => source_done = Some(done),
             Event::Feed(FeedItem::Item(frame)) => {
-                let (pose, pose_source) = driver.poses.stamp(&frame);
+                let (own, pose_source) = driver.poses.stamp(&frame);
+                let pose = driver.reanchor.sent(driver.next_seq, own);
                 let header = FrameHeader {
                     seq: driver.next_seq,
                     pose,
@@ -462,8 +469,9 @@ where
         PoseStamp::Own(source.pose_source())
     } else {
         // The server's defaults when the hello names no vehicle (groundnav-nav).
-        let (wheelbase_m, max_steer_rad) = hello_vehicle
-            .map_or((0.16, 30f64.to_radians()), |v| (v.wheelbase_m, v.max_steer_rad));
+        let (wheelbase_m, max_steer_rad) = hello_vehicle.map_or((0.16, 30f64.to_radians()), |v| {
+            (v.wheelbase_m, v.max_steer_rad)
+        });
         PoseStamp::Commands {
             wheelbase_m,
             max_steer_rad,
@@ -484,6 +492,7 @@ where
         next_seq: 1,
         camera_pan_rad: None,
         poses,
+        reanchor: Reanchor::default(),
     };
     driver.stop(StopReason::Startup)?;
     let rng = config

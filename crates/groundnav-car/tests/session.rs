@@ -464,7 +464,10 @@ async fn a_live_cameras_frames_carry_the_dead_reckoning_of_the_commands_applied(
             (driven - expected).abs() < 0.003,
             "frame {k}: {driven} m from the start, expected {expected}"
         );
-        assert!(h.pose.y_m > 2.0 && h.pose.yaw_rad > 0.0, "a left turn: {h:?}");
+        assert!(
+            h.pose.y_m > 2.0 && h.pose.yaw_rad > 0.0,
+            "a left turn: {h:?}"
+        );
     }
 }
 

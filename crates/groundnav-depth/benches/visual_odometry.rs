@@ -26,8 +26,22 @@ fn pair() -> (Plane, Plane, FloorMask) {
     let [x, y] = a.to_world(0.062, 0.0012);
     let b = Pose2::new(x, y, a.yaw + 0.04);
     let opts = RenderParams::default();
-    let fa = sim.render(&CameraPose { pose: a, mount: MOUNT }, &k, &opts);
-    let fb = sim.render(&CameraPose { pose: b, mount: MOUNT }, &k, &opts);
+    let fa = sim.render(
+        &CameraPose {
+            pose: a,
+            mount: MOUNT,
+        },
+        &k,
+        &opts,
+    );
+    let fb = sim.render(
+        &CameraPose {
+            pose: b,
+            mount: MOUNT,
+        },
+        &k,
+        &opts,
+    );
     (
         Plane::from_rgb(&fa.rgb),
         Plane::from_rgb(&fb.rgb),

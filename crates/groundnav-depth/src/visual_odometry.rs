@@ -392,8 +392,12 @@ fn fit_rigid(pairs: &[Pair], params: &VoParams) -> Result<VoEstimate, VoError> {
     if set.len() < params.min_inliers {
         return Err(refused(set.len()));
     }
-    let rms_m =
-        (set.iter().map(|p| residual(&motion, p).powi(2)).sum::<f64>() / set.len() as f64).sqrt();
+    let rms_m = (set
+        .iter()
+        .map(|p| residual(&motion, p).powi(2))
+        .sum::<f64>()
+        / set.len() as f64)
+        .sqrt();
     Ok(VoEstimate {
         motion,
         tracked: pairs.len(),
@@ -476,8 +480,8 @@ mod tests {
             (&b, truth, Some(wrong)),
             (&c, small, None),
         ] {
-            let e = floor_motion(&a, next, &mask, &k, &MOUNT, predicted, &VoParams::default())
-                .unwrap();
+            let e =
+                floor_motion(&a, next, &mask, &k, &MOUNT, predicted, &VoParams::default()).unwrap();
             let m = e.motion;
             assert!(
                 (m.forward_m - truth.forward_m).abs() < 0.001
@@ -495,12 +499,23 @@ mod tests {
     fn no_motion_and_no_floor() {
         let k = Intrinsics::raspberry_pi_640x480();
         let a = view(&k, PlanarMotion::default());
-        let e = floor_motion(&a, &a, &all_floor(&k), &k, &MOUNT, None, &VoParams::default())
-            .unwrap();
+        let e = floor_motion(
+            &a,
+            &a,
+            &all_floor(&k),
+            &k,
+            &MOUNT,
+            None,
+            &VoParams::default(),
+        )
+        .unwrap();
         assert!(e.motion.forward_m.abs() < 1e-3 && e.motion.yaw_rad.abs() < 1e-3);
         let none = FloorMask::from_fn(640, 480, |_, _| false);
         let err = floor_motion(&a, &a, &none, &k, &MOUNT, None, &VoParams::default());
-        assert!(matches!(err, Err(VoError::TooFewInliers { tracked: 0, .. })), "{err:?}");
+        assert!(
+            matches!(err, Err(VoError::TooFewInliers { tracked: 0, .. })),
+            "{err:?}"
+        );
     }
 
     /// The rigid fit ignores a third of the samples moved at random (outliers: obstacles'

@@ -109,11 +109,15 @@ impl CommandReckoner {
     /// The car drove `control` for `dt_s` seconds, within `car`'s limits (as the simulated
     /// car clamps it); standing still moves nothing, bias or not.
     pub fn advance(&mut self, control: Control, car: &CarParams, dt_s: f64) {
-        let speed = control.speed_m_s.clamp(-car.max_speed_m_s, car.max_speed_m_s);
+        let speed = control
+            .speed_m_s
+            .clamp(-car.max_speed_m_s, car.max_speed_m_s);
         if speed == 0.0 {
             return;
         }
-        let steer = control.steering_rad.clamp(-car.max_steer_rad, car.max_steer_rad);
+        let steer = control
+            .steering_rad
+            .clamp(-car.max_steer_rad, car.max_steer_rad);
         self.reckoning.advance(
             speed * self.speed_scale,
             (steer + self.steer_bias_rad).clamp(-car.max_steer_rad, car.max_steer_rad),
@@ -161,7 +165,10 @@ mod tests {
         biased.advance(Control::STOP, &CarParams::default(), 1.0);
         assert_eq!(biased.pose(), start, "standing still");
         assert_ne!(before, start);
-        assert_eq!("commands".parse::<OdometryMode>(), Ok(OdometryMode::Commands));
+        assert_eq!(
+            "commands".parse::<OdometryMode>(),
+            Ok(OdometryMode::Commands)
+        );
         assert!("gps".parse::<OdometryMode>().is_err());
     }
 }

@@ -98,7 +98,8 @@ pub fn pose_error(record: &Record) -> Option<PoseError> {
         return None;
     }
     out.final_pct = 100.0 * out.final_m / out.distance_m.max(1e-9);
-    out.mean_quality = (out.frames_estimated > 0).then(|| quality_sum / out.frames_estimated as f64);
+    out.mean_quality =
+        (out.frames_estimated > 0).then(|| quality_sum / out.frames_estimated as f64);
     Some(out)
 }
 

@@ -18,6 +18,12 @@
 //!   odometry's flow starts from the car's motion (`commands`) or the last good visual motion
 //!   (`none`), but its result does not lean on it.
 //!
+//! With `commands`, the trusted frames also teach the estimator the car's calibration error
+//! ([`Calibration`]: the floor's distance over the car's, and the floor's extra turn per metre,
+//! from 0.3 m of the car's driving on); the car's steps used when the floor gives no motion are
+//! corrected by it, so a 15 % speed error and a steering bias do not come back in every frame
+//! the floor cannot be read.
+//!
 //! The quality sent with the estimate is the visual odometry's inlier fraction when it was
 //! used, 0 when the motion came from the car's pose alone or from nothing.
 
@@ -100,9 +106,69 @@ struct Previous {
     fused: Pose,
 }
 
+/// What the trusted visual motions say of the car's own (`commands`): how much longer its
+/// true path is than its dead reckoning's, and how much more it turns per metre; applied to
+/// the car's steps when the floor gives no motion.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Calibration {
+    /// Distance by the floor over trusted frames where the car moved, metres.
+    visual_m: f64,
+    /// The car's own distance over the same frames, metres.
+    car_m: f64,
+    /// Heading change by the floor minus the car's over those frames, radians.
+    extra_turn_rad: f64,
+}
+
+/// Car distance learnt from before the calibration is applied, metres.
+const CALIBRATION_MIN_M: f64 = 0.3;
+
+impl Calibration {
+    fn learn(&mut self, visual: &Pose, car: &Pose) {
+        let car_m = car.x_m.hypot(car.y_m);
+        if car_m < 0.005 {
+            return;
+        }
+        self.visual_m += visual.x_m.hypot(visual.y_m);
+        self.car_m += car_m;
+        self.extra_turn_rad += wrap(visual.yaw_rad - car.yaw_rad);
+    }
+
+    /// The speed scale (true over believed, 1 until learnt; within 0.5..2).
+    pub fn speed_scale(&self) -> f64 {
+        if self.car_m < CALIBRATION_MIN_M {
+            return 1.0;
+        }
+        (self.visual_m / self.car_m).clamp(0.5, 2.0)
+    }
+
+    /// The extra turn, radians per metre of the car's distance (0 until learnt).
+    pub fn turn_per_m(&self) -> f64 {
+        if self.car_m < CALIBRATION_MIN_M {
+            return 0.0;
+        }
+        self.extra_turn_rad / self.car_m
+    }
+
+    /// The car's step corrected: its length scaled, its turn added to.
+    fn correct(&self, car: &Pose) -> Pose {
+        let d = car.x_m.hypot(car.y_m);
+        let k = self.speed_scale();
+        let extra = self.turn_per_m() * d;
+        // The chord of the arc turns by half the heading change.
+        let (s, c) = (extra / 2.0).sin_cos();
+        Pose {
+            x_m: k * (c * car.x_m - s * car.y_m),
+            y_m: k * (s * car.x_m + c * car.y_m),
+            yaw_rad: wrap(car.yaw_rad + extra),
+        }
+    }
+}
+
 /// The pose fusion of one session (see the module documentation).
 #[derive(Debug, Clone)]
 pub struct PoseEstimator {
+    /// The car's calibration as the floor sees it (`commands`).
+    calibration: Calibration,
     params: FusionParams,
     previous: Option<Previous>,
     /// The last trusted visual motion of the car (a `none` prediction).
@@ -128,34 +194,18 @@ impl Default for PoseEstimator {
     }
 }
 
-/// `a ⊕ b`: pose `b`, given in `a`'s frame, in `a`'s parent frame.
+/// `a ⊕ b` ([`Pose::compose`]).
 pub fn compose(a: &Pose, b: &Pose) -> Pose {
-    let (s, c) = a.yaw_rad.sin_cos();
-    Pose {
-        x_m: a.x_m + c * b.x_m - s * b.y_m,
-        y_m: a.y_m + s * b.x_m + c * b.y_m,
-        yaw_rad: wrap(a.yaw_rad + b.yaw_rad),
-    }
+    a.compose(b)
 }
 
-/// `a⁻¹ ⊕ b`: pose `b` in `a`'s frame.
+/// `a⁻¹ ⊕ b` ([`Pose::relative`]).
 pub fn relative(a: &Pose, b: &Pose) -> Pose {
-    let (s, c) = a.yaw_rad.sin_cos();
-    let (dx, dy) = (b.x_m - a.x_m, b.y_m - a.y_m);
-    Pose {
-        x_m: c * dx + s * dy,
-        y_m: -s * dx + c * dy,
-        yaw_rad: wrap(b.yaw_rad - a.yaw_rad),
-    }
+    a.relative(b)
 }
 
 fn wrap(a: f64) -> f64 {
-    let t = a.rem_euclid(std::f64::consts::TAU);
-    if t > std::f64::consts::PI {
-        t - std::f64::consts::TAU
-    } else {
-        t
-    }
+    groundnav_protocol::wrap_angle(a)
 }
 
 fn turn(yaw_rad: f64) -> Pose {
@@ -195,6 +245,7 @@ impl PoseEstimator {
     /// `period_s` seconds.
     pub fn new(params: FusionParams, vehicle: Vehicle, period_s: f64) -> Self {
         Self {
+            calibration: Calibration::default(),
             params,
             previous: None,
             last_visual: None,
@@ -223,6 +274,11 @@ impl PoseEstimator {
                 y_m: p.y_m,
                 yaw_rad: p.heading_rad,
             });
+    }
+
+    /// The car's calibration learnt so far.
+    pub fn calibration(&self) -> Calibration {
+        self.calibration
     }
 
     /// Bytes held (the previous frame's grey levels and mask).
@@ -267,8 +323,7 @@ impl PoseEstimator {
         };
         // The car's motion and the camera's, in the previous car and camera frames.
         let car_step = commands.then(|| relative(&prev.car, car));
-        let to_camera =
-            |step: &Pose| compose(&compose(&turn(-prev.pan_rad), step), &turn(pan_rad));
+        let to_camera = |step: &Pose| compose(&compose(&turn(-prev.pan_rad), step), &turn(pan_rad));
         let guess = car_step.or(self.commanded).or(self.last_visual);
         let predicted = guess.map(|s| as_motion(&to_camera(&s)));
         let vo = if (small.width(), small.height()) == (prev.gray.width(), prev.gray.height()) {
@@ -301,14 +356,15 @@ impl PoseEstimator {
         let (step, quality, from) = match (trusted, car_step) {
             (Some(e), _) => {
                 let camera_step = as_pose(&e.motion);
-                let car_step = compose(
-                    &compose(&turn(prev.pan_rad), &camera_step),
-                    &turn(-pan_rad),
-                );
-                self.last_visual = Some(car_step);
-                (car_step, e.inlier_fraction(), MotionFrom::Visual)
+                let visual_step =
+                    compose(&compose(&turn(prev.pan_rad), &camera_step), &turn(-pan_rad));
+                self.last_visual = Some(visual_step);
+                if let Some(own) = &car_step {
+                    self.calibration.learn(&visual_step, own);
+                }
+                (visual_step, e.inlier_fraction(), MotionFrom::Visual)
             }
-            (None, Some(s)) => (s, 0.0, MotionFrom::Car),
+            (None, Some(s)) => (self.calibration.correct(&s), 0.0, MotionFrom::Car),
             (None, None) => (
                 self.commanded.unwrap_or(turn(0.0)),
                 0.0,
@@ -372,6 +428,28 @@ mod tests {
         })
     }
 
+    /// Trusted steps 15 % longer and turning 0.05 rad/m more than the car's teach the
+    /// calibration, which then corrects a car step the floor could not confirm; before 0.3 m
+    /// nothing is corrected.
+    #[test]
+    fn the_calibration_learns_the_cars_error() {
+        let mut c = Calibration::default();
+        let car = pose(0.05, 0.0, 0.0);
+        let seen = pose(0.0575, 0.0, 0.0025);
+        assert_eq!(c.correct(&car), car);
+        for _ in 0..10 {
+            c.learn(&seen, &car);
+        }
+        assert!((c.speed_scale() - 1.15).abs() < 1e-9);
+        assert!((c.turn_per_m() - 0.05).abs() < 1e-9);
+        let fixed = c.correct(&pose(0.1, 0.0, 0.01));
+        assert!(
+            (fixed.x_m.hypot(fixed.y_m) - 0.115).abs() < 1e-9,
+            "{fixed:?}"
+        );
+        assert!((fixed.yaw_rad - 0.015).abs() < 1e-9, "{fixed:?}");
+    }
+
     #[test]
     fn compose_and_relative_undo_each_other() {
         let a = pose(1.0, -2.0, 0.7);
@@ -419,7 +497,10 @@ mod tests {
                     assert_eq!(fix.from, MotionFrom::Visual, "{source}: {fix:?}");
                     assert!(fix.quality > 0.5 && fix.quality <= 1.0);
                 }
-                assert!(close(&fix.pose, t, 0.01, 0.01), "{source} frame {i}: {fix:?} vs {t:?}");
+                assert!(
+                    close(&fix.pose, t, 0.01, 0.01),
+                    "{source} frame {i}: {fix:?} vs {t:?}"
+                );
                 car = compose(&car, &short);
             }
         }
@@ -440,9 +521,25 @@ mod tests {
         let mut est = PoseEstimator::default();
         let a = pose(0.0, 0.0, 0.0);
         let b = pose(0.1, 0.02, 0.05);
-        est.estimate(&a, Some(PoseSource::Commands), 0.0, blank, &mask, &k, &MOUNT);
+        est.estimate(
+            &a,
+            Some(PoseSource::Commands),
+            0.0,
+            blank,
+            &mask,
+            &k,
+            &MOUNT,
+        );
         let fix = est
-            .estimate(&b, Some(PoseSource::Commands), 0.0, blank, &mask, &k, &MOUNT)
+            .estimate(
+                &b,
+                Some(PoseSource::Commands),
+                0.0,
+                blank,
+                &mask,
+                &k,
+                &MOUNT,
+            )
             .unwrap();
         assert_eq!((fix.from, fix.quality), (MotionFrom::Car, 0.0));
         assert!(close(&fix.pose, &b, 1e-12, 1e-12));
@@ -452,13 +549,21 @@ mod tests {
             .estimate(&b, Some(PoseSource::None), 0.0, blank, &mask, &k, &MOUNT)
             .unwrap();
         assert_eq!((fix.from, fix.quality), (MotionFrom::Commanded, 0.0));
-        assert!(close(&fix.pose, &b, 1e-12, 1e-12), "no command yet: standing");
+        assert!(
+            close(&fix.pose, &b, 1e-12, 1e-12),
+            "no command yet: standing"
+        );
         // 0.4 m/s straight for the default 0.25 s period: 0.1 m ahead.
         est.commanded(0.4, 0.0);
         let fix = est
             .estimate(&b, Some(PoseSource::None), 0.0, blank, &mask, &k, &MOUNT)
             .unwrap();
         assert_eq!(fix.from, MotionFrom::Commanded);
-        assert!(close(&fix.pose, &compose(&b, &pose(0.1, 0.0, 0.0)), 1e-9, 1e-9));
+        assert!(close(
+            &fix.pose,
+            &compose(&b, &pose(0.1, 0.0, 0.0)),
+            1e-9,
+            1e-9
+        ));
     }
 }

@@ -13,12 +13,12 @@ use crate::planning::{PlanGoal, PlanState};
 use crate::pose_estimate::{FusionParams, PoseEstimator, PoseFix};
 use crate::progress::{MissionProgress, rect_region};
 use crate::recovery::Recovery;
+use groundnav_core::Plane;
 use groundnav_core::camera::{CameraMount, Intrinsics, Pose2};
 use groundnav_core::grid::OccupancyGrid;
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_plan::control::{Kinematics, Stepper, TrackerParams, Vehicle};
 use groundnav_plan::world::World;
-use groundnav_core::Plane;
 use groundnav_protocol::{Pose, PoseSource, Reason};
 use std::time::Instant;
 

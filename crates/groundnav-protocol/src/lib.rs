@@ -48,6 +48,39 @@ pub struct Pose {
     pub yaw_rad: f64,
 }
 
+impl Pose {
+    /// `self ⊕ b`: pose `b`, given in this pose's frame, in this pose's parent frame.
+    pub fn compose(&self, b: &Pose) -> Pose {
+        let (s, c) = self.yaw_rad.sin_cos();
+        Pose {
+            x_m: self.x_m + c * b.x_m - s * b.y_m,
+            y_m: self.y_m + s * b.x_m + c * b.y_m,
+            yaw_rad: wrap_angle(self.yaw_rad + b.yaw_rad),
+        }
+    }
+
+    /// `self⁻¹ ⊕ b`: pose `b` in this pose's frame.
+    pub fn relative(&self, b: &Pose) -> Pose {
+        let (s, c) = self.yaw_rad.sin_cos();
+        let (dx, dy) = (b.x_m - self.x_m, b.y_m - self.y_m);
+        Pose {
+            x_m: c * dx + s * dy,
+            y_m: -s * dx + c * dy,
+            yaw_rad: wrap_angle(b.yaw_rad - self.yaw_rad),
+        }
+    }
+}
+
+/// An angle in `(-π, π]`, radians.
+pub fn wrap_angle(a: f64) -> f64 {
+    let t = a.rem_euclid(std::f64::consts::TAU);
+    if t > std::f64::consts::PI {
+        t - std::f64::consts::TAU
+    } else {
+        t
+    }
+}
+
 /// The car's camera: pinhole intrinsics in pixels of the frames it sends, and how it is mounted.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CameraSpec {
@@ -474,8 +507,7 @@ mod tests {
             pose_quality: Some(0.75),
             ..c
         };
-        let back: Command =
-            serde_json::from_str(&serde_json::to_string(&with).unwrap()).unwrap();
+        let back: Command = serde_json::from_str(&serde_json::to_string(&with).unwrap()).unwrap();
         assert_eq!(back, with);
     }
 

@@ -168,6 +168,52 @@ fn frame(seq: u64, which: usize) -> Vec<u8> {
     encode_frame(&header, &s.jpegs[which])
 }
 
+/// [`frame`] with a pose source.
+fn frame_from(seq: u64, which: usize, source: Option<groundnav_protocol::PoseSource>) -> Vec<u8> {
+    let bytes = frame(seq, which);
+    let (mut header, image) = groundnav_protocol::decode_frame(&bytes).unwrap();
+    header.pose_source = source;
+    encode_frame(&header, image)
+}
+
+/// A car that says nothing of its pose's source (an older client) gets commands without the
+/// session's estimate; one whose pose is dead-reckoned from commands gets the estimate and a
+/// quality in every command, the first estimate its own first pose (the start).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn commands_carry_the_sessions_pose_only_for_fused_sources() {
+    use groundnav_protocol::PoseSource;
+    scene();
+    let server = support::start(ServerConfig::default()).await;
+    let mut old = open(server.addr).await;
+    for (seq, which) in [(1u64, 0usize), (2, 1)] {
+        old.send(Message::binary(frame(seq, which))).await.unwrap();
+        let c = command(&mut old).await;
+        assert_eq!((c.pose_estimate, c.pose_quality), (None, None));
+    }
+    let mut fused = open(server.addr).await;
+    let start = groundnav_protocol::decode_frame(&frame(1, 0))
+        .unwrap()
+        .0
+        .pose;
+    for (seq, which) in [(1u64, 0usize), (2, 1)] {
+        let bytes = frame_from(seq, which, Some(PoseSource::Commands));
+        fused.send(Message::binary(bytes)).await.unwrap();
+        let c = command(&mut fused).await;
+        let pose = c.pose_estimate.expect("an estimate");
+        let quality = c.pose_quality.expect("a quality");
+        assert!((0.0..=1.0).contains(&quality), "{quality}");
+        if seq == 1 {
+            assert_eq!(pose, start);
+        } else {
+            let moved = (pose.x_m - start.x_m).hypot(pose.y_m - start.y_m);
+            assert!(
+                moved < 0.5,
+                "a frame's step is believed at most 0.5 m: {moved}"
+            );
+        }
+    }
+}
+
 async fn command(ws: &mut Ws) -> Command {
     match next(ws).await {
         Some(ServerMessage::Command(c)) => c,

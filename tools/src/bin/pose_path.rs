@@ -65,7 +65,9 @@ fn run() -> Result<(), String> {
         })
         .collect();
     if points.len() < 3 {
-        return Err(format!("{log}: fewer than 3 pose estimates matched to records"));
+        return Err(format!(
+            "{log}: fewer than 3 pose estimates matched to records"
+        ));
     }
     let mut img = RgbImage::from_pixel(W, H, Rgb([255, 255, 255]));
     draw_path(&mut img, &points);
@@ -88,8 +90,7 @@ fn dot(img: &mut RgbImage, x: i64, y: i64, r: i64, c: Rgb<u8>) {
     for dy in -r..=r {
         for dx in -r..=r {
             let (px, py) = (x + dx, y + dy);
-            if dx * dx + dy * dy <= r * r && px >= 0 && py >= 0 && px < W as i64 && py < H as i64
-            {
+            if dx * dx + dy * dy <= r * r && px >= 0 && py >= 0 && px < W as i64 && py < H as i64 {
                 img.put_pixel(px as u32, py as u32, c);
             }
         }
@@ -143,7 +144,12 @@ fn draw_path(img: &mut RgbImage, points: &[Point]) {
         g += 0.5;
     }
     for w in points.windows(2) {
-        line(img, to_px(w[0].x, w[0].y), to_px(w[1].x, w[1].y), Rgb([0, 0, 0]));
+        line(
+            img,
+            to_px(w[0].x, w[0].y),
+            to_px(w[1].x, w[1].y),
+            Rgb([0, 0, 0]),
+        );
     }
     for p in points {
         let (u, v) = to_px(p.x, p.y);
@@ -158,8 +164,7 @@ fn draw_series(img: &mut RgbImage, points: &[Point]) -> (f64, usize) {
     let rate: Vec<f64> = points
         .windows(2)
         .map(|w| {
-            let d = (w[1].yaw - w[0].yaw + std::f64::consts::PI)
-                .rem_euclid(std::f64::consts::TAU)
+            let d = (w[1].yaw - w[0].yaw + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
                 - std::f64::consts::PI;
             -d
         })
@@ -175,8 +180,18 @@ fn draw_series(img: &mut RgbImage, points: &[Point]) -> (f64, usize) {
     let n = steer.len();
     let to_px = |i: usize, v: f64| (left + width * i as f64 / n.max(2) as f64, mid + v * amp);
     for i in 1..n {
-        line(img, to_px(i - 1, steer[i - 1] / ms), to_px(i, steer[i] / ms), Rgb([0, 0, 0]));
-        line(img, to_px(i - 1, rate[i - 1] / mr), to_px(i, rate[i] / mr), Rgb([0, 170, 60]));
+        line(
+            img,
+            to_px(i - 1, steer[i - 1] / ms),
+            to_px(i, steer[i] / ms),
+            Rgb([0, 0, 0]),
+        );
+        line(
+            img,
+            to_px(i - 1, rate[i - 1] / mr),
+            to_px(i, rate[i] / mr),
+            Rgb([0, 170, 60]),
+        );
     }
     (correlation(&steer, &rate), n)
 }
