@@ -360,7 +360,7 @@ fn fit_rigid(pairs: &[Pair], params: &VoParams) -> Result<VoEstimate, VoError> {
     if pairs.len() < params.min_inliers.max(2) {
         return Err(refused(0));
     }
-    let mut rng = Xoshiro256::new(0x5EED_0D0);
+    let mut rng = Xoshiro256::new(0x05EE_D0D0);
     let mut best: Option<(usize, PlanarMotion)> = None;
     for _ in 0..params.ransac_draws {
         let i = (rng.next_u64() % pairs.len() as u64) as usize;

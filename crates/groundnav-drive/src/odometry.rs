@@ -97,7 +97,7 @@ impl CommandReckoner {
     /// Starting at `start` (metres, radians) for a car of wheelbase `wheelbase_m`; the signs
     /// of the calibration error and the bias come from `seed`.
     pub fn new(start: Pose, wheelbase_m: f64, seed: u64) -> Self {
-        let mut rng = Xoshiro256::derive(seed, 0x0D0_4E7A);
+        let mut rng = Xoshiro256::derive(seed, 0x00D0_4E7A);
         let sign = |r: &mut Xoshiro256| if r.next_u64() & 1 == 0 { 1.0 } else { -1.0 };
         Self {
             reckoning: DeadReckoning::new(start, wheelbase_m),
