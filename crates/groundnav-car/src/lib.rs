@@ -58,6 +58,7 @@ pub mod doctor;
 mod error;
 pub mod mission;
 pub mod odometry;
+pub mod reanchor;
 pub mod record;
 pub mod seq_filter;
 pub mod session;

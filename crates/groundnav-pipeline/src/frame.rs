@@ -5,11 +5,14 @@
 //! apart so that a caller holding the session behind a lock takes it only for the step.
 
 use crate::models::LoadedModels;
+use groundnav_core::Plane;
 use groundnav_core::image_io::{DecodeLimits, decode};
 use groundnav_depth::floor_geometry::FloorMask;
+use groundnav_nav::pose_estimate::PoseFix;
 use groundnav_nav::{Answer, HelloLimits, Session};
 use groundnav_protocol::FrameHeader;
 use groundnav_segment::Segmentation;
+use image::RgbImage;
 use std::time::Instant;
 
 /// Why a frame could not be perceived; [`code`](Self::code) is the stream's error code.
@@ -40,6 +43,8 @@ impl FrameError {
 /// A frame's image, decoded and segmented.
 #[derive(Debug, Clone)]
 pub struct Perceived {
+    /// The decoded image (the visual odometry reads its grey levels).
+    pub rgb: RgbImage,
     /// The segmentation (mask, free-space boundary, size).
     pub seg: Segmentation,
     /// Decoding time, milliseconds.
@@ -66,16 +71,30 @@ pub fn perceive(
         .map_err(FrameError::Segmenter)?
         .map_err(|e| FrameError::Segment(e.to_string()))?;
     Ok(Perceived {
+        rgb,
         seg,
         decode_ms,
         segment_ms: ms(t),
     })
 }
 
+/// What a session's step answered.
+#[derive(Debug, Clone)]
+pub struct Stepped {
+    /// The session's answer.
+    pub answer: Answer,
+    /// The session's own estimate of the pose it stepped at, when it made one (frames whose
+    /// pose came from `commands` or `none`, see [`Session::estimate_pose`]); the command
+    /// carries it.
+    pub fix: Option<PoseFix>,
+}
+
 impl Perceived {
-    /// Steps `session` with this frame's floor mask at `header`'s pose and camera pan (0
-    /// when absent), the hello's camera scaled to the mask's size when they differ.
-    pub fn step(&self, session: &mut Session, header: &FrameHeader) -> Answer {
+    /// Steps `session` with this frame's floor mask at its pose and camera pan (0 when
+    /// absent), the hello's camera scaled to the mask's size when they differ. The pose is the
+    /// session's fused estimate where it makes one ([`Session::estimate_pose`]), else
+    /// `header`'s.
+    pub fn step(&self, session: &mut Session, header: &FrameHeader) -> Stepped {
         let seg = &self.seg;
         let (w, h) = (seg.width as usize, seg.height as usize);
         let mask = FloorMask::from_fn(w, h, |x, y| seg.mask[y * w + x]);
@@ -86,7 +105,16 @@ impl Perceived {
             declared.scaled_to(seg.width, seg.height)
         };
         let pan_rad = header.camera_pan_rad.unwrap_or(0.0);
-        session.step_looking(&header.pose, pan_rad, &mask, &camera)
+        let fix = session.estimate_pose(
+            &header.pose,
+            header.pose_source,
+            pan_rad,
+            || Plane::from_rgb(&self.rgb),
+            &mask,
+        );
+        let pose = fix.map_or(header.pose, |f| f.pose);
+        let answer = session.step_looking(&pose, pan_rad, &mask, &camera);
+        Stepped { answer, fix }
     }
 }
 

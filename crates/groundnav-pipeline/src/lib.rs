@@ -12,5 +12,5 @@
 pub mod frame;
 pub mod models;
 
-pub use frame::{FrameError, Perceived, hello_limits, perceive};
+pub use frame::{FrameError, Perceived, Stepped, hello_limits, perceive};
 pub use models::{ModelSource, ModelStore};

@@ -42,6 +42,9 @@ pub struct Step {
     pub floor: Vec<bool>,
     /// The session's answer.
     pub answer: Answer,
+    /// The session's own pose estimate, when it made one (frames whose pose came from
+    /// `commands` or `none`).
+    pub pose_fix: Option<groundnav_nav::pose_estimate::PoseFix>,
 }
 
 /// A session with its models, fed one frame at a time.
@@ -108,13 +111,14 @@ impl Pipeline {
                 seq: header.seq,
                 message: e.to_string(),
             })?;
-        let answer = seen.step(&mut self.session, header);
+        let stepped = seen.step(&mut self.session, header);
         let seg = seen.seg;
         Ok(Step {
             width: seg.width,
             height: seg.height,
             floor: seg.mask,
-            answer,
+            answer: stepped.answer,
+            pose_fix: stepped.fix,
         })
     }
 }

@@ -63,7 +63,7 @@ use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use groundnav_core::image_io::DecodeLimits;
 use groundnav_nav::{Answer, HelloError, Session};
-use groundnav_pipeline::perceive;
+use groundnav_pipeline::{Stepped, perceive};
 use groundnav_protocol::{
     ClientMessage, Command, FrameHeader, PROTOCOL_VERSION, Reason, ServerMessage, decode_frame,
 };
@@ -479,7 +479,7 @@ fn process_frame(
         segment: seen.segment_ms,
     };
     let mut session = lock(session);
-    let answer = seen.step(&mut session, header);
+    let Stepped { answer, fix } = seen.step(&mut session, header);
     let seg = &seen.seg;
     watchers.tap.keep(
         header.seq,
@@ -515,6 +515,8 @@ fn process_frame(
     };
     let mut command = to_command(frame, &answer, frames_dropped).map_err(internal)?;
     command.map = map;
+    command.pose_estimate = fix.map(|f| f.pose);
+    command.pose_quality = fix.map(|f| f.quality);
     let text = serde_json::to_string(&ServerMessage::Command(command.clone()))
         .map_err(internal)?
         .into();
