@@ -103,6 +103,14 @@ impl<S: FrameSource> FrameSource for RecordingSource<S> {
         self.written += 1;
         Ok(Some(frame))
     }
+
+    fn has_own_poses(&self) -> bool {
+        self.inner.has_own_poses()
+    }
+
+    fn pose_source(&self) -> Option<groundnav_protocol::PoseSource> {
+        self.inner.pose_source()
+    }
 }
 
 /// An actuator that passes everything on and writes it to `commands.jsonl` too.

@@ -112,6 +112,12 @@ impl FrameSource for StdinMjpegSource {
             }
         }
     }
+
+    /// A live camera: its frames carry the fixed start pose, which the session replaces by
+    /// its dead reckoning of the commands applied.
+    fn has_own_poses(&self) -> bool {
+        false
+    }
 }
 
 #[cfg(test)]
