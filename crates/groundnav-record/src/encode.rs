@@ -9,7 +9,7 @@ use foxglove::messages::{
 };
 use groundnav_core::grid::OccupancyGrid;
 use groundnav_core::ros_map::{corner_origin, occupancy_data};
-use groundnav_protocol::{CameraSpec, Pose};
+use groundnav_protocol::{CameraSpec, LensModel, Pose};
 
 /// A protobuf timestamp of `ns` nanoseconds since the Unix epoch (saturating at 2106).
 pub fn timestamp(ns: u64) -> Timestamp {
@@ -150,8 +150,10 @@ pub fn transforms(pose: &Pose, camera: &CameraSpec, pan_rad: f64, ns: u64) -> Fr
     }
 }
 
-/// The camera's pinhole model at `width` x `height` (the declared intrinsics scaled), no
-/// distortion.
+/// The camera's model at `width` x `height` (the declared intrinsics scaled) with the hello's
+/// lens distortion in Foxglove's names: `plumb_bob` (`k1 k2 p1 p2 k3`; zeros for a camera
+/// without distortion) or `kannala_brandt` (`k1 k2 k3 k4`, OpenCV's fisheye). Distortion acts
+/// on normalised coordinates, so scaling leaves it as it is.
 pub fn calibration(camera: &CameraSpec, width: u32, height: u32, ns: u64) -> CameraCalibration {
     let sx = width as f64 / camera.width.max(1) as f64;
     let sy = height as f64 / camera.height.max(1) as f64;
@@ -161,13 +163,20 @@ pub fn calibration(camera: &CameraSpec, width: u32, height: u32, ns: u64) -> Cam
         camera.cx * sx,
         camera.cy * sy,
     );
+    let (model, d) = match camera.distortion {
+        None => ("plumb_bob", vec![0.0; 5]),
+        Some(l) => match l.model {
+            LensModel::RadialTangential => ("plumb_bob", vec![l.k1, l.k2, l.p1, l.p2, l.k3]),
+            LensModel::Fisheye => ("kannala_brandt", vec![l.k1, l.k2, l.k3, l.k4]),
+        },
+    };
     CameraCalibration {
         timestamp: Some(timestamp(ns)),
         frame_id: FRAME_OPTICAL.to_string(),
         width,
         height,
-        distortion_model: "plumb_bob".to_string(),
-        d: vec![0.0; 5],
+        distortion_model: model.to_string(),
+        d,
         k: vec![fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
         r: vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
         p: vec![fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
@@ -233,6 +242,7 @@ pub fn grid(map: &OccupancyGrid, ns: u64) -> Grid {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use groundnav_protocol::LensDistortion;
 
     fn rotate(q: &Quaternion, v: [f64; 3]) -> [f64; 3] {
         let p = Quaternion {
@@ -253,6 +263,46 @@ mod tests {
 
     fn close(a: [f64; 3], b: [f64; 3]) -> bool {
         a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9)
+    }
+
+    #[test]
+    fn the_calibration_carries_the_lens_in_foxgloves_names() {
+        let mut spec = CameraSpec {
+            width: 320,
+            height: 240,
+            fx: 250.0,
+            fy: 250.0,
+            cx: 159.5,
+            cy: 119.5,
+            height_m: 0.1,
+            pitch_rad: 0.0,
+            max_pan_rad: None,
+            distortion: None,
+        };
+        let plain = calibration(&spec, 640, 480, 0);
+        assert_eq!(
+            (plain.distortion_model.as_str(), plain.d),
+            ("plumb_bob", vec![0.0; 5])
+        );
+        assert_eq!(plain.k[0], 500.0);
+        spec.distortion = Some(LensDistortion::radial_tangential(
+            -0.1, 0.01, 0.001, 0.002, 0.0,
+        ));
+        let radtan = calibration(&spec, 320, 240, 0);
+        assert_eq!(radtan.distortion_model, "plumb_bob");
+        assert_eq!(radtan.d, vec![-0.1, 0.01, 0.001, 0.002, 0.0]);
+        spec.distortion = Some(LensDistortion {
+            model: LensModel::Fisheye,
+            k1: -0.02,
+            k2: 0.004,
+            p1: 0.0,
+            p2: 0.0,
+            k3: 0.0,
+            k4: 0.0001,
+        });
+        let fisheye = calibration(&spec, 320, 240, 0);
+        assert_eq!(fisheye.distortion_model, "kannala_brandt");
+        assert_eq!(fisheye.d, vec![-0.02, 0.004, 0.0, 0.0001]);
     }
 
     #[test]

@@ -82,6 +82,8 @@ fn command(seq: u64) -> Command {
         captured_ms: Some(seq),
         camera_pan_rad: None,
         map: None,
+        pose_estimate: None,
+        pose_quality: None,
     }
 }
 
