@@ -40,7 +40,7 @@ pub enum Kind {
     Pet,
 }
 
-/// The kinds that [`Kind::Clutter`]'s small-robot relatives add (see `small_robot`).
+/// The kinds the small-robot style adds to a classic room (see `crate::small_robot`).
 pub const SMALL_ROBOT_KINDS: [Kind; 5] = [
     Kind::OfficeChair,
     Kind::Shoes,

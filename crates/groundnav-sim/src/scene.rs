@@ -284,7 +284,7 @@ fn scene_meta(
     let floor = &room.materials[Room::FLOOR];
     let wall = &room.materials[Room::WALL];
     let floor_px = f0.floor.iter().filter(|&&v| v == 255).count();
-    let value = json!({
+    let mut value = json!({
         "scene": format!("{index:03}"),
         "generator": "groundnav sim",
         "generator_seed": seed,
@@ -331,7 +331,6 @@ fn scene_meta(
         },
         "stats": {"floor_fraction": floor_px as f64 / (k.width * k.height) as f64},
     });
-    let mut value = value;
     if !k.distortion.is_none()
         && let (Some(map), Ok(lens)) = (value.as_object_mut(), serde_json::to_value(k.distortion))
     {

@@ -18,7 +18,7 @@
 //! The classic rooms stay as they were: a small-robot room of seed `s` is the classic room of
 //! `s` with its changes drawn from a separate stream of the same seed.
 
-use crate::furniture::{self, Kind};
+use crate::furniture;
 use crate::look::CameraLook;
 use crate::materials::{self, Material, Pattern, Tape, srgb_to_linear};
 use crate::rng::Rng;
@@ -238,14 +238,10 @@ pub fn generate_small_robot_scene(seed: u64, index: u64, view: View) -> Generate
     scene
 }
 
-/// Whether an object of `kind` is one the small-robot style adds.
-pub fn is_small_robot_kind(kind: Kind) -> bool {
-    furniture::SMALL_ROBOT_KINDS.contains(&kind)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::furniture::Kind;
     use crate::truth::{OBSTACLE_Z_MAX, OBSTACLE_Z_MIN};
 
     #[test]
@@ -259,7 +255,11 @@ mod tests {
                 assert_eq!((a.kind, a.centre, a.yaw), (b.kind, b.centre, b.yaw));
             }
             let added = &room.objects[classic.objects.len()..];
-            assert!(added.iter().all(|o| is_small_robot_kind(o.kind)));
+            assert!(
+                added
+                    .iter()
+                    .all(|o| furniture::SMALL_ROBOT_KINDS.contains(&o.kind))
+            );
             // Every added object lies inside the room and clear of every other footprint.
             for (i, o) in added.iter().enumerate() {
                 let corners = crate::room::rect_corners(
