@@ -738,8 +738,8 @@ components:
           description: "Where the camera pointed, radians from the car's heading, positive to the left; within the hello's camera.max_pan_rad (0 without one), else error bad_frame. Absent: straight ahead."
         pose_source:
           type: [string, "null"]
-          enum: [truth, encoders, commands, none, null]
-          description: "Where pose came from. truth and encoders (and absent): used as it is; commands (dead-reckoned from the commands the car applied) and none (pose is only the start): the server fuses its floor visual odometry with it and sends pose_estimate and pose_quality."
+          enum: [truth, encoders, encoders_gyro, commands, commands_gyro, none, null]
+          description: "Where pose came from. truth, encoders (wheel encoders) and encoders_gyro (encoders and a gyro) (and absent): used as it is; commands (dead-reckoned from the commands the car applied), commands_gyro (the commanded distance, a gyro's heading) and none (pose is only the start): the server fuses its floor visual odometry with it and sends pose_estimate and pose_quality."
     StreamCommand:
       type: object
       required: [type, seq, steering_rad, speed_m_s, stop, reason, goals_reached, plan_version, frames_dropped, server_ms]

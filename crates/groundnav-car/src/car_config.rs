@@ -1,7 +1,8 @@
 //! The car's config file (`--config car.json`): which board drives it and how it is wired
 //! (one of `pca9685` or `robot_hat`, [`Pca9685Config`]'s fields), and the camera's calibration
 //! (`camera`, [`CameraCalibration`]), which goes into the hello in place of the mission file's
-//! intrinsics and distortion.
+//! intrinsics and distortion; and the motion sensors when fitted (`encoders`, `gyro`:
+//! [`crate::sensors::config`]), whose readings replace the commanded motion in the odometry.
 //!
 //! ```json
 //! {"robot_hat": {"steering": {..}, "throttle": {"kind": "dir_pins", ..}, "reset_gpio": 5},
@@ -11,6 +12,7 @@
 
 use crate::actuator::ActuatorError;
 use crate::actuator::pca9685::Pca9685Config;
+use crate::sensors::config::{EncoderConfig, GyroConfig};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -58,6 +60,10 @@ struct File {
     robot_hat: Option<serde_json::Value>,
     #[serde(default)]
     camera: Option<CameraCalibration>,
+    #[serde(default)]
+    encoders: Option<EncoderConfig>,
+    #[serde(default)]
+    gyro: Option<GyroConfig>,
 }
 
 /// A parsed and checked config file.
@@ -67,6 +73,10 @@ pub struct CarConfig {
     pub board: Option<(Board, Pca9685Config)>,
     /// The camera's calibration, when the file has one.
     pub camera: Option<CameraCalibration>,
+    /// Wheel encoders, when fitted.
+    pub encoders: Option<EncoderConfig>,
+    /// A gyro (MPU-6050), when fitted.
+    pub gyro: Option<GyroConfig>,
 }
 
 fn bad(msg: impl Into<String>) -> ActuatorError {
@@ -123,9 +133,27 @@ impl CarConfig {
                 ));
             }
         }
+        if let Some(e) = &f.encoders {
+            e.validate().map_err(bad)?;
+            let board_pins = board.as_ref().map_or_else(Vec::new, |(_, cfg)| {
+                let mut pins = cfg.throttle.gpio_pins();
+                pins.extend(cfg.reset_gpio);
+                pins
+            });
+            if let Some(p) = e.gpio_pins().iter().find(|p| board_pins.contains(p)) {
+                return Err(bad(format!(
+                    "encoders: GPIO {p} is also one of the board's pins"
+                )));
+            }
+        }
+        if let Some(g) = &f.gyro {
+            g.validate().map_err(bad)?;
+        }
         Ok(CarConfig {
             board,
             camera: f.camera,
+            encoders: f.encoders,
+            gyro: f.gyro,
         })
     }
 
@@ -238,8 +266,39 @@ mod tests {
             CarConfig::parse("{}").unwrap(),
             CarConfig {
                 board: None,
-                camera: None
+                camera: None,
+                encoders: None,
+                gyro: None,
             }
+        );
+    }
+
+    /// The sensor sections parse with their defaults; an encoder on one of the board's pins
+    /// is refused.
+    #[test]
+    fn sensor_sections_parse_and_keep_off_the_boards_pins() {
+        let mut v: serde_json::Value = serde_json::from_str(HAT).unwrap();
+        v["encoders"] =
+            serde_json::json!({"wheels": [{"a_gpio": 6, "b_gpio": 13}], "ticks_per_m": 1630});
+        v["gyro"] = serde_json::json!({"address": 105});
+        let c = CarConfig::parse(&v.to_string()).unwrap();
+        let e = c.encoders.unwrap();
+        assert_eq!(
+            (e.gpio_pins(), e.quadrature(), e.ticks_per_m),
+            (vec![6, 13], true, 1630.0)
+        );
+        let g = c.gyro.unwrap();
+        assert_eq!((g.i2c_bus, g.address, g.range_dps), (1, 0x69, 500));
+        v["encoders"]["wheels"][0]["a_gpio"] = 23.into();
+        let e = CarConfig::parse(&v.to_string()).unwrap_err().to_string();
+        assert!(e.contains("GPIO 23 is also one of the board's pins"), "{e}");
+        v["encoders"]["wheels"][0]["a_gpio"] = 6.into();
+        v["gyro"]["rate_hz"] = 0.into();
+        assert!(
+            CarConfig::parse(&v.to_string())
+                .unwrap_err()
+                .to_string()
+                .contains("rate_hz")
         );
     }
 

@@ -14,6 +14,10 @@
 //!   a real hello on `/v1/stream` and a `bye` ([`check_hello`]).
 //! - **clock**: the car's clock is after 2024 and within 2 s of the server's `Date` header
 //!   ([`check_clock`]). A Pi has no real-time clock: without network time it boots in the past.
+//! - **gyro** (when the config has one): `WHO_AM_I`, and a still reading near zero with a
+//!   small spread ([`sensors::gyro_check`]).
+//! - **encoder** (when the config has encoders): ticks counted while the wheels are turned
+//!   by hand, or "no ticks seen" and what to check ([`sensors::encoder_check`]).
 
 use crate::actuator::{Actuator, DriveCommand, StopReason};
 use crate::session::SessionConfig;
@@ -38,7 +42,8 @@ pub enum Status {
 /// One check's outcome.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Check {
-    /// What was checked (`camera`, `bus`, `servos`, `server`, `hello`, `clock`).
+    /// What was checked (`camera`, `bus`, `servos`, `gyro`, `encoder`, `server`, `hello`,
+    /// `clock`).
     pub name: &'static str,
     /// How it went.
     pub status: Status,
@@ -427,5 +432,6 @@ pub async fn check_hello(cfg: &SessionConfig, car_id: &str, hello_json: &str) ->
     }
 }
 
+pub mod sensors;
 #[cfg(test)]
 mod tests;

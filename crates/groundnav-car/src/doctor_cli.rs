@@ -13,6 +13,47 @@ use std::time::Duration;
 const CAMERA_WAIT: Duration = Duration::from_secs(10);
 /// Each step of the servo sweep.
 const SWEEP_STEP: Duration = Duration::from_millis(150);
+/// How long the encoder check watches for ticks.
+const ENCODER_WATCH: Duration = Duration::from_secs(5);
+
+/// The gyro (read still) and the encoders (counted while the user turns a wheel), when the
+/// config names them.
+fn sensor_checks(car: Option<&CarConfig>) -> Vec<Check> {
+    use groundnav_car::doctor::sensors::{encoder_check, gyro_check};
+    use groundnav_car::sensors::open::{open_encoders, open_mpu6050};
+    let skipped = |name, what: &str| Check {
+        name,
+        status: Status::Skipped,
+        message: format!("no {what} section in --config"),
+    };
+    let gyro = match car.and_then(|c| c.gyro.as_ref()) {
+        None => skipped("gyro", "gyro"),
+        Some(cfg) => {
+            eprintln!("gyro: keep the car still ({:.1} s)", cfg.still_s);
+            gyro_check(cfg, open_mpu6050(cfg))
+        }
+    };
+    let encoder = match car.and_then(|c| c.encoders.as_ref()) {
+        None => skipped("encoder", "encoders"),
+        Some(cfg) => match open_encoders(cfg) {
+            Err(e) => Check {
+                name: "encoder",
+                status: Status::Fail,
+                message: format!("{e}"),
+            },
+            Ok(enc) => {
+                eprintln!(
+                    "encoder: turn the wheels by hand now, or push the car forward ({} s)",
+                    ENCODER_WATCH.as_secs()
+                );
+                let before = enc.snapshots();
+                std::thread::sleep(ENCODER_WATCH);
+                encoder_check(cfg, &before, &enc.snapshots(), ENCODER_WATCH)
+            }
+        },
+    };
+    vec![gyro, encoder]
+}
 
 /// Reads one frame on a thread of its own, so a camera that never answers cannot hang the
 /// doctor.
@@ -106,6 +147,7 @@ pub async fn doctor(
 ) -> Result<()> {
     let mut checks = vec![camera_check(cli, &hello)];
     checks.extend(bus_and_servo_checks(cli, &mut hello, car));
+    checks.extend(sensor_checks(car));
     let (server, healthz) = doctor::check_healthz(&cli.server, Duration::from_secs(5)).await;
     checks.push(server);
     let hello_json = serde_json::to_string(&ClientMessage::Hello(Box::new(hello.clone())))?;

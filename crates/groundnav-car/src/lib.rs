@@ -16,6 +16,9 @@
 //!   [`actuator::car::CarActuator`] on a PCA9685 or the PiCar-X Robot HAT, with GPIO direction
 //!   pins for H-bridges (the Linux I2C bus behind feature `pca9685`, GPIO behind `gpio`), or
 //!   the caller's own. [`car_config`] reads the board's wiring and the camera's calibration.
+//! - A live camera's frames carry the car's odometry ([`fused_odometry`]): the applied
+//!   commands, with wheel encoders' distance and a gyro's heading in their place when fitted
+//!   ([`sensors`]: GPIO pulse counting, an MPU-6050 over I2C).
 //! - [`doctor`] checks a car before a drive; [`record`] writes a drive in the folder format.
 //! - [`run`] drives a session with a [`SessionConfig`]: one frame in flight, newest frame
 //!   first, a command watchdog (default 300 ms), old commands ignored, reconnection with
@@ -56,10 +59,12 @@ pub mod car_config;
 mod connect;
 pub mod doctor;
 mod error;
+pub mod fused_odometry;
 pub mod mission;
 pub mod odometry;
 pub mod reanchor;
 pub mod record;
+pub mod sensors;
 pub mod seq_filter;
 pub mod session;
 pub mod slot;
@@ -68,5 +73,5 @@ pub mod watchdog;
 
 pub use actuator::{Actuator, ActuatorError, DriveCommand, LogActuator, StopReason};
 pub use error::ClientError;
-pub use session::{RunEnd, RunReport, SessionConfig, run};
+pub use session::{RunEnd, RunReport, SessionConfig, run, run_with_sensors};
 pub use source::{FolderSource, Frame, FrameSource, SourceError, StdinMjpegSource, TubSource};

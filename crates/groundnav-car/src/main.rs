@@ -7,7 +7,8 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use groundnav_car::car_config::{Board, CarConfig};
 use groundnav_car::{
-    Actuator, FolderSource, FrameSource, LogActuator, RunEnd, SessionConfig, mission, run,
+    Actuator, FolderSource, FrameSource, LogActuator, RunEnd, SessionConfig, mission,
+    run_with_sensors,
 };
 use groundnav_protocol::Pose;
 use std::path::PathBuf;
@@ -327,6 +328,20 @@ async fn real_main(cli: Cli) -> Result<()> {
     }
     let mut actuator = open_actuator(&cli, &mut hello, car.as_ref())?;
     let mut source = open_source(&cli, &hello)?;
+    // The motion sensors serve a live camera's odometry only (the car stands still now:
+    // the actuator is at rest, so the gyro's bias can be measured).
+    let sensors = match &car {
+        Some(c) if !source.has_own_poses() => {
+            let (sensors, said) =
+                groundnav_car::sensors::open::open_sensors(c.encoders.as_ref(), c.gyro.as_ref())
+                    .context("starting the car's sensors (--config)")?;
+            for line in said {
+                tracing::info!("{line}");
+            }
+            sensors
+        }
+        _ => groundnav_car::sensors::Sensors::default(),
+    };
     if let Some(dir) = &cli.record {
         source = Box::new(
             groundnav_car::record::RecordingSource::new(source, dir)
@@ -342,7 +357,7 @@ async fn real_main(cli: Cli) -> Result<()> {
             std::future::pending::<()>().await;
         }
     };
-    let report = run(config, hello, source, actuator, shutdown).await?;
+    let report = run_with_sensors(config, hello, source, actuator, sensors, shutdown).await?;
     tracing::info!(
         connections = report.connections,
         frames_sent = report.frames_sent,

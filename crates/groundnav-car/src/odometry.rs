@@ -87,20 +87,34 @@ impl DeadReckoning {
         if !(dt_s.is_finite() && dt_s > 0.0 && speed_m_s.is_finite() && steering_rad.is_finite()) {
             return;
         }
-        let p = &mut self.pose;
         let s = speed_m_s * dt_s;
-        let omega = speed_m_s * steering_rad.tan() / self.wheelbase_m;
-        let dtheta = omega * dt_s;
-        if dtheta.abs() < 1e-9 {
-            p.x_m += s * p.yaw_rad.cos();
-            p.y_m += s * p.yaw_rad.sin();
-        } else {
-            let r = speed_m_s / omega;
-            p.x_m += r * ((p.yaw_rad + dtheta).sin() - p.yaw_rad.sin());
-            p.y_m -= r * ((p.yaw_rad + dtheta).cos() - p.yaw_rad.cos());
-            p.yaw_rad = wrap(p.yaw_rad + dtheta);
+        self.advance_arc(s, self.yaw_change(s, steering_rad));
+    }
+
+    /// The heading change of driving `s_m` metres with the front wheels at `steering_rad`
+    /// (the bicycle: `s tan(δ) / L`), radians.
+    pub fn yaw_change(&self, s_m: f64, steering_rad: f64) -> f64 {
+        s_m * steering_rad.tan() / self.wheelbase_m
+    }
+
+    /// Drives `s_m` metres along the rear axle's path (negative: reversing) while the heading
+    /// turns by `dtheta_rad`, as an arc of constant curvature (a straight line when the turn
+    /// is below 1e-9 rad; a turn on the spot when `s_m` is 0). Non-finite values move nothing.
+    pub fn advance_arc(&mut self, s_m: f64, dtheta_rad: f64) {
+        if !(s_m.is_finite() && dtheta_rad.is_finite()) {
+            return;
         }
-        self.distance_m += s.abs();
+        let p = &mut self.pose;
+        if dtheta_rad.abs() < 1e-9 {
+            p.x_m += s_m * p.yaw_rad.cos();
+            p.y_m += s_m * p.yaw_rad.sin();
+        } else {
+            let r = s_m / dtheta_rad;
+            p.x_m += r * ((p.yaw_rad + dtheta_rad).sin() - p.yaw_rad.sin());
+            p.y_m -= r * ((p.yaw_rad + dtheta_rad).cos() - p.yaw_rad.cos());
+            p.yaw_rad = wrap(p.yaw_rad + dtheta_rad);
+        }
+        self.distance_m += s_m.abs();
     }
 }
 
@@ -169,7 +183,7 @@ impl CommandOdometry {
 }
 
 /// An angle in `(-π, π]`.
-fn wrap(a: f64) -> f64 {
+pub(crate) fn wrap(a: f64) -> f64 {
     let t = a.rem_euclid(std::f64::consts::TAU);
     if t > std::f64::consts::PI {
         t - std::f64::consts::TAU

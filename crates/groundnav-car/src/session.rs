@@ -14,17 +14,19 @@
 //! - **Reconnection** with exponential backoff and jitter ([`Backoff`]); the hello is sent
 //!   again on every connection.
 //! - **Poses.** A source with poses of its own sends them (tagged with its
-//!   [`FrameSource::pose_source`]); a live camera's frames get the dead reckoning of the
-//!   commands applied so far ([`CommandOdometry`]), from the first frame's pose, tagged
-//!   `commands`. When the server sends its own pose estimate, a new connection (a new server
+//!   [`FrameSource::pose_source`]); a live camera's frames get the odometry of the commands
+//!   applied so far, with the encoders' distance and the gyro's heading in their place when
+//!   [`run_with_sensors`] was given them ([`FusedOdometry`]), from the first frame's pose,
+//!   tagged by what it came from (`commands`, `encoders`, `commands_gyro`, `encoders_gyro`). When the server sends its own pose estimate, a new connection (a new server
 //!   session) continues from the last one ([`Reanchor`]).
 
 use crate::actuator::{Actuator, DriveCommand, StopReason};
 use crate::backoff::{Backoff, XorShift64};
 use crate::connect::{self, Failure};
 use crate::error::ClientError;
-use crate::odometry::CommandOdometry;
+use crate::fused_odometry::FusedOdometry;
 use crate::reanchor::Reanchor;
+use crate::sensors::Sensors;
 use crate::seq_filter::SeqFilter;
 use crate::slot::{Feed, FeedItem};
 use crate::source::{Frame, FrameSource, SourceError};
@@ -154,12 +156,14 @@ struct Driver {
 enum PoseStamp {
     /// The source's own, tagged with its pose source (if any).
     Own(Option<PoseSource>),
-    /// Dead reckoning of the commands applied (started at the first frame's pose), for a car
-    /// of this wheelbase and steering lock (metres, radians).
-    Commands {
+    /// Odometry of the commands applied and the sensors (started at the first frame's
+    /// pose), for a car of this wheelbase and steering lock (metres, radians).
+    Odometry {
         wheelbase_m: f64,
         max_steer_rad: f64,
-        odometry: Option<CommandOdometry>,
+        /// Handed to the odometry at the first frame.
+        sensors: Option<Sensors>,
+        odometry: Option<FusedOdometry>,
     },
 }
 
@@ -168,25 +172,28 @@ impl PoseStamp {
     fn stamp(&mut self, frame: &Frame) -> (Pose, Option<PoseSource>) {
         match self {
             PoseStamp::Own(source) => (frame.pose, *source),
-            PoseStamp::Commands {
+            PoseStamp::Odometry {
                 wheelbase_m,
                 max_steer_rad,
+                sensors,
                 odometry,
             } => {
                 // The pose when the frame is sent: the newest frame, read at most one frame
                 // interval ago (`captured_ms` may have any epoch, so it is not used).
                 let taken = Instant::now().into_std();
                 let o = odometry.get_or_insert_with(|| {
-                    CommandOdometry::new(frame.pose, *wheelbase_m, *max_steer_rad, taken)
+                    let s = sensors.take().unwrap_or_default();
+                    FusedOdometry::new(frame.pose, *wheelbase_m, *max_steer_rad, s, taken)
                 });
-                (o.pose_at(taken), Some(PoseSource::Commands))
+                let (pose, source) = o.pose_at(taken);
+                (pose, Some(source))
             }
         }
     }
 
     /// The car drives `speed_m_s` at `steering_rad` from now on (0, 0: stopped).
     fn applied(&mut self, speed_m_s: f64, steering_rad: f64) {
-        if let PoseStamp::Commands {
+        if let PoseStamp::Odometry {
             odometry: Some(o), ..
         } = self
         {
@@ -459,6 +466,31 @@ pub async fn run<S>(
 where
     S: Future<Output = ()> + Send,
 {
+    run_with_sensors(
+        config,
+        hello,
+        source,
+        actuator,
+        Sensors::default(),
+        shutdown,
+    )
+    .await
+}
+
+/// [`run`] on a car with motion sensors: a live camera's frames carry the odometry of the
+/// applied commands with the encoders' distance and the gyro's heading in their place
+/// ([`FusedOdometry`]). A source with poses of its own sends those; the sensors are unused.
+pub async fn run_with_sensors<S>(
+    config: SessionConfig,
+    hello: Hello,
+    source: Box<dyn FrameSource>,
+    actuator: Box<dyn Actuator>,
+    sensors: Sensors,
+    shutdown: S,
+) -> Result<RunReport, ClientError>
+where
+    S: Future<Output = ()> + Send,
+{
     config.validate()?;
     let connector = connect::prepare(&config)?;
     let car_id = hello.car_id.clone();
@@ -472,9 +504,10 @@ where
         let (wheelbase_m, max_steer_rad) = hello_vehicle.map_or((0.16, 30f64.to_radians()), |v| {
             (v.wheelbase_m, v.max_steer_rad)
         });
-        PoseStamp::Commands {
+        PoseStamp::Odometry {
             wheelbase_m,
             max_steer_rad,
+            sensors: Some(sensors),
             odometry: None,
         }
     };

@@ -818,3 +818,59 @@ async fn bad_urls_are_refused_before_connecting() {
         assert!(matches!(err, ClientError::BadUrl { .. }), "{url}: {err}");
     }
 }
+
+/// Encoders that measure 0.2 m/s (the commands say 0.3) and a gyro that says the car holds
+/// its heading (the commands steer left): a live camera's frames carry the measured path,
+/// straight at 0.2 m/s from the first frame, tagged `encoders_gyro`.
+#[tokio::test(flavor = "current_thread", start_paused = true)]
+async fn a_cars_sensors_replace_the_commanded_motion_on_its_frames() {
+    use groundnav_car::sensors::{DistanceSensor, HeadingSensor, Sensors, Travel};
+    struct Wheels(tokio::time::Instant);
+    impl DistanceSensor for Wheels {
+        fn travel(&self) -> Option<Travel> {
+            Some(Travel {
+                metres: 0.2 * self.0.elapsed().as_secs_f64(),
+                signed: true,
+            })
+        }
+    }
+    struct Gyro;
+    impl HeadingSensor for Gyro {
+        fn heading_rad(&self) -> Option<f64> {
+            Some(0.25)
+        }
+    }
+    let server = FakeServer::start("127.0.0.1:0", Behaviour::Answer, u64::MAX).await;
+    let sensors = Sensors {
+        distance: Some(Box::new(Wheels(tokio::time::Instant::now()))),
+        heading: Some(Box::new(Gyro)),
+    };
+    let report = groundnav_car::run_with_sensors(
+        config(server.url()),
+        hello(),
+        Box::new(LiveCamera { left: 5 }),
+        Box::new(LogActuator::new(Box::new(SharedLog::default()))),
+        sensors,
+        std::future::pending(),
+    )
+    .await
+    .unwrap();
+    assert_eq!(report.frames_sent, 5);
+    let seen = server.kill();
+    let seen = seen.lock().unwrap();
+    let headers: Vec<FrameHeader> = seen.frames.iter().map(|(h, _)| *h).collect();
+    assert!(
+        headers
+            .iter()
+            .all(|h| h.pose_source == Some(groundnav_protocol::PoseSource::EncodersGyro)),
+        "{headers:?}"
+    );
+    for (k, h) in headers.iter().enumerate() {
+        let expected = 1.0 + 0.2 * 0.1 * k as f64;
+        assert!(
+            (h.pose.x_m - expected).abs() < 1e-6 && h.pose.y_m == 2.0 && h.pose.yaw_rad == 0.0,
+            "frame {k}: {:?}, expected x {expected}",
+            h.pose
+        );
+    }
+}

@@ -320,6 +320,8 @@ fn doctor_says_what_works_and_what_fails() {
             "ok   camera ",
             "ok   bus    ",
             "skip servos ",
+            "skip gyro   ",
+            "skip encoder",
             "FAIL server ",
             "FAIL hello  ",
             "WARN clock  "
@@ -334,4 +336,39 @@ fn doctor_says_what_works_and_what_fails() {
     );
     let out = run("--sweep");
     assert!(stderr(&out).contains("--sweep is for `groundnav-car doctor`"));
+
+    // A config with a gyro and an encoder on a machine with neither bus: both fail, in words.
+    std::fs::write(
+        d.path().join("car.json"),
+        r#"{"gyro": {}, "encoders": {"wheels": [{"a_gpio": 6}], "ticks_per_m": 500}}"#,
+    )
+    .unwrap();
+    let out = car()
+        .current_dir(d.path())
+        .args([
+            "doctor",
+            "--server",
+            "ws://127.0.0.1:1/v1/stream",
+            "--car-id",
+            "c1",
+        ])
+        .args([
+            "--source",
+            "frames",
+            "--mission",
+            "mission.json",
+            "--config",
+            "car.json",
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let line = |tag: &str| {
+        text.lines()
+            .find(|l| l.starts_with(tag))
+            .unwrap_or("")
+            .to_string()
+    };
+    assert!(line("FAIL gyro").to_lowercase().contains("i2c"), "{text}");
+    assert!(line("FAIL encoder").contains("GPIO"), "{text}");
 }

@@ -3,9 +3,10 @@
 //!
 //! What it trusts when, per frame (the `pose_source` of the frame header):
 //!
-//! - `truth`, `encoders`, or none given (a car from before the field): the car's pose as it
-//!   is; no visual odometry runs.
-//! - `commands` (dead-reckoned from the commands the car applied) and `none` (the pose is only
+//! - `truth`, `encoders`, `encoders_gyro`, or none given (a car from before the field): the
+//!   car's pose as it is; no visual odometry runs.
+//! - `commands` (dead-reckoned from the commands the car applied; `commands_gyro`: with a
+//!   gyro's heading, the distance still commanded) and `none` (the pose is only
 //!   where the car started): the first frame's pose is the start; from then on the pose is the
 //!   previous estimate moved by the motion between the two frames, taken from the visual
 //!   odometry when it is good ([`FusionParams`]: enough inliers, a large enough inlier
@@ -236,7 +237,12 @@ fn as_motion(p: &Pose) -> PlanarMotion {
 pub fn fuses(source: Option<PoseSource>) -> bool {
     matches!(
         source,
-        Some(PoseSource::Commands | PoseSource::None | PoseSource::Unknown)
+        Some(
+            PoseSource::Commands
+                | PoseSource::CommandsGyro
+                | PoseSource::None
+                | PoseSource::Unknown
+        )
     )
 }
 

@@ -278,7 +278,8 @@ pub struct FrameHeader {
 pub enum PoseSource {
     /// The true pose (a simulator, a motion-capture rig): the server uses it as it is.
     Truth,
-    /// Wheel encoders (and a gyro when fitted): the server uses it as it is.
+    /// Wheel encoders' distance (the heading from the steering, or from a gyro when the
+    /// sender does not say `encoders_gyro`, as the simulator): the server uses it as it is.
     Encoders,
     /// Dead-reckoned from the commands the car applied (no sensor of its motion): the
     /// server fuses it with its visual odometry.
@@ -286,6 +287,12 @@ pub enum PoseSource {
     /// No odometry: `pose` is only where the car started; the server's visual odometry
     /// alone tracks the motion.
     None,
+    /// Wheel encoders' distance and a gyro's heading: the server uses it as it is. (An
+    /// older server reads it as `unknown`: fused like `commands`.)
+    EncodersGyro,
+    /// The commanded distance (no encoders) and a gyro's heading: the server fuses it with
+    /// its visual odometry like `commands`.
+    CommandsGyro,
     /// A source this version does not know (from a newer client): treated as `commands`.
     #[serde(other)]
     Unknown,
@@ -299,6 +306,8 @@ impl PoseSource {
             PoseSource::Encoders => "encoders",
             PoseSource::Commands => "commands",
             PoseSource::None => "none",
+            PoseSource::EncodersGyro => "encoders_gyro",
+            PoseSource::CommandsGyro => "commands_gyro",
             PoseSource::Unknown => "unknown",
         }
     }
@@ -567,7 +576,11 @@ mod tests {
             (PoseSource::Encoders, "encoders"),
             (PoseSource::Commands, "commands"),
             (PoseSource::None, "none"),
+            (PoseSource::EncodersGyro, "encoders_gyro"),
+            (PoseSource::CommandsGyro, "commands_gyro"),
         ] {
+            let back: PoseSource = serde_json::from_value(word.into()).unwrap();
+            assert_eq!(back, s);
             assert_eq!(serde_json::to_value(s).unwrap(), word);
             assert_eq!(s.to_string(), word);
         }

@@ -54,6 +54,13 @@ pub trait I2cBus: Send {
     fn write(&mut self, bytes: &[u8]) -> std::io::Result<()>;
 }
 
+/// A device on an I2C bus that is also read (a sensor's registers): a write of the register
+/// address, then a read, in one transaction with a repeated start.
+pub trait I2cReadBus: I2cBus {
+    /// Writes `write` (the register address), then reads `read.len()` bytes into `read`.
+    fn write_read(&mut self, write: &[u8], read: &mut [u8]) -> std::io::Result<()>;
+}
+
 /// The prescaler value for a PWM frequency: `round(25 MHz / (4096 * hz)) - 1`, clamped to the
 /// chip's range 3..=255 (about 1526 Hz down to 24 Hz). 50 Hz gives 121.
 pub fn prescale_for(pwm_hz: f64) -> u8 {
