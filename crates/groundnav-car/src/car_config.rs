@@ -316,6 +316,10 @@ mod tests {
             (board, drive.throttle.gpio_pins()),
             (Board::Pca9685, vec![17, 27])
         );
+        let sensed = CarConfig::parse(include_str!("../deploy/sensors.example.json")).unwrap();
+        assert_eq!(sensed.board.unwrap().1.throttle.gpio_pins(), vec![17, 27]);
+        assert_eq!(sensed.encoders.unwrap().gpio_pins(), vec![6, 13]);
+        assert_eq!(sensed.gyro.unwrap().address, 0x68);
         let mut hello = crate::mission::hello_from_json(
             include_str!("../deploy/mission.example.json"),
             Some("c"),

@@ -163,7 +163,7 @@ enum PoseStamp {
         max_steer_rad: f64,
         /// Handed to the odometry at the first frame.
         sensors: Option<Sensors>,
-        odometry: Option<FusedOdometry>,
+        odometry: Option<Box<FusedOdometry>>,
     },
 }
 
@@ -183,7 +183,13 @@ impl PoseStamp {
                 let taken = Instant::now().into_std();
                 let o = odometry.get_or_insert_with(|| {
                     let s = sensors.take().unwrap_or_default();
-                    FusedOdometry::new(frame.pose, *wheelbase_m, *max_steer_rad, s, taken)
+                    Box::new(FusedOdometry::new(
+                        frame.pose,
+                        *wheelbase_m,
+                        *max_steer_rad,
+                        s,
+                        taken,
+                    ))
                 });
                 let (pose, source) = o.pose_at(taken);
                 (pose, Some(source))
