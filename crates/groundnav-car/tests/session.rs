@@ -429,19 +429,16 @@ async fn commands_are_applied_in_order_and_frames_carry_seq_and_pose() {
     }
 }
 
-/// A live camera's frames carry the dead reckoning of the commands applied: the first frame
-/// the start pose, then the path driven at the commanded 0.3 m/s from 20 ms after the first
-/// frame (the fake server's answer time) to each frame's sending, 100 ms apart, turning left
-/// (the commands steer +0.01 rad per seq); every frame tagged `commands`.
-#[tokio::test(flavor = "current_thread", start_paused = true)]
-async fn a_live_cameras_frames_carry_the_dead_reckoning_of_the_commands_applied() {
+/// The headers of the five frames a live camera (start pose (1, 2, 0)) sends to an answering
+/// fake server, on a car with `sensors`.
+async fn live_camera_headers(sensors: groundnav_car::sensors::Sensors) -> Vec<FrameHeader> {
     let server = FakeServer::start("127.0.0.1:0", Behaviour::Answer, u64::MAX).await;
-    let log = SharedLog::default();
-    let report = run(
+    let report = groundnav_car::run_with_sensors(
         config(server.url()),
         hello(),
         Box::new(LiveCamera { left: 5 }),
-        Box::new(LogActuator::new(Box::new(log.clone()))),
+        Box::new(LogActuator::new(Box::new(SharedLog::default()))),
+        sensors,
         std::future::pending(),
     )
     .await
@@ -449,7 +446,16 @@ async fn a_live_cameras_frames_carry_the_dead_reckoning_of_the_commands_applied(
     assert_eq!(report.frames_sent, 5);
     let seen = server.kill();
     let seen = seen.lock().unwrap();
-    let headers: Vec<FrameHeader> = seen.frames.iter().map(|(h, _)| *h).collect();
+    seen.frames.iter().map(|(h, _)| *h).collect()
+}
+
+/// A live camera's frames carry the dead reckoning of the commands applied: the first frame
+/// the start pose, then the path driven at the commanded 0.3 m/s from 20 ms after the first
+/// frame (the fake server's answer time) to each frame's sending, 100 ms apart, turning left
+/// (the commands steer +0.01 rad per seq); every frame tagged `commands`.
+#[tokio::test(flavor = "current_thread", start_paused = true)]
+async fn a_live_cameras_frames_carry_the_dead_reckoning_of_the_commands_applied() {
+    let headers = live_camera_headers(groundnav_car::sensors::Sensors::default()).await;
     assert!(
         headers
             .iter()
@@ -840,25 +846,11 @@ async fn a_cars_sensors_replace_the_commanded_motion_on_its_frames() {
             Some(0.25)
         }
     }
-    let server = FakeServer::start("127.0.0.1:0", Behaviour::Answer, u64::MAX).await;
     let sensors = Sensors {
         distance: Some(Box::new(Wheels(tokio::time::Instant::now()))),
         heading: Some(Box::new(Gyro)),
     };
-    let report = groundnav_car::run_with_sensors(
-        config(server.url()),
-        hello(),
-        Box::new(LiveCamera { left: 5 }),
-        Box::new(LogActuator::new(Box::new(SharedLog::default()))),
-        sensors,
-        std::future::pending(),
-    )
-    .await
-    .unwrap();
-    assert_eq!(report.frames_sent, 5);
-    let seen = server.kill();
-    let seen = seen.lock().unwrap();
-    let headers: Vec<FrameHeader> = seen.frames.iter().map(|(h, _)| *h).collect();
+    let headers = live_camera_headers(sensors).await;
     assert!(
         headers
             .iter()

@@ -44,6 +44,23 @@ impl HeadingSensor for FakeHeading {
     }
 }
 
+/// Odometry from `start` (wheelbase `wheelbase_m`, lock 0.5 rad) reading `enc`, whose
+/// reading at `t0` is 0 m (`signed`: quadrature).
+fn with_encoders(
+    enc: &FakeTravel,
+    signed: bool,
+    start: Pose,
+    wheelbase_m: f64,
+    t0: Instant,
+) -> FusedOdometry {
+    enc.set(0.0, signed);
+    let sensors = Sensors {
+        distance: Some(Box::new(enc.clone())),
+        heading: None,
+    };
+    FusedOdometry::new(start, wheelbase_m, 0.5, sensors, t0)
+}
+
 fn at(t0: Instant, s: f64) -> Instant {
     t0 + Duration::from_secs_f64(s)
 }
@@ -128,17 +145,7 @@ fn encoder_ticks_along_an_arc_give_the_closed_form_pose() {
     let r = l / delta.tan();
     let quarter = PI / 2.0 * r;
     let enc = FakeTravel::default();
-    enc.set(0.0, true);
-    let mut o = FusedOdometry::new(
-        ORIGIN,
-        l,
-        0.5,
-        Sensors {
-            distance: Some(Box::new(enc.clone())),
-            heading: None,
-        },
-        t0,
-    );
+    let mut o = with_encoders(&enc, true, ORIGIN, l, t0);
     o.apply(5.0, delta, t0);
     let fractions = [0.05, 0.2, 0.21, 0.5, 0.77, 0.9, 1.0];
     let mut p = (ORIGIN, PoseSource::Commands);
@@ -213,17 +220,7 @@ fn the_gyro_heading_replaces_the_steering() {
 fn a_wrong_speed_calibration_with_good_encoders_gives_the_true_distance() {
     let t0 = Instant::now();
     let enc = FakeTravel::default();
-    enc.set(0.0, false);
-    let mut fused = FusedOdometry::new(
-        ORIGIN,
-        0.2,
-        0.5,
-        Sensors {
-            distance: Some(Box::new(enc.clone())),
-            heading: None,
-        },
-        t0,
-    );
+    let mut fused = with_encoders(&enc, false, ORIGIN, 0.2, t0);
     let mut commands = FusedOdometry::new(ORIGIN, 0.2, 0.5, Sensors::default(), t0);
     for o in [&mut fused, &mut commands] {
         o.apply(0.65, 0.0, t0);
@@ -248,17 +245,7 @@ fn a_wrong_speed_calibration_with_good_encoders_gives_the_true_distance() {
 fn single_channel_ticks_take_the_commanded_direction() {
     let t0 = Instant::now();
     let enc = FakeTravel::default();
-    enc.set(0.0, false);
-    let mut o = FusedOdometry::new(
-        ORIGIN,
-        0.2,
-        0.5,
-        Sensors {
-            distance: Some(Box::new(enc.clone())),
-            heading: None,
-        },
-        t0,
-    );
+    let mut o = with_encoders(&enc, false, ORIGIN, 0.2, t0);
     o.apply(-0.4, 0.0, t0);
     enc.set(0.5, false);
     o.stop(at(t0, 1.0));
@@ -276,17 +263,7 @@ fn single_channel_ticks_take_the_commanded_direction() {
 fn a_failed_sensor_is_replaced_by_the_commands() {
     let t0 = Instant::now();
     let enc = FakeTravel::default();
-    enc.set(0.0, true);
-    let mut o = FusedOdometry::new(
-        ORIGIN,
-        0.2,
-        0.5,
-        Sensors {
-            distance: Some(Box::new(enc.clone())),
-            heading: None,
-        },
-        t0,
-    );
+    let mut o = with_encoders(&enc, true, ORIGIN, 0.2, t0);
     o.apply(0.5, 0.0, t0);
     enc.set(0.3, true);
     assert_eq!(o.pose_at(at(t0, 1.0)).1, PoseSource::Encoders);

@@ -21,6 +21,7 @@
 //! time; [`Encoders`] averages the wheels (two rear wheels: the rear axle's centre, which is
 //! what the bicycle model moves) and divides by `ticks_per_m`.
 
+use super::worker::Worker;
 use super::{DistanceSensor, Travel};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
@@ -166,8 +167,7 @@ const STOP_CHECK: Duration = Duration::from_millis(100);
 pub struct EncoderThread {
     count: Arc<TickCount>,
     quadrature: bool,
-    stop: Arc<AtomicBool>,
-    handle: Option<std::thread::JoinHandle<Option<std::io::Error>>>,
+    worker: Worker,
 }
 
 impl EncoderThread {
@@ -177,29 +177,25 @@ impl EncoderThread {
     pub fn spawn(mut source: Box<dyn EdgeSource>, quadrature: bool) -> std::io::Result<Self> {
         let (a, b) = source.levels()?;
         let count = Arc::new(TickCount::default());
-        let stop = Arc::new(AtomicBool::new(false));
-        let (c, s) = (count.clone(), stop.clone());
-        let handle = std::thread::Builder::new()
-            .name("encoder".into())
-            .spawn(move || {
-                let mut decoder = Decoder::new(quadrature, a, b);
-                while !s.load(Ordering::Relaxed) {
-                    match source.next_edge(STOP_CHECK) {
-                        Ok(Some(e)) => c.record(e, decoder.edge(e)),
-                        Ok(None) => {}
-                        Err(e) => {
-                            c.failed.store(true, Ordering::Relaxed);
-                            return Some(e);
-                        }
+        let c = count.clone();
+        let worker = Worker::spawn("encoder", move |stop| {
+            let mut decoder = Decoder::new(quadrature, a, b);
+            while !stop.load(Ordering::Relaxed) {
+                match source.next_edge(STOP_CHECK) {
+                    Ok(Some(e)) => c.record(e, decoder.edge(e)),
+                    Ok(None) => {}
+                    Err(e) => {
+                        c.failed.store(true, Ordering::Relaxed);
+                        return Some(e);
                     }
                 }
-                None
-            })?;
+            }
+            None
+        })?;
         Ok(EncoderThread {
             count,
             quadrature,
-            stop,
-            handle: Some(handle),
+            worker,
         })
     }
 
@@ -215,20 +211,7 @@ impl EncoderThread {
 
     /// Stops the thread and returns the error it stopped on, if any.
     pub fn stop(mut self) -> Option<std::io::Error> {
-        self.join()
-    }
-
-    fn join(&mut self) -> Option<std::io::Error> {
-        self.stop.store(true, Ordering::Relaxed);
-        let h = self.handle.take()?;
-        h.join()
-            .unwrap_or_else(|_| Some(std::io::Error::other("encoder thread panicked")))
-    }
-}
-
-impl Drop for EncoderThread {
-    fn drop(&mut self) {
-        let _ = self.join();
+        self.worker.stop()
     }
 }
 

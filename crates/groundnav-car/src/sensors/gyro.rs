@@ -12,6 +12,7 @@
 
 use super::HeadingSensor;
 use super::mpu6050::Mpu6050;
+use super::worker::Worker;
 use crate::actuator::pca9685::I2cReadBus;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -164,8 +165,7 @@ impl YawIntegrator {
 pub struct GyroThread {
     heading_bits: Arc<AtomicU64>,
     failed: Arc<AtomicBool>,
-    stop: Arc<AtomicBool>,
-    handle: Option<std::thread::JoinHandle<Option<std::io::Error>>>,
+    worker: Worker,
 }
 
 impl GyroThread {
@@ -180,58 +180,41 @@ impl GyroThread {
         let period = Duration::from_secs_f64(1.0 / rate_hz.clamp(1.0, 1000.0));
         let heading_bits = Arc::new(AtomicU64::new(0f64.to_bits()));
         let failed = Arc::new(AtomicBool::new(false));
-        let stop = Arc::new(AtomicBool::new(false));
-        let (h, f, s) = (heading_bits.clone(), failed.clone(), stop.clone());
-        let handle = std::thread::Builder::new()
-            .name("gyro".into())
-            .spawn(move || {
-                let start = Instant::now();
-                let mut next = start;
-                while !s.load(Ordering::Relaxed) {
-                    match source.read_raw() {
-                        Ok(raw) => {
-                            let heading = integrator.sample(raw, start.elapsed());
-                            h.store(heading.to_bits(), Ordering::Relaxed);
-                        }
-                        Err(e) => {
-                            f.store(true, Ordering::Relaxed);
-                            return Some(e);
-                        }
+        let (h, f) = (heading_bits.clone(), failed.clone());
+        let worker = Worker::spawn("gyro", move |stop| {
+            let start = Instant::now();
+            let mut next = start;
+            while !stop.load(Ordering::Relaxed) {
+                match source.read_raw() {
+                    Ok(raw) => {
+                        let heading = integrator.sample(raw, start.elapsed());
+                        h.store(heading.to_bits(), Ordering::Relaxed);
                     }
-                    next += period;
-                    let now = Instant::now();
-                    if next > now {
-                        std::thread::sleep(next - now);
-                    } else {
-                        next = now;
+                    Err(e) => {
+                        f.store(true, Ordering::Relaxed);
+                        return Some(e);
                     }
                 }
-                None
-            })?;
+                next += period;
+                let now = Instant::now();
+                if next > now {
+                    std::thread::sleep(next - now);
+                } else {
+                    next = now;
+                }
+            }
+            None
+        })?;
         Ok(GyroThread {
             heading_bits,
             failed,
-            stop,
-            handle: Some(handle),
+            worker,
         })
     }
 
     /// Stops the thread and returns the error it stopped on, if any.
     pub fn stop(mut self) -> Option<std::io::Error> {
-        self.join()
-    }
-
-    fn join(&mut self) -> Option<std::io::Error> {
-        self.stop.store(true, Ordering::Relaxed);
-        let h = self.handle.take()?;
-        h.join()
-            .unwrap_or_else(|_| Some(std::io::Error::other("gyro thread panicked")))
-    }
-}
-
-impl Drop for GyroThread {
-    fn drop(&mut self) {
-        let _ = self.join();
+        self.worker.stop()
     }
 }
 

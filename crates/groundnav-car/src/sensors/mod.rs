@@ -19,6 +19,7 @@ pub mod mpu6050;
 pub mod open;
 #[cfg(feature = "gpio")]
 pub mod rppal_edges;
+pub mod worker;
 
 /// How far the wheels have rolled since the sensor started.
 #[derive(Debug, Clone, Copy, PartialEq)]
