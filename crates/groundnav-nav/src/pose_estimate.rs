@@ -511,10 +511,17 @@ mod tests {
             }
         }
         let mut est = PoseEstimator::default();
-        for source in [None, Some(PoseSource::Truth), Some(PoseSource::Encoders)] {
+        for source in [
+            None,
+            Some(PoseSource::Truth),
+            Some(PoseSource::Encoders),
+            Some(PoseSource::EncodersGyro),
+        ] {
             let fix = est.estimate(&start, source, 0.0, || unreachable!(), &mask, &k, &MOUNT);
             assert_eq!(fix, None, "{source:?}: the car's pose is used");
         }
+        // A gyro's heading with the commanded distance is fused like `commands`.
+        assert!(fuses(Some(PoseSource::CommandsGyro)));
     }
 
     /// Without floor to see, `commands` falls back on the car's pose change and `none` on
