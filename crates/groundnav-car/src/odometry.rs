@@ -9,8 +9,10 @@
 //! grows with the distance (a wrong speed calibration scales the path; a steering bias bends
 //! it): the server's own estimate is what corrects it.
 //!
-//! [`CommandOdometry`] is the live car's use of it: the session tells it each command it
-//! applied (and each stop) with the time, and asks for the pose at a frame's capture time.
+//! [`CommandOdometry`] is the live car's use of it without sensors: told each command applied
+//! (and each stop) with the time, it gives the pose at any later time. The session uses
+//! [`crate::fused_odometry::FusedOdometry`], which is the same with no sensors and takes wheel
+//! encoders' distance and a gyro's heading in place of the commanded ones when fitted.
 
 use groundnav_protocol::Pose;
 use std::time::Instant;
