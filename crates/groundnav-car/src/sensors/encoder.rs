@@ -12,8 +12,8 @@
 //!   its channel already had means one of that channel's edges was missed: it counts nothing
 //!   and is counted as an error.
 //!
-//! Edges come from an [`EdgeSource`] — the real one is [`super::rppal_edges::RppalEdges`]
-//! (feature `gpio`): the kernel's GPIO edge interrupts, read by one thread. Interrupts rather
+//! Edges come from an [`EdgeSource`] — the real one is `rppal_edges::RppalEdges` (feature
+//! `gpio`): the kernel's GPIO edge interrupts, read by one thread for all wheels. Interrupts rather
 //! than a polling thread: the kernel catches and timestamps every edge even while the thread
 //! is not running, a car standing still costs no CPU, and a motor-shaft encoder's kilohertz
 //! of edges would need a thread spinning on a core to be polled without missing pulses. An

@@ -42,16 +42,15 @@ pub fn open_mpu6050(_cfg: &GyroConfig) -> std::io::Result<Box<dyn RateSource>> {
     ))
 }
 
-/// Starts one counting thread per wheel of `cfg` on the Pi's GPIO.
+/// Starts the GPIO poller of `cfg`'s wheels on the Pi and one counting thread per wheel.
 #[cfg(feature = "gpio")]
 pub fn open_encoders(cfg: &EncoderConfig) -> std::io::Result<super::encoder::Encoders> {
     use super::encoder::{EncoderThread, Encoders};
-    use super::rppal_edges::RppalEdges;
     let debounce = (cfg.debounce_us > 0).then(|| Duration::from_micros(cfg.debounce_us.into()));
+    let pins: Vec<(u8, Option<u8>)> = cfg.wheels.iter().map(|w| (w.a_gpio, w.b_gpio)).collect();
     let mut threads = Vec::new();
-    for w in &cfg.wheels {
-        let edges = RppalEdges::open(w.a_gpio, w.b_gpio, cfg.pull, debounce)?;
-        threads.push(EncoderThread::spawn(Box::new(edges), w.b_gpio.is_some())?);
+    for edges in super::rppal_edges::open_wheels(&pins, cfg.pull, debounce)? {
+        threads.push(EncoderThread::spawn(Box::new(edges), cfg.quadrature())?);
     }
     Encoders::new(threads, cfg.ticks_per_m)
 }

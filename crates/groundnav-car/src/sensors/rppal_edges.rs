@@ -1,113 +1,168 @@
-//! The Pi's GPIO inputs as an [`EdgeSource`] (feature `gpio`): `rppal`'s synchronous
+//! The Pi's GPIO inputs as [`EdgeSource`]s (feature `gpio`): `rppal`'s synchronous
 //! interrupts, which read the kernel's edge events from the GPIO character device.
 //!
-//! One encoder's channels are polled together by one thread (never one channel alone:
-//! `rppal` keeps one pending event per pin and a poll of a single pin could overwrite the
-//! other's). The events found at one wake-up are sorted by their kernel timestamps before
-//! they are decoded, so the order of `A` and `B` edges (the direction) survives a wake-up
-//! that finds both.
+//! All the encoders' pins are polled together by one thread, which hands each wheel its
+//! edges through a channel ([`RppalEdges`] is one wheel's end). One poller, because `rppal`
+//! keeps one pending event per pin in an event loop shared by every pin of the process: two
+//! threads polling their own pins would overwrite each other's pending events and lose edges.
+//! The events found at one wake-up are sorted by their kernel timestamps before they are
+//! handed out, so the order of a quadrature pair's `A` and `B` edges (the direction)
+//! survives a wake-up that finds both.
 
 use super::config::Pull;
 use super::encoder::{Channel, Edge, EdgeSource};
 use rppal::gpio::{Gpio, InputPin, Trigger};
-use std::collections::VecDeque;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-/// One encoder's input pins with edge interrupts armed.
+/// How often the poller looks whether its wheels are still wanted when no edge comes.
+const IDLE_CHECK: Duration = Duration::from_millis(100);
+/// Most events gathered from one wake-up before they are sorted and handed out.
+const BATCH: usize = 64;
+
+/// One wheel's edges, from the shared poller.
 pub struct RppalEdges {
-    gpio: Gpio,
-    a: InputPin,
-    b: Option<InputPin>,
-    pending: VecDeque<(Duration, Edge)>,
+    levels: (bool, bool),
+    rx: Receiver<Edge>,
+    /// Why the poller stopped, once it has.
+    stopped: Arc<Mutex<Option<String>>>,
+    /// Held while this wheel is wanted; the poller ends when no wheel holds it.
+    _alive: Arc<()>,
 }
 
 fn gpio_err(what: String) -> impl FnOnce(rppal::gpio::Error) -> std::io::Error {
     move |e| std::io::Error::other(format!("{what}: {e}"))
 }
 
-impl RppalEdges {
-    /// Claims BCM pin `a` (and `b` for quadrature) as inputs with `pull`, and arms their
-    /// interrupts: rising edges of `a` alone, both edges of both for quadrature; `debounce`
-    /// drops edges closer than that to the previous one (the kernel's debounce).
-    pub fn open(
-        a: u8,
-        b: Option<u8>,
-        pull: Pull,
-        debounce: Option<Duration>,
-    ) -> std::io::Result<Self> {
-        let gpio = Gpio::new().map_err(gpio_err("GPIO (is the user in group gpio?)".into()))?;
-        let claim = |pin: u8| -> std::io::Result<InputPin> {
-            let p = gpio.get(pin).map_err(gpio_err(format!("GPIO {pin}")))?;
-            Ok(match pull {
-                Pull::Up => p.into_input_pullup(),
-                Pull::Down => p.into_input_pulldown(),
-                Pull::Off => p.into_input(),
-            })
-        };
-        let mut pa = claim(a)?;
-        let mut pb = b.map(claim).transpose()?;
-        let trigger = if pb.is_some() {
+/// A claimed pin: which wheel and channel it is.
+struct Input {
+    pin: InputPin,
+    wheel: usize,
+    channel: Channel,
+}
+
+/// Claims every wheel's pins (BCM `a`, and `b` for quadrature) as inputs with `pull`, arms
+/// their interrupts (rising edges of a single channel, both edges of a quadrature pair;
+/// `debounce` drops edges closer than that to the previous one), and starts the poller.
+pub fn open_wheels(
+    wheels: &[(u8, Option<u8>)],
+    pull: Pull,
+    debounce: Option<Duration>,
+) -> std::io::Result<Vec<RppalEdges>> {
+    let gpio = Gpio::new().map_err(gpio_err("GPIO (is the user in group gpio?)".into()))?;
+    let mut inputs = Vec::new();
+    for (wheel, &(a, b)) in wheels.iter().enumerate() {
+        let trigger = if b.is_some() {
             Trigger::Both
         } else {
             Trigger::RisingEdge
         };
-        pa.set_interrupt(trigger, debounce)
-            .map_err(gpio_err(format!("GPIO {a} interrupt")))?;
-        if let (Some(p), Some(n)) = (pb.as_mut(), b) {
-            p.set_interrupt(Trigger::Both, debounce)
-                .map_err(gpio_err(format!("GPIO {n} interrupt")))?;
-        }
-        Ok(RppalEdges {
-            gpio,
-            a: pa,
-            b: pb,
-            pending: VecDeque::new(),
-        })
-    }
-
-    fn poll(&self, timeout: Duration) -> std::io::Result<Option<(Duration, Edge)>> {
-        let mut pins: Vec<&InputPin> = vec![&self.a];
-        pins.extend(self.b.as_ref());
-        let got = self
-            .gpio
-            .poll_interrupts(&pins, false, Some(timeout))
-            .map_err(gpio_err("GPIO interrupt poll".into()))?;
-        Ok(got.map(|(pin, event)| {
-            let channel = if pin.pin() == self.a.pin() {
-                Channel::A
-            } else {
-                Channel::B
+        for (n, channel) in std::iter::once((a, Channel::A)).chain(b.map(|b| (b, Channel::B))) {
+            let p = gpio.get(n).map_err(gpio_err(format!("GPIO {n}")))?;
+            let mut pin = match pull {
+                Pull::Up => p.into_input_pullup(),
+                Pull::Down => p.into_input_pulldown(),
+                Pull::Off => p.into_input(),
             };
-            let high = event.trigger == Trigger::RisingEdge;
-            (event.timestamp, Edge { channel, high })
-        }))
+            pin.set_interrupt(trigger, debounce)
+                .map_err(gpio_err(format!("GPIO {n} interrupt")))?;
+            inputs.push(Input {
+                pin,
+                wheel,
+                channel,
+            });
+        }
     }
+    let alive = Arc::new(());
+    let stopped = Arc::new(Mutex::new(None));
+    let mut senders = Vec::new();
+    let mut out = Vec::new();
+    for wheel in 0..wheels.len() {
+        let level = |c: Channel| {
+            inputs
+                .iter()
+                .any(|i| i.wheel == wheel && i.channel == c && i.pin.is_high())
+        };
+        let (tx, rx) = channel();
+        senders.push(tx);
+        out.push(RppalEdges {
+            levels: (level(Channel::A), level(Channel::B)),
+            rx,
+            stopped: stopped.clone(),
+            _alive: alive.clone(),
+        });
+    }
+    let watch = Arc::downgrade(&alive);
+    drop(alive);
+    let why = stopped.clone();
+    std::thread::Builder::new()
+        .name("encoders".into())
+        .spawn(move || {
+            let end = poll_forever(&gpio, &inputs, &senders, || watch.strong_count() > 0);
+            if let Ok(mut w) = why.lock() {
+                *w = Some(end);
+            }
+        })?;
+    Ok(out)
+}
+
+/// Polls every input, handing edges to their wheels in time order, while `wanted()`; returns
+/// why it stopped.
+fn poll_forever(
+    gpio: &Gpio,
+    inputs: &[Input],
+    senders: &[Sender<Edge>],
+    wanted: impl Fn() -> bool,
+) -> String {
+    let pins: Vec<&InputPin> = inputs.iter().map(|i| &i.pin).collect();
+    let poll = |timeout| gpio.poll_interrupts(&pins, false, Some(timeout));
+    while wanted() {
+        let mut batch = Vec::new();
+        let mut timeout = IDLE_CHECK;
+        while batch.len() < BATCH {
+            match poll(timeout) {
+                Ok(Some((pin, event))) => {
+                    if let Some(i) = inputs.iter().find(|i| i.pin.pin() == pin.pin()) {
+                        let high = event.trigger == Trigger::RisingEdge;
+                        let edge = Edge {
+                            channel: i.channel,
+                            high,
+                        };
+                        batch.push((event.timestamp, i.wheel, edge));
+                    }
+                    // Everything else already waiting, without waiting for more.
+                    timeout = Duration::ZERO;
+                }
+                Ok(None) => break,
+                Err(e) => return format!("GPIO interrupt poll: {e}"),
+            }
+        }
+        batch.sort_by_key(|(t, _, _)| *t);
+        for (_, wheel, edge) in batch {
+            // A wheel no longer read: its edges are dropped.
+            let _ = senders[wheel].send(edge);
+        }
+    }
+    "no wheel is read any more".into()
 }
 
 impl EdgeSource for RppalEdges {
     fn levels(&mut self) -> std::io::Result<(bool, bool)> {
-        Ok((
-            self.a.is_high(),
-            self.b.as_ref().is_some_and(|p| p.is_high()),
-        ))
+        Ok(self.levels)
     }
 
     fn next_edge(&mut self, timeout: Duration) -> std::io::Result<Option<Edge>> {
-        if let Some((_, e)) = self.pending.pop_front() {
-            return Ok(Some(e));
+        match self.rx.recv_timeout(timeout) {
+            Ok(e) => Ok(Some(e)),
+            Err(RecvTimeoutError::Timeout) => Ok(None),
+            Err(RecvTimeoutError::Disconnected) => {
+                let why = self.stopped.lock().ok().and_then(|w| w.clone());
+                Err(std::io::Error::other(format!(
+                    "the GPIO poller stopped: {}",
+                    why.unwrap_or_else(|| "unknown".into())
+                )))
+            }
         }
-        let Some(first) = self.poll(timeout)? else {
-            return Ok(None);
-        };
-        // Everything else already waiting, in the kernel's time order.
-        let mut batch = vec![first];
-        while batch.len() < 64
-            && let Some(more) = self.poll(Duration::ZERO)?
-        {
-            batch.push(more);
-        }
-        batch.sort_by_key(|(t, _)| *t);
-        self.pending.extend(batch);
-        Ok(self.pending.pop_front().map(|(_, e)| e))
     }
 }
