@@ -61,6 +61,17 @@ pub struct SessionArgs {
     /// started steers towards where its plan aimed, over floor its map has seen).
     #[arg(long, env = "GROUNDNAV_NO_TURN_ON_REPEATED_BACK_OFF")]
     pub no_turn_on_repeated_back_off: bool,
+    /// Fraction of every map cell's log-odds lost each frame, towards unknown; 0: the map
+    /// never forgets [default: 0.005].
+    #[arg(long, env = "GROUNDNAV_MAP_DECAY_PER_FRAME")]
+    pub map_decay_per_frame: Option<f32>,
+    /// The weight of a map sighting at the mapping range (1.5 m), from 1 at
+    /// --map-full-weight-within-m; 1: every sighting weighs fully [default: 0.4].
+    #[arg(long, env = "GROUNDNAV_MAP_FAR_WEIGHT")]
+    pub map_far_weight: Option<f32>,
+    /// Map sightings within this range of the camera weigh fully, metres [default: 0.6].
+    #[arg(long, env = "GROUNDNAV_MAP_FULL_WEIGHT_WITHIN_M")]
+    pub map_full_weight_within_m: Option<f64>,
 }
 
 impl SessionArgs {
@@ -81,6 +92,13 @@ impl SessionArgs {
             approach_closed_goals: !self.no_approach_closed_goals,
             back_off_toward_plan: self.back_off_toward_plan,
             turn_on_repeated_back_off: !self.no_turn_on_repeated_back_off,
+            map_decay_per_frame: self
+                .map_decay_per_frame
+                .unwrap_or(defaults.map_decay_per_frame),
+            map_far_weight: self.map_far_weight.unwrap_or(defaults.map_far_weight),
+            map_full_weight_within_m: self
+                .map_full_weight_within_m
+                .unwrap_or(defaults.map_full_weight_within_m),
             ..defaults
         };
         config.validate().map_err(|e| {
@@ -148,6 +166,31 @@ mod tests {
         assert_eq!(c.approach_closed_goals, !d.approach_closed_goals);
         assert_eq!(c.back_off_toward_plan, !d.back_off_toward_plan);
         assert_eq!(c.turn_on_repeated_back_off, !d.turn_on_repeated_back_off);
+    }
+
+    #[test]
+    fn the_map_evidence_flags_set_their_settings_and_are_checked() {
+        let c = SessionArgs {
+            map_decay_per_frame: Some(0.0),
+            map_far_weight: Some(1.0),
+            map_full_weight_within_m: Some(0.3),
+            ..SessionArgs::default()
+        }
+        .config()
+        .unwrap();
+        assert_eq!(c.map_decay_per_frame, 0.0);
+        assert_eq!(c.map_far_weight, 1.0);
+        assert_eq!(c.map_full_weight_within_m, 0.3);
+        let e = SessionArgs {
+            map_far_weight: Some(1.5),
+            ..SessionArgs::default()
+        }
+        .config()
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "--map-far-weight must be a fraction between 0 and 1"
+        );
     }
 
     #[test]

@@ -9,6 +9,7 @@
 //! - [`pair`]: the whole depth computation for one frame pair.
 //! - [`eval`]: depth metrics against ground truth.
 //! - [`mapping`]: occupancy grids from frames, fused over poses with bounded log-odds.
+//! - [`evidence`]: the map's update rule: range-weighted hits and misses, decay to unknown.
 //! - [`parallax`]: how high a floor-boundary point is, from its estimates in two frames.
 //! - [`pictures`]: coloured depth and validity pictures.
 //! - [`visual_odometry`]: the camera's planar motion between two frames, from the floor.
@@ -17,6 +18,7 @@
 #![warn(missing_docs)]
 
 pub mod eval;
+pub mod evidence;
 pub mod floor_geometry;
 pub mod flow;
 pub mod mapping;

@@ -5,11 +5,12 @@
 //! The car's pose is the pose of the camera's foot point ([`Pose2`]: room metres, heading in
 //! radians); observations are in the camera's ground frame (metres: forward, left).
 
+use crate::evidence;
 use crate::floor_geometry::{Boundary, ColumnDistance, FloorMask, FloorPoint, inverse_perspective};
 use groundnav_core::camera::{CameraMount, Intrinsics, Pose2};
 use groundnav_core::grid::{Cell, GridError, OccupancyGrid};
 use serde::{Deserialize, Serialize};
-use std::collections::HashSet;
+use std::collections::HashMap;
 
 /// Options of the mapper.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -38,6 +39,15 @@ pub struct MapParams {
     /// half a cell apart on the floor, but never more than this many rows apart (near the car
     /// a cell spans many rows); a larger value samples the near floor more sparsely.
     pub max_row_step_px: f64,
+    /// Sightings within this range of the camera weigh fully, metres (default 0; with
+    /// `far_weight` 1 every sighting weighs fully). [`crate::evidence`] has the rule.
+    pub full_weight_within_m: f64,
+    /// The weight of a sighting at `max_range_m`, between 0 and 1 (default 1: no range
+    /// weighting); it falls linearly from 1 at `full_weight_within_m`.
+    pub far_weight: f32,
+    /// Fraction of every cell's log-odds lost each frame, towards unknown, between 0 and 1
+    /// (default 0: no decay; applied by [`LogOddsMap::decay`]).
+    pub decay_per_frame: f32,
 }
 
 impl Default for MapParams {
@@ -52,6 +62,9 @@ impl Default for MapParams {
             log_odds_max: 3.5,
             decision_threshold: 0.35,
             max_row_step_px: 1.0,
+            full_weight_within_m: 0.0,
+            far_weight: 1.0,
+            decay_per_frame: 0.0,
         }
     }
 }
@@ -189,30 +202,49 @@ impl LogOddsMap {
         Self::new(w, h, [x0 + 0.5 * res, y0 + 0.5 * res], opts)
     }
 
-    /// Adds one frame's observation seen from `pose`: every cell it sees free gets
-    /// `log_odds_free` once, every cell it sees occupied `log_odds_occupied` once (occupied wins
-    /// within a frame), bounded to `[log_odds_min, log_odds_max]`.
+    /// Adds one frame's observation seen from `pose`: every cell it sees free moves by
+    /// `w · log_odds_free` once, every cell it sees occupied by `w · log_odds_occupied` once
+    /// (occupied wins within a frame), bounded to `[log_odds_min, log_odds_max]`; `w` is the
+    /// range weight ([`evidence::range_weight`]) of the cell's sample nearest the camera.
     pub fn integrate(&mut self, obs: &FrameObservation, pose: &Pose2) {
-        let cell_of = |p: &FloorPoint| {
-            let [x, y] = pose.to_world(p.forward_m, p.left_m);
-            self.shape.cell_at(x, y)
+        let opts = self.opts;
+        let weigh = |points: &[FloorPoint]| {
+            let mut cells: HashMap<(usize, usize), f32> = HashMap::new();
+            for p in points {
+                let [x, y] = pose.to_world(p.forward_m, p.left_m);
+                if let Some(cell) = self.shape.cell_at(x, y) {
+                    let w = evidence::range_weight(&opts, p.range_m());
+                    let e = cells.entry(cell).or_insert(w);
+                    *e = e.max(w);
+                }
+            }
+            cells
         };
-        let occupied: HashSet<(usize, usize)> = obs.occupied.iter().filter_map(cell_of).collect();
-        let free: HashSet<(usize, usize)> = obs
-            .free
-            .iter()
-            .filter_map(cell_of)
-            .filter(|c| !occupied.contains(c))
-            .collect();
+        let occupied = weigh(&obs.occupied);
+        let free = weigh(&obs.free);
         let w = self.shape.width();
-        let (lo, hi) = (self.opts.log_odds_min, self.opts.log_odds_max);
-        for (c, r) in free {
+        for ((c, r), weight) in free {
+            if occupied.contains_key(&(c, r)) {
+                continue;
+            }
             let l = &mut self.log_odds[r * w + c];
-            *l = (*l + self.opts.log_odds_free).clamp(lo, hi);
+            *l = evidence::updated(&opts, *l, false, weight);
         }
-        for (c, r) in occupied {
+        for ((c, r), weight) in occupied {
             let l = &mut self.log_odds[r * w + c];
-            *l = (*l + self.opts.log_odds_occupied).clamp(lo, hi);
+            *l = evidence::updated(&opts, *l, true, weight);
+        }
+    }
+
+    /// One frame's decay of every cell towards unknown: `l ← (1 − decay_per_frame) · l`
+    /// ([`evidence::decayed`]; nothing with the default decay of 0).
+    pub fn decay(&mut self) {
+        if self.opts.decay_per_frame <= 0.0 {
+            return;
+        }
+        let opts = self.opts;
+        for l in &mut self.log_odds {
+            *l = evidence::decayed(&opts, *l);
         }
     }
 

@@ -230,3 +230,103 @@ fn the_map_of_a_simulator_scene_matches_its_true_map() {
         "occupied cells near a true obstacle: {occ_precision} of {occ_total}"
     );
 }
+
+/// The session's evidence rule: 5 cm cells, range weighting to 0.4 at 1.5 m, decay 0.005.
+fn evidence_params() -> MapParams {
+    MapParams {
+        resolution_m: 0.05,
+        max_range_m: 1.5,
+        obstacle_range_m: 1.5,
+        full_weight_within_m: 0.6,
+        far_weight: 0.4,
+        decay_per_frame: 0.005,
+        ..MapParams::default()
+    }
+}
+
+/// One frame through the map: decay, then the observation.
+fn frame(map: &mut LogOddsMap, obs: &FrameObservation, pose: &Pose2) {
+    map.decay();
+    map.integrate(obs, pose);
+}
+
+fn point(forward_m: f64, left_m: f64) -> FloorPoint {
+    FloorPoint { forward_m, left_m }
+}
+
+#[test]
+fn a_phantom_at_the_bound_is_cleared_after_the_documented_frames_of_free_evidence() {
+    let p = evidence_params();
+    let mut map = LogOddsMap::covering(0.0, -1.0, 2.0, 1.0, p).unwrap();
+    let pose = Pose2::new(0.0, 0.0, 0.0);
+    // Seen occupied from 0.4 m (full weight) until it is at the upper bound.
+    let hit = FrameObservation {
+        free: vec![],
+        occupied: vec![point(0.425, 0.025)],
+    };
+    for _ in 0..10 {
+        frame(&mut map, &hit, &pose);
+    }
+    let (c, r) = map.cell_at(0.425, 0.025).unwrap();
+    assert_eq!(map.log_odds(c, r), Some(p.log_odds_max));
+    // Then seen free from as near: 3.5 · 0.995^n − 0.4 · (1 − 0.995^n) / 0.005 ≤ 0.35 first
+    // at n = 8 (7 frames leave 0.62).
+    let n = groundnav_depth::evidence::frames_until_below(
+        &p,
+        p.log_odds_max,
+        p.log_odds_free,
+        p.decision_threshold,
+    );
+    assert_eq!(n, Some(8));
+    let miss = FrameObservation {
+        free: vec![point(0.425, 0.025)],
+        occupied: vec![],
+    };
+    let state = |map: &LogOddsMap| map.to_grid().get(c, r).unwrap();
+    for i in 1..=8 {
+        frame(&mut map, &miss, &pose);
+        let expect = if i < 8 { Cell::Occupied } else { Cell::Unknown };
+        assert_eq!(state(&map), expect, "after {i} free frames");
+    }
+    // Two more make it free: 0.22 → −0.18 → −0.58.
+    frame(&mut map, &miss, &pose);
+    frame(&mut map, &miss, &pose);
+    assert_eq!(state(&map), Cell::Free);
+}
+
+#[test]
+fn far_sightings_weigh_less_and_a_cell_hit_every_frame_stays_occupied_under_decay() {
+    let p = evidence_params();
+    let mut map = LogOddsMap::covering(0.0, -1.0, 2.0, 1.0, p).unwrap();
+    let pose = Pose2::new(0.0, 0.0, 0.0);
+    // One sighting at 1.49 m: weight 0.41, 0.41 · 0.85 = 0.35-, not occupied; at 0.48 m:
+    // 0.85, occupied.
+    let obs = FrameObservation {
+        free: vec![],
+        occupied: vec![point(1.49, 0.025), point(0.475, -0.025)],
+    };
+    frame(&mut map, &obs, &pose);
+    let far = map.cell_at(1.49, 0.025).unwrap();
+    let near = map.cell_at(0.475, -0.025).unwrap();
+    let range = 1.49f64.hypot(0.025);
+    let w = 1.0 - (range - 0.6) / 0.9 * 0.6;
+    let l_far = map.log_odds(far.0, far.1).unwrap();
+    assert!((l_far - 0.85 * w as f32).abs() < 1e-5, "{l_far}");
+    assert_eq!(map.to_grid().get(far.0, far.1), Some(Cell::Unknown));
+    assert_eq!(map.log_odds(near.0, near.1), Some(0.85));
+    // Hit every frame for 2000 frames (ten half-lives of the decay): both stay occupied, at
+    // the bound.
+    for _ in 0..2000 {
+        frame(&mut map, &obs, &pose);
+    }
+    assert_eq!(map.log_odds(far.0, far.1), Some(p.log_odds_max));
+    assert_eq!(map.log_odds(near.0, near.1), Some(p.log_odds_max));
+    // No longer seen: unknown after 460 frames (3.5 · 0.995^n ≤ 0.35), not before.
+    let empty = FrameObservation::default();
+    for _ in 0..459 {
+        frame(&mut map, &empty, &pose);
+    }
+    assert_eq!(map.to_grid().get(near.0, near.1), Some(Cell::Occupied));
+    frame(&mut map, &empty, &pose);
+    assert_eq!(map.to_grid().get(near.0, near.1), Some(Cell::Unknown));
+}

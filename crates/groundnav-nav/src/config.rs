@@ -84,7 +84,26 @@ pub struct SessionConfig {
     /// instead of reversing along the arc it came on and driving the same arc into the same
     /// spot again. On by default.
     pub turn_on_repeated_back_off: bool,
+    /// Fraction of every map cell's log-odds lost each frame, towards unknown (default
+    /// [`DEFAULT_MAP_DECAY_PER_FRAME`]: a cell no frame sees any more goes from the upper
+    /// bound to unknown in 460 frames; 0: never). What the map believes fades unless frames
+    /// keep seeing it, so obstacles mapped where drift or a misread put them go away
+    /// (`groundnav_depth::evidence`).
+    pub map_decay_per_frame: f32,
+    /// The weight of a map sighting at [`SessionConfig::max_range_m`], between 0 and 1
+    /// (default [`DEFAULT_MAP_FAR_WEIGHT`]: an obstacle seen once at 1.5 m is not yet
+    /// occupied, seen twice it is; 1: every sighting weighs fully). It falls linearly from 1
+    /// at [`SessionConfig::map_full_weight_within_m`].
+    pub map_far_weight: f32,
+    /// Map sightings within this range of the camera weigh fully, metres (default 0.6).
+    pub map_full_weight_within_m: f64,
 }
+
+/// The default of [`SessionConfig::map_decay_per_frame`].
+pub const DEFAULT_MAP_DECAY_PER_FRAME: f32 = 0.005;
+
+/// The default of [`SessionConfig::map_far_weight`].
+pub const DEFAULT_MAP_FAR_WEIGHT: f32 = 0.4;
 
 /// How near the start of an earlier back-off a new one must start to be a repeat
 /// ([`SessionConfig::turn_on_repeated_back_off`]), metres.
@@ -132,6 +151,9 @@ impl Default for SessionConfig {
             approach_closed_goals: true,
             pan_lookahead_m: 0.6,
             turn_on_repeated_back_off: true,
+            map_decay_per_frame: DEFAULT_MAP_DECAY_PER_FRAME,
+            map_far_weight: DEFAULT_MAP_FAR_WEIGHT,
+            map_full_weight_within_m: 0.6,
         }
     }
 }
@@ -148,7 +170,8 @@ pub struct SettingError {
 
 impl SessionConfig {
     /// Checks every setting's range: positive finite distances and periods, an overhang
-    /// factor above 1 (1 is the floor itself), clearing distances of 0 or more, and
+    /// factor above 1 (1 is the floor itself), clearing distances of 0 or more, the map's
+    /// decay and far weight between 0 and 1, and
     /// [`SessionConfig::map_clear_keep_seen_within_m`] only with
     /// [`SessionConfig::map_clear_beyond_m`].
     pub fn validate(&self) -> Result<(), SettingError> {
@@ -157,6 +180,7 @@ impl SessionConfig {
             ("margin_m", self.margin_m),
             ("replan_off_path_m", self.replan_off_path_m),
             ("pan_lookahead_m", self.pan_lookahead_m),
+            ("map_full_weight_within_m", self.map_full_weight_within_m),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return err(setting, "a distance of 0 metres or more");
@@ -188,6 +212,14 @@ impl SessionConfig {
                 "map_clear_keep_seen_within_m",
                 "given only with map_clear_beyond_m",
             );
+        }
+        for (setting, v) in [
+            ("map_decay_per_frame", self.map_decay_per_frame),
+            ("map_far_weight", self.map_far_weight),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return err(setting, "a fraction between 0 and 1");
+            }
         }
         if self
             .overhang_min_factor

@@ -55,8 +55,9 @@ mod tests;
 
 pub use answer::{Answer, StageTimings};
 pub use config::{
-    APPROACH_MIN_GAIN_M, BACK_OFF_HISTORY, DEFAULT_OVERHANG_MIN_FACTOR, PARALLAX_BASELINE_M,
-    REPEAT_BACK_OFF_M, REPEAT_BACK_OFF_RAD, SessionConfig, SettingError,
+    APPROACH_MIN_GAIN_M, BACK_OFF_HISTORY, DEFAULT_MAP_DECAY_PER_FRAME, DEFAULT_MAP_FAR_WEIGHT,
+    DEFAULT_OVERHANG_MIN_FACTOR, PARALLAX_BASELINE_M, REPEAT_BACK_OFF_M, REPEAT_BACK_OFF_RAD,
+    SessionConfig, SettingError,
 };
 pub use hello::{
     HelloError, HelloLimits, OBS, Setup, camera_spec, default_vehicle, lens_distortion,

@@ -51,6 +51,9 @@ impl MapMemory {
             obstacle_range_m: config.obstacle_range_m,
             // Free samples stay half a cell apart; near the car that is many rows.
             max_row_step_px: 16.0,
+            full_weight_within_m: config.map_full_weight_within_m,
+            far_weight: config.map_far_weight,
+            decay_per_frame: config.map_decay_per_frame,
             ..MapParams::default()
         };
         let a = setup.area;
@@ -134,8 +137,9 @@ impl MapMemory {
     }
 
     /// Fuses a frame's observation seen from `camera_pose`, and the car's own cell at
-    /// `car_pose` as free.
+    /// `car_pose` as free, after one frame's decay of the whole map towards unknown.
     pub fn integrate(&mut self, obs: &FrameObservation, camera_pose: &Pose2, car_pose: &Pose2) {
+        self.map.decay();
         self.map.integrate(obs, camera_pose);
         self.map.integrate(&self.footprint, car_pose);
     }

@@ -1,6 +1,7 @@
 //! The session's tests, by concern. They reach into the session's state (the map, the plan),
 //! so they live inside the crate.
 
+mod evidence;
 mod manoeuvre;
 mod mission;
 mod perception;
@@ -42,6 +43,20 @@ pub(super) fn stopping() -> SessionConfig {
         approach_closed_goals: false,
         ..SessionConfig::default()
     }
+}
+
+/// A cell's log-odds after one sighting `range_m` from the camera (occupied when `hit`) under
+/// `s`'s evidence rule (`groundnav_depth::evidence`).
+pub(super) fn once(s: &Session, range_m: f64, hit: bool) -> f32 {
+    use groundnav_depth::evidence::{range_weight, updated};
+    let p = &s.memory.params;
+    updated(p, 0.0, hit, range_weight(p, range_m))
+}
+
+/// Whether `l` is within 0.02 of `expect` (a cell's nearest sample in a frame may lie up to a
+/// cell nearer than the point asked for: a few hundredths of weight).
+pub(super) fn near(l: f32, expect: f32) -> bool {
+    (l - expect).abs() < 0.02
 }
 
 pub(super) fn pose(x: f64, y: f64, yaw: f64) -> Pose {
@@ -125,25 +140,27 @@ pub(super) fn wall_off_g1(s: &mut Session, gap: std::ops::Range<f64>) {
 }
 
 /// `wall_off_g1`'s walls (no gap) as mapped obstacles instead of declared ones (seen
-/// occupied in two frames: log-odds 1.7), and one mapped obstacle cell at `near`.
+/// occupied in two frames from their own cell, at full weight: log-odds 1.7), and one mapped
+/// obstacle cell at `near`.
 pub(super) fn map_walls_around_g1(s: &mut Session, near: [f64; 2]) {
     wall_off_g1(s, 0.0..0.0);
     let grid = s.memory.map.to_grid();
-    let mut seen = FrameObservation::default();
+    let mut cells = vec![near];
     for (i, f) in s.memory.fixed.iter_mut().enumerate() {
         if std::mem::take(f) {
-            let [x, y] = grid.cell_centre(i % grid.width(), i / grid.width());
-            seen.occupied.push(FloorPoint {
-                forward_m: x,
-                left_m: y,
-            });
+            cells.push(grid.cell_centre(i % grid.width(), i / grid.width()));
         }
     }
-    seen.occupied.push(FloorPoint {
-        forward_m: near[0],
-        left_m: near[1],
-    });
-    for _ in 0..2 {
-        s.memory.map.integrate(&seen, &Pose2::new(0.0, 0.0, 0.0));
+    let seen = FrameObservation {
+        free: Vec::new(),
+        occupied: vec![FloorPoint {
+            forward_m: 0.0,
+            left_m: 0.0,
+        }],
+    };
+    for [x, y] in cells {
+        for _ in 0..2 {
+            s.memory.map.integrate(&seen, &Pose2::new(x, y, 0.0));
+        }
     }
 }

@@ -17,17 +17,25 @@ fn a_floor_mask_maps_free_floor_ahead_and_an_obstacle_at_its_edge() {
     // Free between the nearest visible floor and the edge, straight ahead (+x).
     for f in [near + 0.1, 0.5 * (near + edge), edge - 0.06] {
         let l = s.log_odds_at(1.0 + f, 1.5).unwrap();
-        assert_eq!(l, -0.4, "free once at {f} m ahead");
+        assert!(
+            super::near(l, once(&s, f, false)),
+            "free once at {f} m ahead: {l}"
+        );
+        assert!(l < -0.35, "{l}");
     }
-    // Occupied at the edge, unknown beyond it and behind the car's footprint.
-    assert_eq!(s.log_odds_at(1.0 + edge, 1.5).unwrap(), 0.85);
+    // Occupied at the edge (weighted by its range), unknown beyond it and behind the car's
+    // footprint.
+    let at_edge = s.log_odds_at(1.0 + edge, 1.5).unwrap();
+    assert!(super::near(at_edge, once(&s, edge, true)), "{at_edge}");
+    assert!(at_edge > 0.35 && at_edge < 0.8, "{at_edge}");
     assert_eq!(s.log_odds_at(1.0 + edge + 0.2, 1.5).unwrap(), 0.0);
     assert_eq!(s.log_odds_at(0.6, 1.5).unwrap(), 0.0);
     // The footprint is free.
     assert_eq!(s.log_odds_at(1.0, 1.5).unwrap(), -0.4);
     // Facing +y instead, the same mask maps to the north.
     s.step(&pose(1.0, 1.5, std::f64::consts::FRAC_PI_2), &mask, &k);
-    assert_eq!(s.log_odds_at(1.0, 1.5 + edge).unwrap(), 0.85);
+    let north = s.log_odds_at(1.0, 1.5 + edge).unwrap();
+    assert!(super::near(north, once(&s, edge, true)), "{north}");
 }
 
 #[test]
@@ -40,12 +48,11 @@ fn a_panned_frame_is_mapped_along_the_camera_and_the_footprint_stays_put() {
     let pan = 0.8f64;
     s.step_looking(&pose(1.0, 1.0, 0.0), pan, &mask, &k);
     let (c, sn) = (pan.cos(), pan.sin());
-    assert_eq!(
-        s.log_odds_at(1.0 + edge * c, 1.0 + edge * sn).unwrap(),
-        0.85
-    );
+    let at_edge = s.log_odds_at(1.0 + edge * c, 1.0 + edge * sn).unwrap();
+    assert!(near(at_edge, once(&s, edge, true)), "{at_edge}");
     let mid = 0.5 * edge;
-    assert_eq!(s.log_odds_at(1.0 + mid * c, 1.0 + mid * sn).unwrap(), -0.4);
+    let l = s.log_odds_at(1.0 + mid * c, 1.0 + mid * sn).unwrap();
+    assert!(near(l, once(&s, mid, false)), "{l}");
     // Nothing is mapped straight ahead of the car, where the camera did not look.
     assert_eq!(s.log_odds_at(1.0 + edge, 1.0).unwrap(), 0.0);
     assert_eq!(s.log_odds_at(1.0 + mid, 1.0).unwrap(), 0.0);
@@ -174,7 +181,8 @@ fn speckle_on_the_floor_is_not_an_obstacle_but_a_solid_region_is() {
     let speck = mount.pixel_to_floor(&k, k.cx, 301.5).unwrap()[0];
     assert!(speck < edge - 0.1, "speckle at {speck} m, edge at {edge} m");
     assert_eq!(s.log_odds_at(1.0 + speck, 1.5).unwrap(), -0.4);
-    assert_eq!(s.log_odds_at(1.0 + edge, 1.5).unwrap(), 0.85);
+    let at_edge = s.log_odds_at(1.0 + edge, 1.5).unwrap();
+    assert!(near(at_edge, once(&s, edge, true)), "{at_edge}");
     // The same rows solid from 294 to 301 (8 rows): an obstacle's foot at row 301.
     let mut s = session();
     let solid = FloorMask::from_fn(k.width as usize, k.height as usize, |_, y| {

@@ -85,7 +85,9 @@ fn mapped_walls_that_close_the_mission_off_are_forgotten_far_from_the_car() {
         (a.stop, a.reason, a.map_cleared),
         (true, Reason::NoPath, false)
     );
-    assert_eq!(lo(&s, [2.85, 0.5]), 1.7);
+    // Seen twice (1.7), then one frame's decay.
+    let twice_then_a_frame = 1.7 * (1.0 - s.memory.params.decay_per_frame);
+    assert_eq!(lo(&s, [2.85, 0.5]), twice_then_a_frame);
     // With the recovery, the walls (1.5 m and more from the car) are forgotten and the
     // mission planned; the obstacle 0.78 m away is kept.
     let on = SessionConfig {
@@ -103,7 +105,7 @@ fn mapped_walls_that_close_the_mission_off_are_forgotten_far_from_the_car() {
     );
     assert_eq!(lo(&s, [2.85, 0.5]), 0.0);
     assert_eq!(lo(&s, [3.5, 0.95]), 0.0);
-    assert_eq!(lo(&s, near), 1.7);
+    assert_eq!(lo(&s, near), twice_then_a_frame);
     // Declared obstacles are not the map's: they are never forgotten.
     let mut s = session_with(on);
     wall_off_g1(&mut s, 0.0..0.0);
@@ -145,6 +147,9 @@ fn far_obstacles_seen_from_near_are_kept_when_the_far_ones_are_forgotten() {
     assert!(edge > 0.5 && edge < 1.5, "edge at {edge} m");
     assert_eq!((forgotten, wall), (0.0, 0.0));
     // Seen from `edge` metres: kept when that is within the range, forgotten when not.
-    assert_eq!(run(Some(edge + 0.05)), (edge, 0.85, 0.0));
+    // Kept: still occupied (weighted by its range, decayed over the frames since).
+    let (_, kept, wall) = run(Some(edge + 0.05));
+    assert!(kept > 0.35, "{kept}");
+    assert_eq!(wall, 0.0);
     assert_eq!(run(Some(edge - 0.05)), (edge, 0.0, 0.0));
 }
