@@ -61,12 +61,13 @@ pub struct SessionArgs {
     /// started steers towards where its plan aimed, over floor its map has seen).
     #[arg(long, env = "GROUNDNAV_NO_TURN_ON_REPEATED_BACK_OFF")]
     pub no_turn_on_repeated_back_off: bool,
-    /// Fraction of every map cell's log-odds lost each frame, towards unknown; 0: the map
-    /// never forgets [default: 0.005].
+    /// Fraction of every map cell's log-odds lost each frame, towards unknown, e.g. 0.005
+    /// (a cell no frame sees fades from certain to unknown in 460 frames) [default: 0, the
+    /// map never forgets].
     #[arg(long, env = "GROUNDNAV_MAP_DECAY_PER_FRAME")]
     pub map_decay_per_frame: Option<f32>,
     /// The weight of a map sighting at the mapping range (1.5 m), from 1 at
-    /// --map-full-weight-within-m; 1: every sighting weighs fully [default: 0.4].
+    /// --map-full-weight-within-m, e.g. 0.4 [default: 1, every sighting weighs fully].
     #[arg(long, env = "GROUNDNAV_MAP_FAR_WEIGHT")]
     pub map_far_weight: Option<f32>,
     /// Map sightings within this range of the camera weigh fully, metres [default: 0.6].
@@ -171,15 +172,15 @@ mod tests {
     #[test]
     fn the_map_evidence_flags_set_their_settings_and_are_checked() {
         let c = SessionArgs {
-            map_decay_per_frame: Some(0.0),
-            map_far_weight: Some(1.0),
+            map_decay_per_frame: Some(0.005),
+            map_far_weight: Some(0.4),
             map_full_weight_within_m: Some(0.3),
             ..SessionArgs::default()
         }
         .config()
         .unwrap();
-        assert_eq!(c.map_decay_per_frame, 0.0);
-        assert_eq!(c.map_far_weight, 1.0);
+        assert_eq!(c.map_decay_per_frame, 0.005);
+        assert_eq!(c.map_far_weight, 0.4);
         assert_eq!(c.map_full_weight_within_m, 0.3);
         let e = SessionArgs {
             map_far_weight: Some(1.5),

@@ -2,6 +2,7 @@
 
 use groundnav_core::camera::{CameraMount, Intrinsics, Pose2};
 use groundnav_core::grid::Cell;
+use groundnav_depth::evidence::{decayed, frames_until_below, range_weight, updated};
 use groundnav_depth::floor_geometry::{ColumnParams, FloorMask, FloorPoint, column_distances};
 use groundnav_depth::mapping::{
     FrameObservation, LogOddsMap, MapParams, local_grid, observe_frame,
@@ -244,6 +245,35 @@ fn evidence_params() -> MapParams {
     }
 }
 
+#[test]
+fn the_weight_is_one_near_and_the_far_weight_at_the_maximum_range() {
+    let p = evidence_params();
+    assert_eq!(range_weight(&p, 0.2), 1.0);
+    assert_eq!(range_weight(&p, 0.6), 1.0);
+    assert!((range_weight(&p, 1.05) - 0.7).abs() < 1e-6);
+    assert!((range_weight(&p, 1.5) - 0.4).abs() < 1e-6);
+    assert!((range_weight(&p, 3.0) - 0.4).abs() < 1e-6);
+}
+
+#[test]
+fn the_evidence_rules_documented_figures_hold() {
+    let p = evidence_params();
+    let t = p.decision_threshold;
+    // Seen once at 1.5 m: 0.34, not occupied; twice: occupied.
+    let once = updated(&p, 0.0, true, range_weight(&p, 1.5));
+    assert!(once <= t, "{once}");
+    let twice = updated(&p, decayed(&p, once), true, range_weight(&p, 1.5));
+    assert!(twice > t, "{twice}");
+    // A phantom at the bound seen free from near: 8 frames to leave "occupied".
+    let n = frames_until_below(&p, p.log_odds_max, p.log_odds_free, t);
+    assert_eq!(n, Some(8));
+    // Not seen at all: 460 frames from the bound to unknown (3.5 · 0.995^n ≤ 0.35).
+    let fade = frames_until_below(&p, p.log_odds_max, 0.0, t).unwrap();
+    let closed = ((t / p.log_odds_max).ln() / (1.0 - p.decay_per_frame).ln()).ceil();
+    assert_eq!(fade as f32, closed);
+    assert_eq!(fade, 460);
+}
+
 /// One frame through the map: decay, then the observation.
 fn frame(map: &mut LogOddsMap, obs: &FrameObservation, pose: &Pose2) {
     map.decay();
@@ -271,12 +301,7 @@ fn a_phantom_at_the_bound_is_cleared_after_the_documented_frames_of_free_evidenc
     assert_eq!(map.log_odds(c, r), Some(p.log_odds_max));
     // Then seen free from as near: 3.5 · 0.995^n − 0.4 · (1 − 0.995^n) / 0.005 ≤ 0.35 first
     // at n = 8 (7 frames leave 0.62).
-    let n = groundnav_depth::evidence::frames_until_below(
-        &p,
-        p.log_odds_max,
-        p.log_odds_free,
-        p.decision_threshold,
-    );
+    let n = frames_until_below(&p, p.log_odds_max, p.log_odds_free, p.decision_threshold);
     assert_eq!(n, Some(8));
     let miss = FrameObservation {
         free: vec![point(0.425, 0.025)],

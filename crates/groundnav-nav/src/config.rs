@@ -85,25 +85,26 @@ pub struct SessionConfig {
     /// spot again. On by default.
     pub turn_on_repeated_back_off: bool,
     /// Fraction of every map cell's log-odds lost each frame, towards unknown (default
-    /// [`DEFAULT_MAP_DECAY_PER_FRAME`]: a cell no frame sees any more goes from the upper
-    /// bound to unknown in 460 frames; 0: never). What the map believes fades unless frames
-    /// keep seeing it, so obstacles mapped where drift or a misread put them go away
-    /// (`groundnav_depth::evidence`).
+    /// [`DEFAULT_MAP_DECAY_PER_FRAME`], 0: never; with 0.005 a cell no frame sees any more
+    /// goes from the upper bound to unknown in 460 frames). What the map believes fades
+    /// unless frames keep seeing it, so obstacles mapped where drift or a misread put them go
+    /// away (`groundnav_depth::evidence`). Off by default: with 0.005 and a far weight of 0.4
+    /// the guard room 1 was no longer clean (docs/experiments/2026-12-25-map-evidence.md).
     pub map_decay_per_frame: f32,
     /// The weight of a map sighting at [`SessionConfig::max_range_m`], between 0 and 1
-    /// (default [`DEFAULT_MAP_FAR_WEIGHT`]: an obstacle seen once at 1.5 m is not yet
-    /// occupied, seen twice it is; 1: every sighting weighs fully). It falls linearly from 1
-    /// at [`SessionConfig::map_full_weight_within_m`].
+    /// (default [`DEFAULT_MAP_FAR_WEIGHT`], 1: every sighting weighs fully; with 0.4 an
+    /// obstacle seen once at 1.5 m is not yet occupied, seen twice it is). It falls linearly
+    /// from 1 at [`SessionConfig::map_full_weight_within_m`].
     pub map_far_weight: f32,
     /// Map sightings within this range of the camera weigh fully, metres (default 0.6).
     pub map_full_weight_within_m: f64,
 }
 
 /// The default of [`SessionConfig::map_decay_per_frame`].
-pub const DEFAULT_MAP_DECAY_PER_FRAME: f32 = 0.005;
+pub const DEFAULT_MAP_DECAY_PER_FRAME: f32 = 0.0;
 
 /// The default of [`SessionConfig::map_far_weight`].
-pub const DEFAULT_MAP_FAR_WEIGHT: f32 = 0.4;
+pub const DEFAULT_MAP_FAR_WEIGHT: f32 = 1.0;
 
 /// How near the start of an earlier back-off a new one must start to be a repeat
 /// ([`SessionConfig::turn_on_repeated_back_off`]), metres.

@@ -87,9 +87,24 @@ fn drive_past_a_leg(config: SessionConfig) -> (Session, Leg, Leg) {
     (s, leg, phantom)
 }
 
+/// The evidence rule of `--map-decay-per-frame 0.005 --map-far-weight 0.4`.
+fn weighted_and_decaying() -> SessionConfig {
+    SessionConfig {
+        map_decay_per_frame: 0.005,
+        map_far_weight: 0.4,
+        ..SessionConfig::default()
+    }
+}
+
 #[test]
 fn a_thin_leg_stays_occupied_and_a_phantom_seen_once_is_cleared() {
-    let (s, leg, phantom) = drive_past_a_leg(SessionConfig::default());
+    for config in [weighted_and_decaying(), SessionConfig::default()] {
+        thin_leg_kept_phantom_cleared(config);
+    }
+}
+
+fn thin_leg_kept_phantom_cleared(config: SessionConfig) {
+    let (s, leg, phantom) = drive_past_a_leg(config);
     let cell = 0.05;
     // The leg stays in the map after it left the view (at x ≈ 1.58, six frames before the
     // end), within a cell of where it stands.
@@ -117,4 +132,26 @@ fn a_thin_leg_stays_occupied_and_a_phantom_seen_once_is_cleared() {
     // The floor beside the leg, between it and the car's path, is free.
     let (c, r) = g.cell_at(2.025, 1.625).unwrap();
     assert_eq!(g.get(c, r), Some(Cell::Free));
+}
+
+#[test]
+fn the_sessions_evidence_settings_reach_its_map() {
+    // One frame of floor up to row 200 (its edge 0.8 m ahead), twice: with the far weight
+    // the edge's cell gets 0.87 · 0.85 per frame, decayed by 0.5 % in between.
+    let mut s = session_with(weighted_and_decaying());
+    let k = *s.camera();
+    let edge = s.mount.pixel_to_floor(&k, k.cx, 199.5).unwrap()[0];
+    let mask = mask_from_row(&k, 200);
+    s.step(&pose(1.0, 1.5, 0.0), &mask, &k);
+    let first = s.log_odds_at(1.0 + edge, 1.5).unwrap();
+    assert!(near(first, once(&s, edge, true)), "{first}");
+    assert!(first < 0.8, "{first}: not weighted");
+    s.step(&pose(1.0, 1.5, 0.0), &mask, &k);
+    let second = s.log_odds_at(1.0 + edge, 1.5).unwrap();
+    assert!((second - (0.995 * first + first)).abs() < 1e-5, "{second}");
+    // With the defaults: no weighting, no decay.
+    let mut s = session();
+    s.step(&pose(1.0, 1.5, 0.0), &mask, &k);
+    s.step(&pose(1.0, 1.5, 0.0), &mask, &k);
+    assert_eq!(s.log_odds_at(1.0 + edge, 1.5).unwrap(), 1.7);
 }

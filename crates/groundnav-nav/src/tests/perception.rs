@@ -27,7 +27,7 @@ fn a_floor_mask_maps_free_floor_ahead_and_an_obstacle_at_its_edge() {
     // footprint.
     let at_edge = s.log_odds_at(1.0 + edge, 1.5).unwrap();
     assert!(super::near(at_edge, once(&s, edge, true)), "{at_edge}");
-    assert!(at_edge > 0.35 && at_edge < 0.8, "{at_edge}");
+    assert!(at_edge > 0.35, "{at_edge}");
     assert_eq!(s.log_odds_at(1.0 + edge + 0.2, 1.5).unwrap(), 0.0);
     assert_eq!(s.log_odds_at(0.6, 1.5).unwrap(), 0.0);
     // The footprint is free.
