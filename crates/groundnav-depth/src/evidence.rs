@@ -10,8 +10,10 @@
 //! (one image row spans range² / (fy · camera height) on the floor, so a far sighting is a
 //! coarse one). A cell is occupied above `decision_threshold`, free below its negative.
 //!
-//! With the session's settings (5 cm cells, +0.85 / −0.4, bounds −2 / 3.5, threshold 0.35,
-//! decay 0.005, far weight 0.4 at 1.5 m, full weight within 0.6 m): an obstacle seen once at
+//! `MapParams::default()` has no weighting and no decay (and neither has the navigation
+//! session by default). With 5 cm cells, +0.85 / −0.4, bounds −2 / 3.5, threshold 0.35,
+//! decay 0.005, far weight 0.4 at 1.5 m and full weight within 0.6 m (the session's
+//! `--map-decay-per-frame 0.005 --map-far-weight 0.4`): an obstacle seen once at
 //! 1.5 m is not yet occupied (0.34), seen twice it is; a phantom at the upper bound seen free
 //! from near is cleared (no longer occupied) after 8 frames ([`frames_until_below`]); a cell
 //! no frame sees any more falls from the upper bound to unknown in 460 frames (115 s at 4
