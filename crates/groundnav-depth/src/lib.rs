@@ -12,12 +12,15 @@
 //! - [`parallax`]: how high a floor-boundary point is, from its estimates in two frames.
 //! - [`pictures`]: coloured depth and validity pictures.
 //! - [`visual_odometry`]: the camera's planar motion between two frames, from the floor.
+//! - [`floor_homography`]: the floor's homography between two frames, the warp by it.
+//! - [`plane_cue`]: which pixels follow the floor's homography (floor) and which break it.
 //!
 //! The images are [`groundnav_core::Plane`]s (single-channel `f32`).
 #![warn(missing_docs)]
 
 pub mod eval;
 pub mod floor_geometry;
+pub mod floor_homography;
 pub mod flow;
 pub mod mapping;
 pub mod motion;
@@ -25,6 +28,7 @@ pub mod pair;
 pub mod parallax;
 pub mod photometric;
 pub mod pictures;
+pub mod plane_cue;
 pub mod texture;
 pub mod triangulation;
 pub mod visual_odometry;

@@ -41,3 +41,19 @@ pub fn validity_picture(depth: &DepthMap) -> RgbImage {
         })
     })
 }
+
+/// A picture of the plane cue ([`crate::plane_cue`]): green where a pixel follows the
+/// floor's homography, red where it breaks it, mixed in between, brightness by the
+/// evidence's weight; black where the cue knows nothing (weight 0).
+pub fn plane_cue_picture(cue: &crate::plane_cue::PlaneCue) -> RgbImage {
+    RgbImage::from_fn(
+        cue.floor.width() as u32,
+        cue.floor.height() as u32,
+        |x, y| {
+            let (x, y) = (x as usize, y as usize);
+            let (f, w) = (cue.floor.at(x, y), cue.weight.at(x, y));
+            let level = |v: f32| (255.0 * (0.25 + 0.75 * w) * v * w.min(1.0).ceil()) as u8;
+            Rgb([level(1.0 - f), level(f), 0])
+        },
+    )
+}

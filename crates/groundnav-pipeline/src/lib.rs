@@ -6,11 +6,14 @@
 //!   generation of them ([`models::LoadedModels`], with reusable segmenters);
 //! - [`frame`]: a frame's image decoded and segmented ([`frame::perceive`]), then the
 //!   navigation session stepped with its pose and camera pan ([`frame::Perceived::step`]),
-//!   and the hello limits a session is opened with ([`frame::hello_limits`]).
+//!   and the hello limits a session is opened with ([`frame::hello_limits`]);
+//! - [`plane`]: the plane cue of a frame from the frame before it ([`plane::plane_evidence`]),
+//!   for the segmentation to fuse.
 #![warn(missing_docs)]
 
 pub mod frame;
 pub mod models;
+pub mod plane;
 
 pub use frame::{FrameError, Perceived, Stepped, hello_limits, perceive};
 pub use models::{ModelSource, ModelStore};

@@ -14,6 +14,8 @@
 //!   holding the trained SVM and KDE, [`training`] building them from DATASET.md scenes,
 //!   ([`labelme`]: LabelMe JSON polygon annotations as training labels),
 //!   and [`metrics`] scoring masks (IoU, precision, recall, boundary F).
+//! - [`evidence`]: per-pixel floor evidence from outside the appearance models (the plane
+//!   cue of two frames) and its fusion into the generic mask and the cut.
 //! - [`free_space`]: the free space ahead on real frames (the free-space score of an image,
 //!   the free-row miss of a labelled frame, AUC and accuracy of blocked vs free), with
 //!   [`sheet`] drawing evaluation overlays and contact sheets.
@@ -41,6 +43,7 @@ mod default_models;
 pub mod edges;
 mod error;
 pub mod evaluation;
+pub mod evidence;
 pub mod features;
 pub mod free_space;
 pub mod fusion;
@@ -64,6 +67,7 @@ pub use default_models::{DEFAULT_MODELS_JSON, default_models};
 pub use edges::{CannyParams, EdgeMap, canny};
 pub use error::{Result, SegmentError};
 pub use evaluation::{BOUNDARY_TOLERANCE_PX, FrameEval, evaluate_frame};
+pub use evidence::{EvidenceParams, FloorEvidence};
 pub use features::{FEATURE_COUNT, FEATURE_NAMES, Features, compute_features};
 pub use free_space::{
     BLOCKED_SCORE_THRESHOLD, FREE_ROW_TOLERANCE, accuracy_at, auc, best_threshold, central_columns,

@@ -70,6 +70,7 @@
 //! the unary scores (and the result of an empty last cut is that seed).
 
 use crate::error::{Result, SegmentError, invalid};
+use crate::evidence::FloorEvidence;
 use crate::features::{FEATURE_COUNT, compute_features};
 use crate::geometry::{cue_from_edges, frame_edges};
 use crate::hough::HoughWorkspace;
@@ -120,6 +121,7 @@ impl Segmenter {
         if params.cut.iterations == 0 {
             return Err(invalid("cut.iterations", "at least one round is needed"));
         }
+        params.evidence.validate()?;
         Ok(Self {
             models,
             params,
@@ -185,6 +187,18 @@ impl Segmenter {
     /// has passed: polled after the superpixels and after the features, and before each round
     /// of mixture fit and cut.
     pub fn segment_within(&mut self, frame: &RgbImage, deadline: Deadline) -> Result<Segmentation> {
+        self.segment_with_evidence(frame, None, deadline)
+    }
+
+    /// Segments one frame with floor evidence from outside the appearance models (the plane
+    /// cue of two frames; [`crate::evidence`] says how it is fused), within `deadline` as
+    /// [`Segmenter::segment_within`]. `None` is exactly [`Segmenter::segment_within`].
+    pub fn segment_with_evidence(
+        &mut self,
+        frame: &RgbImage,
+        evidence: Option<&FloorEvidence>,
+        deadline: Deadline,
+    ) -> Result<Segmentation> {
         self.deadline = deadline;
         let t_total = Instant::now();
         let mut timings = StageTimings::default();
@@ -234,9 +248,12 @@ impl Segmenter {
 
         let t = Instant::now();
         let f = self.fusion();
-        let fused: Vec<f32> = (0..sp.count())
+        let mut fused: Vec<f32> = (0..sp.count())
             .map(|l| f.a * wa[l] + f.b * wb[l] + f.c * geometry.wc[l])
             .collect();
+        if let Some(e) = evidence {
+            e.fuse(&mut fused, &sp, &self.params.evidence);
+        }
         let threshold = self
             .params
             .threshold_rule
@@ -252,8 +269,10 @@ impl Segmenter {
         timings.fusion_ms = ms(t);
 
         let f = self.params.cut.downsample.max(1) as usize;
+        let bias = |w: usize, h: usize| evidence.map(|e| e.unary_bias(w, h, &self.params.evidence));
         let (cut_masks, rounds) = if f == 1 {
-            self.refine(img, &generic_mask, &mut timings)?
+            let bias = bias(ww as usize, wh as usize);
+            self.refine(img, &generic_mask, bias.as_deref(), &mut timings)?
         } else {
             let (w, h) = (ww as usize, wh as usize);
             let (sw, sh) = (w / f, h / f);
@@ -261,7 +280,8 @@ impl Segmenter {
             let seed: Vec<bool> = (0..sw * sh)
                 .map(|i| generic_mask[(i / sw) * f * w + (i % sw) * f])
                 .collect();
-            let (masks, rounds) = self.refine(&small, &seed, &mut timings)?;
+            let bias = bias(sw, sh);
+            let (masks, rounds) = self.refine(&small, &seed, bias.as_deref(), &mut timings)?;
             let masks = masks
                 .iter()
                 .map(|m| resample_mask(m, sw, sh, w, h))
@@ -319,11 +339,13 @@ impl Segmenter {
         }
     }
 
-    /// The GMM + cut rounds, starting from `seed_mask`.
+    /// The GMM + cut rounds, starting from `seed_mask`; `bias` (per pixel of `img`) is added
+    /// to the unary of every round.
     fn refine(
         &mut self,
         img: &RgbImage,
         seed_mask: &[bool],
+        bias: Option<&[f32]>,
         timings: &mut StageTimings,
     ) -> Result<(Vec<Vec<bool>>, Vec<CutRound>)> {
         let cp = self.params.cut.clone();
@@ -408,6 +430,12 @@ impl Segmenter {
                 }
                 *u = u.clamp(-50.0, 50.0);
             });
+            if let Some(bias) = bias {
+                unary
+                    .iter_mut()
+                    .zip(bias)
+                    .for_each(|(u, b)| *u = (*u + b).clamp(-50.0, 50.0));
+            }
             warm = Some(fit.model);
             timings.gmm_ms.push(ms(t));
 

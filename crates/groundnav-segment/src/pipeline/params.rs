@@ -1,6 +1,7 @@
 //! The parameters of the pipeline: the fusion weights of the generic mask, the GMM and cut
 //! settings, and the whole [`PipelineParams`].
 
+use crate::evidence::EvidenceParams;
 use crate::geometry::GeometryParams;
 use crate::superpixels::SlicParams;
 use crate::threshold::ThresholdRule;
@@ -119,6 +120,10 @@ pub struct PipelineParams {
     pub threshold_rule: ThresholdRule,
     /// GMM + cut refinement.
     pub cut: CutParams,
+    /// How strongly floor evidence from outside the appearance models (the plane cue of two
+    /// frames) moves the segmentation, when a frame has some ([`crate::evidence`]).
+    #[serde(default)]
+    pub evidence: EvidenceParams,
 }
 
 impl Default for PipelineParams {
@@ -131,6 +136,7 @@ impl Default for PipelineParams {
             fusion_source: FusionSource::default(),
             threshold_rule: ThresholdRule::default(),
             cut: CutParams::default(),
+            evidence: EvidenceParams::default(),
         }
     }
 }

@@ -249,3 +249,71 @@ fn a_passed_deadline_stops_the_segmentation_and_leaves_the_segmenter_usable() {
         .unwrap();
     assert_eq!(after.mask, fresh.mask);
 }
+
+/// Floor evidence that knows nothing (weight 0 everywhere) leaves every output bit-identical
+/// to the one-frame segmentation; sure "not floor" evidence over a block of the floor cuts it
+/// out of the mask, and the rest of the floor stays.
+#[test]
+fn evidence_that_knows_nothing_changes_nothing_and_sure_evidence_moves_the_mask() {
+    use crate::evidence::FloorEvidence;
+    use groundnav_core::{Deadline, Plane};
+    let params = PipelineParams {
+        working_size: [200, 150],
+        ..PipelineParams::default()
+    };
+    let mut set = crate::training::TrainingSet::default();
+    for k in 0..6 {
+        let (img, truth) = synthetic_frame(k, 200, 150);
+        let floor = image::GrayImage::from_fn(200, 150, |x, y| {
+            image::Luma([if truth[(y * 200 + x) as usize] {
+                255
+            } else {
+                0
+            }])
+        });
+        set.extend(crate::training::image_samples(&img, &floor, &params).unwrap());
+    }
+    let models =
+        crate::training::train(&set, &crate::training::TrainParams::default(), vec![]).unwrap();
+    let mut seg = Segmenter::new(models, params).unwrap();
+    let (img, truth) = synthetic_frame(7, 200, 150);
+    let plain = seg.segment(&img).unwrap();
+    let nothing = FloorEvidence::new(Plane::filled(100, 75, 0.5), Plane::zeros(100, 75)).unwrap();
+    let same = seg
+        .segment_with_evidence(&img, Some(&nothing), Deadline::NEVER)
+        .unwrap();
+    assert_eq!(same.mask, plain.mask);
+    assert_eq!(same.fused, plain.fused);
+    assert_eq!(same.generic_mask, plain.generic_mask);
+    assert_eq!(same.cut_masks, plain.cut_masks);
+    assert_eq!(same.rounds, plain.rounds);
+    // Not floor, surely, in the block x 20..80, y 120..150 (floor in the truth).
+    let inside = |x: usize, y: usize| (20..80).contains(&x) && y >= 120;
+    let floor = Plane::filled(200, 150, 0.0);
+    let weight = Plane::from_fn(200, 150, |x, y| if inside(x, y) { 1.0 } else { 0.0 });
+    let sure = FloorEvidence::new(floor, weight).unwrap();
+    let moved = seg
+        .segment_with_evidence(&img, Some(&sure), Deadline::NEVER)
+        .unwrap();
+    let count = |m: &[bool], f: &dyn Fn(usize, usize) -> bool| {
+        (0..200 * 150)
+            .filter(|&i| m[i] && f(i % 200, i / 200))
+            .count()
+    };
+    let block = 60 * 30;
+    assert!(
+        truth
+            .iter()
+            .enumerate()
+            .all(|(i, &t)| !inside(i % 200, i / 200) || t)
+    );
+    assert!(count(&plain.mask, &inside) > block * 9 / 10);
+    assert!(
+        count(&moved.mask, &inside) < block / 10,
+        "{}",
+        count(&moved.mask, &inside)
+    );
+    let outside = |x: usize, y: usize| !inside(x, y);
+    let kept = count(&moved.mask, &outside) as f64 / count(&plain.mask, &outside) as f64;
+    assert!(kept > 0.95, "{kept}");
+}
