@@ -63,9 +63,19 @@ fn main() -> Result<(), String> {
     }
 }
 
+/// The default segmenter; the environment's `PLANE_FUSION_WEIGHT` and `PLANE_UNARY_GAIN`
+/// (when set) replace the evidence's β and γ, to try other weights.
 fn segmenter() -> Result<Segmenter, String> {
     let models = default_models().map_err(|e| e.to_string())?;
-    Segmenter::new(models, PipelineParams::default()).map_err(|e| e.to_string())
+    let mut params = PipelineParams::default();
+    let env = |name: &str| std::env::var(name).ok().and_then(|v| v.parse::<f32>().ok());
+    if let Some(b) = env("PLANE_FUSION_WEIGHT") {
+        params.evidence.fusion_weight = b;
+    }
+    if let Some(g) = env("PLANE_UNARY_GAIN") {
+        params.evidence.unary_gain = g;
+    }
+    Segmenter::new(models, params).map_err(|e| e.to_string())
 }
 
 /// The final mask of `frame`, with `evidence` when given.

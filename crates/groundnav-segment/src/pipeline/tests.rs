@@ -251,8 +251,10 @@ fn a_passed_deadline_stops_the_segmentation_and_leaves_the_segmenter_usable() {
 }
 
 /// Floor evidence that knows nothing (weight 0 everywhere) leaves every output bit-identical
-/// to the one-frame segmentation; sure "not floor" evidence over a block of the floor cuts it
-/// out of the mask, and the rest of the floor stays.
+/// to the one-frame segmentation; sure "not floor" evidence over a block of the floor, given
+/// full sway (β = 1), cuts it out of the generic mask, and the rest of the floor stays. (The
+/// cut alone does not cut a block out of a floor of one colour: its pairwise term outweighs
+/// any unary inside a region without edges.)
 #[test]
 fn evidence_that_knows_nothing_changes_nothing_and_sure_evidence_moves_the_mask() {
     use crate::evidence::FloorEvidence;
@@ -292,6 +294,12 @@ fn evidence_that_knows_nothing_changes_nothing_and_sure_evidence_moves_the_mask(
     let floor = Plane::filled(200, 150, 0.0);
     let weight = Plane::from_fn(200, 150, |x, y| if inside(x, y) { 1.0 } else { 0.0 });
     let sure = FloorEvidence::new(floor, weight).unwrap();
+    let mut params = seg.params().clone();
+    params.evidence = crate::evidence::EvidenceParams {
+        fusion_weight: 1.0,
+        unary_gain: 3.0,
+    };
+    let mut seg = Segmenter::new(seg.models().clone(), params).unwrap();
     let moved = seg
         .segment_with_evidence(&img, Some(&sure), Deadline::NEVER)
         .unwrap();
@@ -307,13 +315,11 @@ fn evidence_that_knows_nothing_changes_nothing_and_sure_evidence_moves_the_mask(
             .enumerate()
             .all(|(i, &t)| !inside(i % 200, i / 200) || t)
     );
-    assert!(count(&plain.mask, &inside) > block * 9 / 10);
-    assert!(
-        count(&moved.mask, &inside) < block / 10,
-        "{}",
-        count(&moved.mask, &inside)
-    );
+    assert!(count(&plain.generic_mask, &inside) > block * 9 / 10);
+    let left = count(&moved.generic_mask, &inside);
+    assert!(left < block / 10, "{left}");
     let outside = |x: usize, y: usize| !inside(x, y);
-    let kept = count(&moved.mask, &outside) as f64 / count(&plain.mask, &outside) as f64;
+    let kept = count(&moved.generic_mask, &outside) as f64
+        / count(&plain.generic_mask, &outside) as f64;
     assert!(kept > 0.95, "{kept}");
 }
