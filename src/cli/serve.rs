@@ -69,6 +69,12 @@ pub struct ServeArgs {
     /// How stream sessions map, plan and steer.
     #[command(flatten)]
     pub session: SessionArgs,
+    /// Fuse the plane cue into stream frames: each frame against the one before it in its
+    /// session, by the floor's homography under the pose difference (`truth`, `encoders` or
+    /// no `pose_source`) or under the motion estimated from the near floor (`commands`,
+    /// `none`). Off by default (the drive guard was not re-run with it on).
+    #[arg(long, env = "GROUNDNAV_PLANE_CUE")]
+    pub plane_cue: bool,
     /// Record every stream session to its own MCAP file in DIR (created when missing), with
     /// the topics of `sim drive --record`; `groundnav replay` reads them.
     #[arg(long, env = "GROUNDNAV_RECORD", value_name = "DIR")]
@@ -153,6 +159,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
             max_height: args.max_image_side,
             ..Default::default()
         },
+        plane_cue: args.plane_cue,
         ..ServerConfig::default()
     };
     if let Some(w) = args.workers {

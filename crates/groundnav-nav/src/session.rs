@@ -146,6 +146,11 @@ impl Session {
         &self.camera
     }
 
+    /// How the camera sits on the car (the hello's height and pitch).
+    pub fn mount(&self) -> &CameraMount {
+        &self.mount
+    }
+
     /// The session's map as an occupancy grid (row 0 north, cells of `mission.cell_m`), the
     /// remembered contacts occupied.
     pub fn map_grid(&self) -> OccupancyGrid {

@@ -7,6 +7,9 @@
 //! # Real frames: the LabelMe files of LABELLED whose names carry a frame number of the
 //! # Donkey Car sequence SEQUENCE (`...-seq-N_...`), each against the frame GAP before it.
 //! cargo run --release -p groundnav-pipeline --example plane_cue_eval -- donkey SEQUENCE LABELLED 1
+//! # A picture: the frame, the plane cue, the mask without and with it, of room SEED's first
+//! # view (as the sim mode picks it), at half size.
+//! cargo run --release -p groundnav-pipeline --example plane_cue_eval -- picture 1001 OUT.png
 //! # Speed: one 640x480 simulator pair, the frame with and without the cue, REPEAT times each
 //! # (interleaved), known and estimated motion.
 //! cargo run --release -p groundnav-pipeline --example plane_cue_eval -- speed 20
@@ -21,6 +24,7 @@
 use groundnav_core::camera::{CameraMount, CameraPose, Intrinsics, Pose2};
 use groundnav_core::image_io::{DecodeLimits, read_file};
 use groundnav_core::{Deadline, Plane};
+use groundnav_depth::pictures::plane_cue_picture;
 use groundnav_depth::visual_odometry::PlanarMotion;
 use groundnav_pipeline::plane::{PlaneInput, plane_evidence};
 use groundnav_segment::{
@@ -59,6 +63,7 @@ fn main() -> Result<(), String> {
             num(3, "GAP")? as usize,
         ),
         Some("speed") => speed(num(1, "REPEAT")? as usize),
+        Some("picture") => picture(num(1, "SEED")?, Path::new(args.get(2).ok_or("missing OUT")?)),
         _ => Err("usage: plane_cue_eval sim SEED SEED_END FRAMES | donkey SEQUENCE LABELLED GAP | speed REPEAT".into()),
     }
 }
@@ -341,4 +346,57 @@ fn speed(repeat: usize) -> Result<(), String> {
         es / p
     );
     Ok(())
+}
+
+fn picture(seed: u64, out: &Path) -> Result<(), String> {
+    let k = Intrinsics::raspberry_pi_640x480();
+    let sim = Simulator::new(seed);
+    let pose = views(&sim, &k, 1).first().copied().ok_or("no view")?;
+    let (a, b, truth) = render_pair(&sim, pose, &k);
+    let (pa, pb) = (Plane::from_rgb(&a), Plane::from_rgb(&b));
+    let input = PlaneInput {
+        previous: &pa,
+        current: &pb,
+        camera: &k,
+        mount: &SIM_MOUNT,
+        motion: Some(STEP),
+        previous_floor: None,
+    };
+    let p = plane_evidence(&input).map_err(|e| e.to_string())?;
+    let mut s = segmenter()?;
+    let without = mask(&mut s, &b, None)?;
+    let with = mask(&mut s, &b, Some(&p.evidence))?;
+    let iou = |m: &[bool]| score_masks_ignoring(m, &truth, None, 640, 480, 2).iou;
+    println!(
+        "seed {seed}: IoU without {:.3}, with {:.3}",
+        iou(&without),
+        iou(&with)
+    );
+    let half = |img: &RgbImage| {
+        image::imageops::resize(img, 320, 240, image::imageops::FilterType::Triangle)
+    };
+    // Mask pictures: floor green, and where it disagrees with the truth red (called floor) or
+    // blue (missed floor).
+    let mask_picture = |m: &[bool]| {
+        RgbImage::from_fn(640, 480, |x, y| {
+            let i = (y * 640 + x) as usize;
+            image::Rgb(match (m[i], truth[i]) {
+                (true, true) => [40, 170, 60],
+                (true, false) => [230, 40, 40],
+                (false, true) => [40, 80, 230],
+                (false, false) => [30, 30, 30],
+            })
+        })
+    };
+    let panels = [
+        half(&b),
+        plane_cue_picture(&p.cue),
+        half(&mask_picture(&without)),
+        half(&mask_picture(&with)),
+    ];
+    let mut sheet = RgbImage::new(4 * 320 + 3 * 4, 240);
+    for (i, panel) in panels.iter().enumerate() {
+        image::imageops::replace(&mut sheet, panel, (i * 324) as i64, 0);
+    }
+    sheet.save(out).map_err(|e| e.to_string())
 }

@@ -5,14 +5,17 @@
 //! apart so that a caller holding the session behind a lock takes it only for the step.
 
 use crate::models::LoadedModels;
-use groundnav_core::Plane;
+use crate::plane::PlaneMemory;
+use groundnav_core::camera::{CameraMount, Intrinsics};
 use groundnav_core::image_io::{DecodeLimits, decode};
+use groundnav_core::{Deadline, Plane};
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_nav::pose_estimate::PoseFix;
 use groundnav_nav::{Answer, HelloLimits, Session};
 use groundnav_protocol::FrameHeader;
 use groundnav_segment::Segmentation;
 use image::RgbImage;
+use std::sync::Mutex;
 use std::time::Instant;
 
 /// Why a frame could not be perceived; [`code`](Self::code) is the stream's error code.
@@ -49,8 +52,10 @@ pub struct Perceived {
     pub seg: Segmentation,
     /// Decoding time, milliseconds.
     pub decode_ms: f64,
-    /// Segmentation time, milliseconds.
+    /// Segmentation time, milliseconds (the plane cue's included).
     pub segment_ms: f64,
+    /// The plane cue's share of it, milliseconds, when the frame had one.
+    pub plane_ms: Option<f64>,
 }
 
 /// Decodes `image` (JPEG or PNG) within `limits` and segments it with `models`. CPU work:
@@ -60,22 +65,73 @@ pub fn perceive(
     limits: &DecodeLimits,
     image: &[u8],
 ) -> Result<Perceived, FrameError> {
+    perceive_with(models, limits, image, None)
+}
+
+/// What a stream frame's plane cue needs besides the image: the session's memory of the
+/// frame before, this frame's header (its pose), the camera and its mount.
+#[derive(Debug, Clone, Copy)]
+pub struct PlaneContext<'a> {
+    /// The session's memory (the previous frame; this frame is remembered in it).
+    pub memory: &'a Mutex<PlaneMemory>,
+    /// This frame's header.
+    pub header: &'a FrameHeader,
+    /// The hello's camera.
+    pub camera: Intrinsics,
+    /// How the camera sits on the car.
+    pub mount: CameraMount,
+}
+
+/// [`perceive`], with the plane cue against the frame before when `plane` is given
+/// ([`PlaneMemory::evidence`]; a frame without one is segmented as by [`perceive`]), and
+/// this frame remembered for the next.
+pub fn perceive_with(
+    models: &LoadedModels,
+    limits: &DecodeLimits,
+    image: &[u8],
+    plane: Option<PlaneContext<'_>>,
+) -> Result<Perceived, FrameError> {
     let t = Instant::now();
     let rgb = decode(image, limits)
         .map_err(|e| FrameError::Image(e.to_string()))?
         .to_rgb8();
     let decode_ms = ms(t);
     let t = Instant::now();
+    let grey = plane.map(|_| Plane::from_rgb(&rgb));
+    let mut memory = plane.map(|p| lock(p.memory));
+    let outcome = match (&memory, &grey, plane) {
+        (Some(m), Some(g), Some(p)) => m.evidence(g, p.header, &p.camera, &p.mount),
+        _ => None,
+    };
     let seg = models
-        .with_segmenter(|s| s.segment(&rgb))
+        .with_segmenter(|s| {
+            s.segment_with_evidence(&rgb, outcome.as_ref().map(|o| &o.evidence), Deadline::NEVER)
+        })
         .map_err(FrameError::Segmenter)?
         .map_err(|e| FrameError::Segment(e.to_string()))?;
+    if let (Some(m), Some(g), Some(p)) = (memory.as_mut(), grey, plane) {
+        let (w, h) = (seg.width as usize, seg.height as usize);
+        m.remember(
+            g,
+            FloorMask::from_fn(w, h, |x, y| seg.mask[y * w + x]),
+            p.header,
+        );
+    }
     Ok(Perceived {
         rgb,
         seg,
         decode_ms,
         segment_ms: ms(t),
+        plane_ms: outcome.map(|o| o.ms),
     })
+}
+
+/// The value behind a mutex, also when a job panicked while holding it.
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    match m.lock() {
+        Ok(g) => g,
+        Err(poisoned) => poisoned.into_inner(),
+    }
 }
 
 /// What a session's step answered.

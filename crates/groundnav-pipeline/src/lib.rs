@@ -15,5 +15,8 @@ pub mod frame;
 pub mod models;
 pub mod plane;
 
-pub use frame::{FrameError, Perceived, Stepped, hello_limits, perceive};
+pub use frame::{
+    FrameError, Perceived, PlaneContext, Stepped, hello_limits, perceive, perceive_with,
+};
 pub use models::{ModelSource, ModelStore};
+pub use plane::PlaneMemory;

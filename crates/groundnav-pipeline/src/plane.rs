@@ -121,3 +121,180 @@ pub fn plane_evidence(input: &PlaneInput<'_>) -> Result<PlaneOutcome, PlaneError
         ms: t.elapsed().as_secs_f64() * 1e3,
     })
 }
+
+/// The longest step between two frames of a stream that the plane cue compares, metres
+/// (0.3: beyond, the views share too little floor, or a reconnection jumped the pose).
+pub const MAX_STREAM_STEP_M: f64 = 0.3;
+
+/// What a stream session keeps for the plane cue: the previous frame's grey levels and
+/// floor mask, and the pose it came with.
+#[derive(Debug, Clone, Default)]
+pub struct PlaneMemory {
+    last: Option<Remembered>,
+}
+
+#[derive(Debug, Clone)]
+struct Remembered {
+    grey: Plane,
+    floor: FloorMask,
+    pose: groundnav_protocol::Pose,
+}
+
+impl PlaneMemory {
+    /// The car's motion from the remembered frame to one with `header`: the pose difference
+    /// when the pose is measured (`truth`, `encoders`, or no `pose_source`), `None` (estimate
+    /// it from the floor) when it is dead-reckoned or absent (`commands`, `none`).
+    fn motion(last: &Remembered, header: &groundnav_protocol::FrameHeader) -> Option<PlanarMotion> {
+        use groundnav_protocol::PoseSource;
+        match header.pose_source {
+            None | Some(PoseSource::Truth) | Some(PoseSource::Encoders) => {
+                let d = last.pose.relative(&header.pose);
+                Some(PlanarMotion {
+                    forward_m: d.x_m,
+                    left_m: d.y_m,
+                    yaw_rad: d.yaw_rad,
+                })
+            }
+            Some(_) => None,
+        }
+    }
+
+    /// The plane cue of `grey` (the frame of `header`) against the remembered frame, for a
+    /// camera `camera` mounted as `mount`; `None` without a remembered frame of the same size,
+    /// after a measured step longer than [`MAX_STREAM_STEP_M`], or when the cue fails (the
+    /// frame is then segmented as one frame alone).
+    pub fn evidence(
+        &self,
+        grey: &Plane,
+        header: &groundnav_protocol::FrameHeader,
+        camera: &Intrinsics,
+        mount: &CameraMount,
+    ) -> Option<PlaneOutcome> {
+        let last = self.last.as_ref()?;
+        if (last.grey.width(), last.grey.height()) != (grey.width(), grey.height()) {
+            return None;
+        }
+        let motion = Self::motion(last, header);
+        if motion.is_some_and(|m| m.forward_m.hypot(m.left_m) > MAX_STREAM_STEP_M) {
+            return None;
+        }
+        plane_evidence(&PlaneInput {
+            previous: &last.grey,
+            current: grey,
+            camera,
+            mount,
+            motion,
+            previous_floor: Some(&last.floor),
+        })
+        .ok()
+    }
+
+    /// Remembers a frame: its grey levels, its floor mask and its header's pose.
+    pub fn remember(
+        &mut self,
+        grey: Plane,
+        floor: FloorMask,
+        header: &groundnav_protocol::FrameHeader,
+    ) {
+        self.last = Some(Remembered {
+            grey,
+            floor,
+            pose: header.pose,
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use groundnav_core::camera::{CameraPose, Pose2};
+    use groundnav_protocol::{FrameHeader, Pose, PoseSource};
+    use groundnav_sim::{RenderParams, Simulator};
+
+    const MOUNT: CameraMount = CameraMount {
+        height_m: 0.10,
+        pitch_rad: 0.1745,
+    };
+
+    fn header(seq: u64, pose: Pose, source: Option<PoseSource>) -> FrameHeader {
+        FrameHeader {
+            seq,
+            pose,
+            captured_ms: None,
+            camera_pan_rad: None,
+            pose_source: source,
+        }
+    }
+
+    /// Two frames of simulator room 1 from the room poses `a` and `b`.
+    fn frames(a: Pose, b: Pose) -> (Plane, Plane) {
+        let sim = Simulator::new(1);
+        let k = Intrinsics::raspberry_pi_640x480();
+        let e = sim.room.extent;
+        let (x0, y0) = (e[0] as f64 * 0.3, e[1] as f64 * 0.5);
+        let render = |p: Pose, seed| {
+            let pose = Pose2::new(x0 + p.x_m, y0 + p.y_m, p.yaw_rad);
+            let f = sim.render(
+                &CameraPose { pose, mount: MOUNT },
+                &k,
+                &RenderParams {
+                    noise_seed: seed,
+                    exposure: Some(1.0),
+                    ..RenderParams::default()
+                },
+            );
+            Plane::from_rgb(&f.rgb)
+        };
+        (render(a, 0), render(b, 1))
+    }
+
+    /// A stream's memory: no cue for the first frame; for the next, the pose difference in
+    /// the previous car frame when the pose is measured, the floor's estimate of it when the
+    /// pose is not (`none`), and nothing after a jump longer than the longest step.
+    #[test]
+    fn the_memory_gives_the_next_frame_its_cue() {
+        let k = Intrinsics::raspberry_pi_640x480();
+        let start = Pose {
+            x_m: 0.0,
+            y_m: 0.0,
+            yaw_rad: 0.0,
+        };
+        let next = Pose {
+            x_m: 0.05,
+            y_m: 0.002,
+            yaw_rad: 0.03,
+        };
+        let (a, b) = frames(start, next);
+        let mut memory = PlaneMemory::default();
+        let first = header(1, start, Some(PoseSource::Truth));
+        assert!(memory.evidence(&a, &first, &k, &MOUNT).is_none());
+        let floor = groundnav_depth::plane_cue::near_floor_mask(&k, &MOUNT);
+        memory.remember(a, floor, &first);
+        let measured = memory
+            .evidence(&b, &header(2, next, Some(PoseSource::Truth)), &k, &MOUNT)
+            .expect("a cue");
+        let m = measured.motion;
+        assert!((m.forward_m - 0.05).abs() < 1e-9 && (m.left_m - 0.002).abs() < 1e-9);
+        assert!((m.yaw_rad - 0.03).abs() < 1e-9 && measured.estimate.is_none());
+        assert!(
+            measured.cue.coverage() > 0.05,
+            "{}",
+            measured.cue.coverage()
+        );
+        let estimated = memory
+            .evidence(&b, &header(2, start, Some(PoseSource::None)), &k, &MOUNT)
+            .expect("a cue from the estimate");
+        let m = estimated.motion;
+        assert!(estimated.estimate.is_some());
+        assert!(
+            (m.forward_m - 0.05).abs() < 0.005 && (m.yaw_rad - 0.03).abs() < 0.01,
+            "{m:?}"
+        );
+        let far = Pose { x_m: 0.5, ..next };
+        assert!(
+            memory
+                .evidence(&b, &header(2, far, None), &k, &MOUNT)
+                .is_none()
+        );
+    }
+}

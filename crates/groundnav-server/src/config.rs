@@ -43,6 +43,9 @@ pub struct ServerConfig {
     pub session: SessionConfig,
     /// Where stream sessions are recorded to MCAP (`serve --record DIR`; default: none).
     pub record: Option<crate::outlet::record::RecordConfig>,
+    /// Fuse the plane cue of each stream frame against the one before it
+    /// (`serve --plane-cue`; default off: the CI drive guard was not re-run with it on).
+    pub plane_cue: bool,
 }
 
 impl Default for ServerConfig {
@@ -64,6 +67,7 @@ impl Default for ServerConfig {
             decode_limits: DecodeLimits::default(),
             session: SessionConfig::default(),
             record: None,
+            plane_cue: false,
         }
     }
 }

@@ -319,7 +319,7 @@ fn evidence_that_knows_nothing_changes_nothing_and_sure_evidence_moves_the_mask(
     let left = count(&moved.generic_mask, &inside);
     assert!(left < block / 10, "{left}");
     let outside = |x: usize, y: usize| !inside(x, y);
-    let kept = count(&moved.generic_mask, &outside) as f64
-        / count(&plain.generic_mask, &outside) as f64;
+    let kept =
+        count(&moved.generic_mask, &outside) as f64 / count(&plain.generic_mask, &outside) as f64;
     assert!(kept > 0.95, "{kept}");
 }

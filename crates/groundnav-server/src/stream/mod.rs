@@ -63,7 +63,7 @@ use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use groundnav_core::image_io::DecodeLimits;
 use groundnav_nav::{Answer, HelloError, Session};
-use groundnav_pipeline::{Stepped, perceive};
+use groundnav_pipeline::{PlaneContext, PlaneMemory, Stepped, perceive_with};
 use groundnav_protocol::{
     ClientMessage, Command, FrameHeader, PROTOCOL_VERSION, Reason, ServerMessage, decode_frame,
 };
@@ -460,9 +460,11 @@ struct Processed {
 /// the replay runs too), the map when it is due ([`map_schedule`]), the command and its JSON;
 /// what observers see is kept in the tap (only while someone watches), the mask, map and plan
 /// for the outlet (only while it wants them).
+#[allow(clippy::too_many_arguments)]
 fn process_frame(
     session: &Mutex<Session>,
     schedule: &Mutex<MapSchedule>,
+    plane: Option<&Mutex<PlaneMemory>>,
     models: &crate::models::LoadedModels,
     limits: &DecodeLimits,
     frame: &Incoming,
@@ -470,7 +472,16 @@ fn process_frame(
     watchers: &Watchers,
 ) -> Result<Processed, FrameFailure> {
     let header = &frame.header;
-    let seen = perceive(models, limits, &frame.image).map_err(|e| FrameFailure {
+    let plane = plane.map(|memory| {
+        let s = lock(session);
+        PlaneContext {
+            memory,
+            header,
+            camera: *s.camera(),
+            mount: *s.mount(),
+        }
+    });
+    let seen = perceive_with(models, limits, &frame.image, plane).map_err(|e| FrameFailure {
         code: e.code(),
         message: e.to_string(),
     })?;
@@ -550,6 +561,11 @@ async fn process(
 ) {
     let watchers = Arc::new(watchers);
     let schedule = Arc::new(Mutex::new(MapSchedule::default()));
+    // The previous frame for the plane cue (`serve --plane-cue`), kept per session.
+    let plane = state
+        .config
+        .plane_cue
+        .then(|| Arc::new(Mutex::new(PlaneMemory::default())));
     // This session's share of `groundnav_stream_session_memory_bytes`, taken back however the
     // task ends (it is aborted when the session closes).
     let mut memory = MemoryShare::new(state.metrics.clone());
@@ -562,10 +578,17 @@ async fn process(
             let models = state.models.current();
             let limits = state.config.decode_limits;
             let (session, schedule, job_frame) = (session.clone(), schedule.clone(), frame.clone());
-            let (dropped, watchers) = (slot.dropped(), watchers.clone());
+            let (dropped, watchers, plane) = (slot.dropped(), watchers.clone(), plane.clone());
             let job = move || {
                 process_frame(
-                    &session, &schedule, &models, &limits, &job_frame, dropped, &watchers,
+                    &session,
+                    &schedule,
+                    plane.as_deref(),
+                    &models,
+                    &limits,
+                    &job_frame,
+                    dropped,
+                    &watchers,
                 )
             };
             match state.pool.run(&state.metrics, job).await {
