@@ -27,17 +27,20 @@ use serde::{Deserialize, Serialize};
 #[serde(default)]
 pub struct EvidenceParams {
     /// `β`: share of the way a superpixel fully covered by sure evidence moves its fused
-    /// score towards the evidence (default 0.5).
+    /// score towards the evidence (default 0.25: chosen on simulator rooms 501–506, see
+    /// docs/experiments/2026-12-25-plane-cue.md).
     pub fusion_weight: f32,
-    /// `γ`: unary gain per pixel of sure evidence, log-likelihood-ratio units (default 3).
+    /// `γ`: unary gain per pixel of sure evidence, log-likelihood-ratio units (default 0:
+    /// on the tuning rooms every gain tried lowered the IoU, so the cue reaches the cut only
+    /// through the generic mask that seeds its colour mixtures).
     pub unary_gain: f32,
 }
 
 impl Default for EvidenceParams {
     fn default() -> Self {
         Self {
-            fusion_weight: 0.5,
-            unary_gain: 3.0,
+            fusion_weight: 0.25,
+            unary_gain: 0.0,
         }
     }
 }
@@ -163,10 +166,14 @@ mod tests {
         let e = FloorEvidence::new(floor, weight).unwrap();
         let sp = sp_halves();
         assert_eq!(e.per_superpixel(&sp), vec![(1.0, 1.0), (0.5, 0.0)]);
+        let params = EvidenceParams {
+            fusion_weight: 0.5,
+            unary_gain: 3.0,
+        };
         let mut fused = vec![0.2, 0.2];
-        e.fuse(&mut fused, &sp, &EvidenceParams::default());
+        e.fuse(&mut fused, &sp, &params);
         assert_eq!(fused, vec![0.6, 0.2]);
-        let bias = e.unary_bias(8, 4, &EvidenceParams::default());
+        let bias = e.unary_bias(8, 4, &params);
         assert_eq!(bias[0], 3.0);
         assert_eq!(bias[7], 0.0);
     }
