@@ -371,6 +371,13 @@ mod tests {
         (img, floor)
     }
 
+    /// The cue of `b` against `a` under [`step`] with the default settings.
+    fn stepped_cue(a: &Plane, b: &Plane) -> PlaneCue {
+        let k = Intrinsics::raspberry_pi_640x480();
+        let m = step().camera_motion(&MOUNT);
+        plane_cue(a, b, &k, &MOUNT, &m, &PlaneCueParams::default()).unwrap()
+    }
+
     fn step() -> PlanarMotion {
         PlanarMotion {
             forward_m: 0.06,
@@ -390,15 +397,7 @@ mod tests {
         let (a, _) = view(&k, PlanarMotion::default(), false, 1.0, 0.0);
         for (gain, offset) in [(1.0, 0.0), (1.4, -20.0)] {
             let (b, floor) = view(&k, step(), false, gain, offset);
-            let cue = plane_cue(
-                &a,
-                &b,
-                &k,
-                &MOUNT,
-                &step().camera_motion(&MOUNT),
-                &PlaneCueParams::default(),
-            )
-            .unwrap();
+            let cue = stepped_cue(&a, &b);
             let (cw, ch) = (cue.floor.width(), cue.floor.height());
             assert_eq!((cw, ch), (320, 240));
             let (mut on_floor, mut floor_follows, mut on_board, mut board_breaks) = (0, 0, 0, 0);
@@ -449,15 +448,7 @@ mod tests {
         let k = Intrinsics::raspberry_pi_640x480();
         let (a, _) = view(&k, PlanarMotion::default(), true, 1.0, 0.0);
         let (b, _) = view(&k, step(), true, 1.0, 0.0);
-        let cue = plane_cue(
-            &a,
-            &b,
-            &k,
-            &MOUNT,
-            &step().camera_motion(&MOUNT),
-            &PlaneCueParams::default(),
-        )
-        .unwrap();
+        let cue = stepped_cue(&a, &b);
         // Only the board's pixels (and their rims) have texture: under a tenth of the image.
         assert!(cue.coverage() < 0.1, "{}", cue.coverage());
         let floor_row = 230;

@@ -32,34 +32,17 @@ fn pair() -> (Plane, Plane, Vec<bool>) {
         let fx = 0.2 + 0.6 * ((i * 5) % 8) as f64 / 7.0;
         let fy = 0.2 + 0.6 * ((i * 3) % 8) as f64 / 7.0;
         let start = Pose2::new(e[0] as f64 * fx, e[1] as f64 * fy, i as f64 * 0.9);
-        let opts = RenderParams::default();
-        let first = sim.render(
-            &CameraPose {
-                pose: start,
-                mount: MOUNT,
-            },
-            &k,
-            &opts,
-        );
+        let cam = CameraPose {
+            pose: start,
+            mount: MOUNT,
+        };
+        let step = [STEP.forward_m, STEP.left_m, STEP.yaw_rad];
+        let (first, second) = sim.render_step(&cam, step, &k, &RenderParams::default());
         let below: Vec<u8> = first.floor.as_raw()[(horizon + 1) * 640..].to_vec();
         let share = below.iter().filter(|&&v| v > 127).count() as f64 / below.len() as f64;
         if !(0.30..=0.85).contains(&share) {
             continue;
         }
-        let [x, y] = start.to_world(STEP.forward_m, STEP.left_m);
-        let moved = Pose2::new(x, y, start.yaw + STEP.yaw_rad);
-        let second = sim.render(
-            &CameraPose {
-                pose: moved,
-                mount: MOUNT,
-            },
-            &k,
-            &RenderParams {
-                exposure: Some(first.exposure),
-                noise_seed: 1,
-                ..opts
-            },
-        );
         let floor = second.floor.as_raw().iter().map(|&v| v > 127).collect();
         return (
             Plane::from_rgb(&first.rgb),

@@ -38,28 +38,12 @@ fn a_simulated_step_is_recovered_from_two_rendered_frames() {
     let e = sim.room.extent;
     for (fx, yaw) in [(0.3, 0.0), (0.5, 3.2)] {
         let start = Pose2::new(e[0] as f64 * fx, e[1] as f64 * 0.5, yaw);
-        let first = sim.render(
-            &CameraPose {
-                pose: start,
-                mount: MOUNT,
-            },
-            &k,
-            &opts,
-        );
-        let [x, y] = start.to_world(truth.forward_m, truth.left_m);
-        let moved = Pose2::new(x, y, start.yaw + truth.yaw_rad);
-        let second = sim.render(
-            &CameraPose {
-                pose: moved,
-                mount: MOUNT,
-            },
-            &k,
-            &RenderParams {
-                exposure: Some(first.exposure),
-                noise_seed: 1,
-                ..opts
-            },
-        );
+        let cam = CameraPose {
+            pose: start,
+            mount: MOUNT,
+        };
+        let step = [truth.forward_m, truth.left_m, truth.yaw_rad];
+        let (first, second) = sim.render_step(&cam, step, &k, &opts);
         let a = Plane::from_rgb(&first.rgb);
         let b = Plane::from_rgb(&second.rgb);
         let mask = FloorMask::from_gray(&first.floor);

@@ -96,29 +96,12 @@ fn mask(
 
 /// A pair of the simulator: the first frame, the second after [`STEP`], the second's floor.
 fn render_pair(sim: &Simulator, start: Pose2, k: &Intrinsics) -> (RgbImage, RgbImage, Vec<bool>) {
-    let opts = RenderParams::default();
-    let first = sim.render(
-        &CameraPose {
-            pose: start,
-            mount: SIM_MOUNT,
-        },
-        k,
-        &opts,
-    );
-    let [x, y] = start.to_world(STEP.forward_m, STEP.left_m);
-    let moved = Pose2::new(x, y, start.yaw + STEP.yaw_rad);
-    let second = sim.render(
-        &CameraPose {
-            pose: moved,
-            mount: SIM_MOUNT,
-        },
-        k,
-        &RenderParams {
-            exposure: Some(first.exposure),
-            noise_seed: 1,
-            ..opts
-        },
-    );
+    let cam = CameraPose {
+        pose: start,
+        mount: SIM_MOUNT,
+    };
+    let step = [STEP.forward_m, STEP.left_m, STEP.yaw_rad];
+    let (first, second) = sim.render_step(&cam, step, k, &RenderParams::default());
     let floor = second.floor.as_raw().iter().map(|&v| v > 127).collect();
     (first.rgb, second.rgb, floor)
 }

@@ -64,6 +64,35 @@ impl Simulator {
         render::render(&self.room, &self.lighting, cam, k, opts)
     }
 
+    /// A frame pair one car step apart: the view of `cam`, then the view after the car moved
+    /// `step = [forward_m, left_m, yaw_rad]` (metres ahead and to the left, radians turned
+    /// left, in the car's frame at `cam`), rendered with the first frame's exposure and the
+    /// noise seed `opts.noise_seed + 1`.
+    pub fn render_step(
+        &self,
+        cam: &CameraPose,
+        step: [f64; 3],
+        k: &Intrinsics,
+        opts: &RenderParams,
+    ) -> (Frame, Frame) {
+        let first = self.render(cam, k, opts);
+        let [x, y] = cam.pose.to_world(step[0], step[1]);
+        let moved = CameraPose {
+            pose: groundnav_core::camera::Pose2::new(x, y, cam.pose.yaw + step[2]),
+            mount: cam.mount,
+        };
+        let second = self.render(
+            &moved,
+            k,
+            &RenderParams {
+                exposure: Some(first.exposure),
+                noise_seed: opts.noise_seed + 1,
+                ..*opts
+            },
+        );
+        (first, second)
+    }
+
     /// The room's true occupancy map (see [`truth`]).
     pub fn occupancy_map(&self) -> image::GrayImage {
         truth::occupancy_map(&self.room)

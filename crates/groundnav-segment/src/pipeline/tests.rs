@@ -47,8 +47,8 @@ fn synthetic_frame(k: u32, w: u32, h: u32) -> (RgbImage, Vec<bool>) {
     (img, truth)
 }
 
-#[test]
-fn whole_pipeline_finds_the_floor_of_synthetic_frames() {
+/// Parameters at a 200x150 working size and models trained on synthetic frames 0-5.
+fn synthetic_models() -> (PipelineParams, crate::models::Models) {
     let params = PipelineParams {
         working_size: [200, 150],
         ..PipelineParams::default()
@@ -67,6 +67,12 @@ fn whole_pipeline_finds_the_floor_of_synthetic_frames() {
     }
     let models =
         crate::training::train(&set, &crate::training::TrainParams::default(), vec![]).unwrap();
+    (params, models)
+}
+
+#[test]
+fn whole_pipeline_finds_the_floor_of_synthetic_frames() {
+    let (params, models) = synthetic_models();
     for unary in [UnaryModel::GroundOnly, UnaryModel::LikelihoodRatio] {
         let mut p = params.clone();
         p.cut.unary = unary;
@@ -259,24 +265,7 @@ fn a_passed_deadline_stops_the_segmentation_and_leaves_the_segmenter_usable() {
 fn evidence_that_knows_nothing_changes_nothing_and_sure_evidence_moves_the_mask() {
     use crate::evidence::FloorEvidence;
     use groundnav_core::{Deadline, Plane};
-    let params = PipelineParams {
-        working_size: [200, 150],
-        ..PipelineParams::default()
-    };
-    let mut set = crate::training::TrainingSet::default();
-    for k in 0..6 {
-        let (img, truth) = synthetic_frame(k, 200, 150);
-        let floor = image::GrayImage::from_fn(200, 150, |x, y| {
-            image::Luma([if truth[(y * 200 + x) as usize] {
-                255
-            } else {
-                0
-            }])
-        });
-        set.extend(crate::training::image_samples(&img, &floor, &params).unwrap());
-    }
-    let models =
-        crate::training::train(&set, &crate::training::TrainParams::default(), vec![]).unwrap();
+    let (params, models) = synthetic_models();
     let mut seg = Segmenter::new(models, params).unwrap();
     let (img, truth) = synthetic_frame(7, 200, 150);
     let plain = seg.segment(&img).unwrap();
