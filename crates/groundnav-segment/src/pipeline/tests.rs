@@ -47,8 +47,8 @@ fn synthetic_frame(k: u32, w: u32, h: u32) -> (RgbImage, Vec<bool>) {
     (img, truth)
 }
 
-#[test]
-fn whole_pipeline_finds_the_floor_of_synthetic_frames() {
+/// Parameters at a 200x150 working size and models trained on synthetic frames 0-5.
+fn synthetic_models() -> (PipelineParams, crate::models::Models) {
     let params = PipelineParams {
         working_size: [200, 150],
         ..PipelineParams::default()
@@ -67,6 +67,12 @@ fn whole_pipeline_finds_the_floor_of_synthetic_frames() {
     }
     let models =
         crate::training::train(&set, &crate::training::TrainParams::default(), vec![]).unwrap();
+    (params, models)
+}
+
+#[test]
+fn whole_pipeline_finds_the_floor_of_synthetic_frames() {
+    let (params, models) = synthetic_models();
     for unary in [UnaryModel::GroundOnly, UnaryModel::LikelihoodRatio] {
         let mut p = params.clone();
         p.cut.unary = unary;
@@ -248,4 +254,61 @@ fn a_passed_deadline_stops_the_segmentation_and_leaves_the_segmenter_usable() {
         .segment(&img)
         .unwrap();
     assert_eq!(after.mask, fresh.mask);
+}
+
+/// Floor evidence that knows nothing (weight 0 everywhere) leaves every output bit-identical
+/// to the one-frame segmentation; sure "not floor" evidence over a block of the floor, given
+/// full sway (β = 1), cuts it out of the generic mask, and the rest of the floor stays. (The
+/// cut alone does not cut a block out of a floor of one colour: its pairwise term outweighs
+/// any unary inside a region without edges.)
+#[test]
+fn evidence_that_knows_nothing_changes_nothing_and_sure_evidence_moves_the_mask() {
+    use crate::evidence::FloorEvidence;
+    use groundnav_core::{Deadline, Plane};
+    let (params, models) = synthetic_models();
+    let mut seg = Segmenter::new(models, params).unwrap();
+    let (img, truth) = synthetic_frame(7, 200, 150);
+    let plain = seg.segment(&img).unwrap();
+    let nothing = FloorEvidence::new(Plane::filled(100, 75, 0.5), Plane::zeros(100, 75)).unwrap();
+    let same = seg
+        .segment_with_evidence(&img, Some(&nothing), Deadline::NEVER)
+        .unwrap();
+    assert_eq!(same.mask, plain.mask);
+    assert_eq!(same.fused, plain.fused);
+    assert_eq!(same.generic_mask, plain.generic_mask);
+    assert_eq!(same.cut_masks, plain.cut_masks);
+    assert_eq!(same.rounds, plain.rounds);
+    // Not floor, surely, in the block x 20..80, y 120..150 (floor in the truth).
+    let inside = |x: usize, y: usize| (20..80).contains(&x) && y >= 120;
+    let floor = Plane::filled(200, 150, 0.0);
+    let weight = Plane::from_fn(200, 150, |x, y| if inside(x, y) { 1.0 } else { 0.0 });
+    let sure = FloorEvidence::new(floor, weight).unwrap();
+    let mut params = seg.params().clone();
+    params.evidence = crate::evidence::EvidenceParams {
+        fusion_weight: 1.0,
+        unary_gain: 3.0,
+    };
+    let mut seg = Segmenter::new(seg.models().clone(), params).unwrap();
+    let moved = seg
+        .segment_with_evidence(&img, Some(&sure), Deadline::NEVER)
+        .unwrap();
+    let count = |m: &[bool], f: &dyn Fn(usize, usize) -> bool| {
+        (0..200 * 150)
+            .filter(|&i| m[i] && f(i % 200, i / 200))
+            .count()
+    };
+    let block = 60 * 30;
+    assert!(
+        truth
+            .iter()
+            .enumerate()
+            .all(|(i, &t)| !inside(i % 200, i / 200) || t)
+    );
+    assert!(count(&plain.generic_mask, &inside) > block * 9 / 10);
+    let left = count(&moved.generic_mask, &inside);
+    assert!(left < block / 10, "{left}");
+    let outside = |x: usize, y: usize| !inside(x, y);
+    let kept =
+        count(&moved.generic_mask, &outside) as f64 / count(&plain.generic_mask, &outside) as f64;
+    assert!(kept > 0.95, "{kept}");
 }
