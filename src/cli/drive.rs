@@ -99,6 +99,10 @@ pub struct DriveSettings {
         value_name = "encoders|truth|commands|none"
     )]
     pub odometry: drive::odometry::OdometryMode,
+    /// The server started in this process learns each room's floor colours from the frames
+    /// its session has seen (default off; docs/guide.md, "Learning the room").
+    #[arg(long)]
+    pub learn_room: bool,
 }
 
 impl DriveSettings {
@@ -134,6 +138,11 @@ impl DriveSettings {
         cfg.car.camera_max_pan_rad = self.camera_max_pan_deg.to_radians();
         cfg.deadline = Duration::from_millis(self.deadline_ms);
         cfg.odometry = self.odometry;
+        anyhow::ensure!(
+            self.server.is_none() || !self.learn_room,
+            "--learn-room is for the server started in this process, not for --server"
+        );
+        cfg.learn_room = self.learn_room;
         Ok(cfg)
     }
 }

@@ -1,7 +1,8 @@
 //! `groundnav eval --dataset DIR [--models FILE] [--json]`: per-scene and mean IoU, precision,
 //! recall, boundary F-score (2 px) and median time per stage, with the ablations (each cue
 //! alone, the generic mask, after each cut). With `--labelme DIR` instead: real frames against
-//! LabelMe polygons (see `eval_labelme`).
+//! LabelMe polygons (see `eval_labelme`); with `--labelme DIR --sequence SEQ`: the labelled
+//! frames of a recorded sequence, cold and after the session learnt the room (`eval_sequence`).
 
 use super::segment::PipelineArgs;
 use anyhow::Context;
@@ -26,6 +27,17 @@ pub struct EvalArgs {
     /// sheet of the worst frames (`labelme-worst.png`, `labelme-worst.csv`) here.
     #[arg(long, requires = "labelme")]
     pub out: Option<PathBuf>,
+    /// With `--labelme`: the recorded sequence (a folder with `records.jsonl`) the labelled
+    /// frames come from; each is segmented cold and after its session's earlier frames were
+    /// streamed through a room learner, and both are scored (see `eval_sequence`).
+    #[arg(long, requires = "labelme")]
+    pub sequence: Option<PathBuf>,
+    /// With `--sequence`: the room learner's rate (weight of one learnt frame).
+    #[arg(long, default_value_t = 0.1, requires = "sequence")]
+    pub room_rate: f32,
+    /// With `--sequence`: the largest weight of the learnt colours in the cut's unary.
+    #[arg(long, default_value_t = 0.5, requires = "sequence")]
+    pub room_blend: f32,
     /// With `--labelme --out`: how many of the worst frames (lowest IoU) the sheet shows.
     #[arg(long, default_value_t = 12)]
     pub worst: usize,
@@ -82,6 +94,16 @@ fn mean(v: impl Iterator<Item = f64>) -> f64 {
 pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
     let models = super::segment::load_models(args.models.as_deref())?;
     let mut seg = Segmenter::new(models, args.pipeline.params()?)?;
+    if let (Some(dir), Some(sequence)) = (&args.labelme, &args.sequence) {
+        anyhow::ensure!(
+            (0.0..=1.0).contains(&args.room_rate) && (0.0..=1.0).contains(&args.room_blend),
+            "--room-rate and --room-blend must be in 0..=1"
+        );
+        let mut learning = groundnav_server::RoomLearning::on();
+        learning.colours.rate = args.room_rate;
+        learning.colours.blend = args.room_blend;
+        return super::eval_sequence::run(dir, sequence, &mut seg, learning, args.json);
+    }
     if let Some(dir) = &args.labelme {
         let output = super::eval_labelme::LabelmeOutput {
             out: args.out.as_deref(),

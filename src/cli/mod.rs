@@ -8,6 +8,7 @@ mod eval_ahead;
 mod eval_depth;
 mod eval_drive;
 mod eval_labelme;
+mod eval_sequence;
 mod healthcheck;
 mod http;
 mod loadtest;

@@ -69,6 +69,11 @@ pub struct ServeArgs {
     /// How stream sessions map, plan and steer.
     #[command(flatten)]
     pub session: SessionArgs,
+    /// Stream sessions learn the room's floor and non-floor colours from the frames they have
+    /// seen and blend them into the next frames' cuts (default off; docs/guide.md, "Learning
+    /// the room").
+    #[arg(long, env = "GROUNDNAV_LEARN_ROOM")]
+    pub learn_room: bool,
     /// Record every stream session to its own MCAP file in DIR (created when missing), with
     /// the topics of `sim drive --record`; `groundnav replay` reads them.
     #[arg(long, env = "GROUNDNAV_RECORD", value_name = "DIR")]
@@ -174,6 +179,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<ExitCode> {
     config.session_idle_timeout = Duration::from_secs_f64(args.session_idle_timeout_s);
     config.session = args.session.config()?;
     config.record = record;
+    config.room_learning.enabled = args.learn_room;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

@@ -91,6 +91,9 @@ pub struct DriveConfig {
     pub record: Option<record::RecordSettings>,
     /// What pose the car sends with its frames (default: its simulated encoders').
     pub odometry: odometry::OdometryMode,
+    /// The server started in this process learns the room's colours in its sessions
+    /// (`--learn-room`; default off). Not used with `server`.
+    pub learn_room: bool,
 }
 
 impl DriveConfig {
@@ -117,6 +120,7 @@ impl DriveConfig {
             keep_frames: None,
             record: None,
             odometry: odometry::OdometryMode::default(),
+            learn_room: false,
         }
     }
 }
@@ -267,6 +271,10 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
             let models = models.clone();
             let config = groundnav_server::ServerConfig {
                 session: cfg.session.clone(),
+                room_learning: groundnav_server::RoomLearning {
+                    enabled: cfg.learn_room,
+                    ..groundnav_server::RoomLearning::default()
+                },
                 ..groundnav_server::ServerConfig::default()
             };
             Some(server::LocalServer::start_with(

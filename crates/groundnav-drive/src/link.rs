@@ -371,8 +371,10 @@ pub struct SourceSettings {
     pub jpeg_quality: u8,
     /// Sensor noise of the renders, 8-bit levels.
     pub noise_sigma: f32,
-    /// Where to keep every frame sent (`frame-NNNN.jpg`, the bytes sent) and its true floor
-    /// mask (`floor-NNNN.png`, 255 = floor), for looking at what the server saw.
+    /// Where to keep every frame sent (`frame-NNNN.jpg`, the bytes sent), its true floor
+    /// mask (`floor-NNNN.png`, 255 = floor) and where it was taken (`place-NNNN.json`: the
+    /// car's true pose, the camera's pose, mount and intrinsics, the car's radius), for looking
+    /// at what the server saw.
     pub keep_frames: Option<std::path::PathBuf>,
     /// What pose the car sends ([`OdometryMode`]).
     pub odometry: OdometryMode,
@@ -489,6 +491,15 @@ impl SimSource {
                 .floor
                 .save(dir.join(format!("floor-{n:04}.png")))
                 .map_err(|e| SourceError::Other(format!("keeping floor mask {n}: {e}")))?;
+            let place = serde_json::json!({
+                "car": { "x_m": self.car.truth.x_m, "y_m": self.car.truth.y_m, "yaw_rad": self.car.truth.heading_rad },
+                "camera_pose": cam.pose,
+                "mount": cam.mount,
+                "intrinsics": self.settings.intrinsics,
+                "car_radius_m": p.radius_m,
+            });
+            std::fs::write(dir.join(format!("place-{n:04}.json")), place.to_string())
+                .map_err(|e| SourceError::Other(format!("keeping the place of frame {n}: {e}")))?;
         }
         Ok(jpeg)
     }

@@ -146,6 +146,16 @@ impl Session {
         &self.camera
     }
 
+    /// The camera's mount (height, pitch), from the hello.
+    pub fn mount(&self) -> &CameraMount {
+        &self.mount
+    }
+
+    /// The radius of the circle the car fits in, metres, from the hello.
+    pub fn car_radius_m(&self) -> f64 {
+        self.car.radius_m
+    }
+
     /// The session's map as an occupancy grid (row 0 north, cells of `mission.cell_m`), the
     /// remembered contacts occupied.
     pub fn map_grid(&self) -> OccupancyGrid {

@@ -5,13 +5,17 @@
 //! apart so that a caller holding the session behind a lock takes it only for the step.
 
 use crate::models::LoadedModels;
+use crate::room::{FrameLearning, FramePlace, RoomLearner};
+use groundnav_core::Deadline;
 use groundnav_core::Plane;
+use groundnav_core::camera::Pose2;
 use groundnav_core::image_io::{DecodeLimits, decode};
 use groundnav_depth::floor_geometry::FloorMask;
 use groundnav_nav::pose_estimate::PoseFix;
 use groundnav_nav::{Answer, HelloLimits, Session};
 use groundnav_protocol::FrameHeader;
-use groundnav_segment::Segmentation;
+use groundnav_segment::room_colours::SureLabel;
+use groundnav_segment::{ColourPrior, Segmentation};
 use image::RgbImage;
 use std::time::Instant;
 
@@ -60,6 +64,17 @@ pub fn perceive(
     limits: &DecodeLimits,
     image: &[u8],
 ) -> Result<Perceived, FrameError> {
+    perceive_in_room(models, limits, image, None)
+}
+
+/// [`perceive`] with the room's learnt colours blended into the cut
+/// ([`groundnav_segment::Segmenter::segment_in_room`]; `None`: exactly [`perceive`]).
+pub fn perceive_in_room(
+    models: &LoadedModels,
+    limits: &DecodeLimits,
+    image: &[u8],
+    room: Option<&ColourPrior>,
+) -> Result<Perceived, FrameError> {
     let t = Instant::now();
     let rgb = decode(image, limits)
         .map_err(|e| FrameError::Image(e.to_string()))?
@@ -67,7 +82,7 @@ pub fn perceive(
     let decode_ms = ms(t);
     let t = Instant::now();
     let seg = models
-        .with_segmenter(|s| s.segment(&rgb))
+        .with_segmenter(|s| s.segment_in_room(&rgb, Deadline::NEVER, room))
         .map_err(FrameError::Segmenter)?
         .map_err(|e| FrameError::Segment(e.to_string()))?;
     Ok(Perceived {
@@ -115,6 +130,50 @@ impl Perceived {
         let pose = fix.map_or(header.pose, |f| f.pose);
         let answer = session.step_looking(&pose, pan_rad, &mask, &camera);
         Stepped { answer, fix }
+    }
+}
+
+impl Perceived {
+    /// Where this frame was taken, for the room learner: the pose the session `stepped` at
+    /// (its estimate, else `header`'s), the camera panned by `header`'s pan, the hello's
+    /// camera at the frame's size, the mount and the car's radius.
+    pub fn place(&self, session: &Session, header: &FrameHeader, stepped: &Stepped) -> FramePlace {
+        let pose = stepped.fix.map_or(header.pose, |f| f.pose);
+        let pan = header.camera_pan_rad.unwrap_or(0.0);
+        let declared = *session.camera();
+        let camera = if (declared.width, declared.height) == (self.seg.width, self.seg.height) {
+            declared
+        } else {
+            declared.scaled_to(self.seg.width, self.seg.height)
+        };
+        FramePlace {
+            camera_pose: Pose2::new(pose.x_m, pose.y_m, pose.yaw_rad + pan),
+            car_pose: Pose2::new(pose.x_m, pose.y_m, pose.yaw_rad),
+            camera,
+            mount: *session.mount(),
+            car_radius_m: session.car_radius_m(),
+        }
+    }
+
+    /// Gives this frame to the session's room `learner` ([`RoomLearner::after_frame`]) once
+    /// `session` stepped with it; `sure`: a caller's per-pixel sure labels (e.g. a plane
+    /// cue), row-major at the frame's size. Poses from `none` (no pose at all) give no
+    /// footprints.
+    pub fn teach(
+        &self,
+        learner: &mut RoomLearner,
+        session: &Session,
+        header: &FrameHeader,
+        stepped: &Stepped,
+        sure: Option<&[SureLabel]>,
+    ) -> FrameLearning {
+        if !learner.enabled() {
+            return FrameLearning::default();
+        }
+        let known = header.pose_source != Some(groundnav_protocol::PoseSource::None)
+            || stepped.fix.is_some();
+        let place = known.then(|| self.place(session, header, stepped));
+        learner.after_frame(&self.rgb, &self.seg, place, sure)
     }
 }
 

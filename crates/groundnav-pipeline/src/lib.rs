@@ -6,11 +6,15 @@
 //!   generation of them ([`models::LoadedModels`], with reusable segmenters);
 //! - [`frame`]: a frame's image decoded and segmented ([`frame::perceive`]), then the
 //!   navigation session stepped with its pose and camera pan ([`frame::Perceived::step`]),
-//!   and the hello limits a session is opened with ([`frame::hello_limits`]).
+//!   and the hello limits a session is opened with ([`frame::hello_limits`]);
+//! - [`room`]: what a session learns of the room's colours from the frames it has seen
+//!   ([`room::RoomLearner`]), blended into the next frames' cuts ([`frame::perceive_in_room`]).
 #![warn(missing_docs)]
 
 pub mod frame;
 pub mod models;
+pub mod room;
 
-pub use frame::{FrameError, Perceived, Stepped, hello_limits, perceive};
+pub use frame::{FrameError, Perceived, Stepped, hello_limits, perceive, perceive_in_room};
 pub use models::{ModelSource, ModelStore};
+pub use room::{RoomLearner, RoomLearning};

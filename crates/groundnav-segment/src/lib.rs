@@ -14,6 +14,8 @@
 //!   holding the trained SVM and KDE, [`training`] building them from DATASET.md scenes,
 //!   ([`labelme`]: LabelMe JSON polygon annotations as training labels),
 //!   and [`metrics`] scoring masks (IoU, precision, recall, boundary F).
+//! - [`room_colours`]: what a stream session learns of the room's floor and non-floor
+//!   colours, blended into the cut ([`Segmenter::segment_in_room`]).
 //! - [`free_space`]: the free space ahead on real frames (the free-space score of an image,
 //!   the free-row miss of a labelled frame, AUC and accuracy of blocked vs free), with
 //!   [`sheet`] drawing evaluation overlays and contact sheets.
@@ -53,6 +55,7 @@ pub mod models;
 pub mod overlay;
 pub mod pipeline;
 pub mod polygon;
+pub mod room_colours;
 pub mod sheet;
 mod simd;
 pub mod superpixels;
@@ -87,6 +90,7 @@ pub use pipeline::{
     StageTimings, UnaryModel, free_space_rows,
 };
 pub use polygon::{fill_polygon, point_in_polygon};
+pub use room_colours::{ColourPrior, RoomColourParams, RoomColours, SureLabel, ViewHistogram};
 pub use superpixels::{SlicParams, Superpixels, slic};
 pub use threshold::{OTSU_BINS, ThresholdRule, otsu_threshold};
 pub use training::{

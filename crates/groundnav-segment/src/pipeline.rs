@@ -74,6 +74,7 @@ use crate::features::{FEATURE_COUNT, compute_features};
 use crate::geometry::{cue_from_edges, frame_edges};
 use crate::hough::HoughWorkspace;
 use crate::models::{Models, position_cue};
+use crate::room_colours::ColourPrior;
 use crate::superpixels::slic;
 use groundnav_core::Deadline;
 use groundnav_learn::Gmm;
@@ -104,6 +105,9 @@ pub struct Segmenter {
     graph: Option<GridGraph<i32>>,
     /// The deadline of the frame being segmented ([`Segmenter::segment_within`]).
     deadline: Deadline,
+    /// The room's learnt colours for the frame being segmented
+    /// ([`Segmenter::segment_in_room`]; `None`: the frame's own mixtures alone).
+    room: Option<ColourPrior>,
 }
 
 impl Segmenter {
@@ -126,6 +130,7 @@ impl Segmenter {
             hough: HoughWorkspace::default(),
             graph: None,
             deadline: Deadline::NEVER,
+            room: None,
         })
     }
 
@@ -185,6 +190,26 @@ impl Segmenter {
     /// has passed: polled after the superpixels and after the features, and before each round
     /// of mixture fit and cut.
     pub fn segment_within(&mut self, frame: &RgbImage, deadline: Deadline) -> Result<Segmentation> {
+        self.segment_in_room(frame, deadline, None)
+    }
+
+    /// [`Segmenter::segment_within`] with the room's learnt colours blended into every cut
+    /// round's unary term: `u = (1 - w) u_frame + w u_room(c)` ([`crate::room_colours`]).
+    /// With `room` `None` it is exactly [`Segmenter::segment_within`].
+    pub fn segment_in_room(
+        &mut self,
+        frame: &RgbImage,
+        deadline: Deadline,
+        room: Option<&ColourPrior>,
+    ) -> Result<Segmentation> {
+        self.room = room.cloned();
+        let result = self.segment_frame(frame, deadline);
+        self.room = None;
+        result
+    }
+
+    /// The segmentation of one frame (the prior in `self.room`, if any, blended in).
+    fn segment_frame(&mut self, frame: &RgbImage, deadline: Deadline) -> Result<Segmentation> {
         self.deadline = deadline;
         let t_total = Instant::now();
         let mut timings = StageTimings::default();
@@ -338,6 +363,9 @@ impl Segmenter {
         };
         let mut graph = graph;
         let mut mask = seed_mask.to_vec();
+        if let Some(room) = &self.room {
+            room.correct_seed(&mut mask, img.as_raw());
+        }
         let mut masks = Vec::new();
         let mut rounds = Vec::new();
         let mut warm: Option<Gmm> = None;
@@ -408,6 +436,9 @@ impl Segmenter {
                 }
                 *u = u.clamp(-50.0, 50.0);
             });
+            if let Some(room) = &self.room {
+                blend_room(&mut unary, img, room);
+            }
             warm = Some(fit.model);
             timings.gmm_ms.push(ms(t));
 
@@ -481,6 +512,16 @@ impl Segmenter {
         self.graph = Some(graph);
         Ok((masks, rounds))
     }
+}
+
+/// `u = (1 - w) u + w r(c)` per pixel of `img` (the cut's resolution), `r` the room's learnt
+/// log ratio at the pixel's colour and `w` its weight.
+fn blend_room(unary: &mut [f32], img: &RgbImage, room: &ColourPrior) {
+    let w = room.weight();
+    unary
+        .par_iter_mut()
+        .zip(img.as_raw().par_chunks_exact(3))
+        .for_each(|(u, p)| *u = (1.0 - w) * *u + w * room.log_ratio([p[0], p[1], p[2]]));
 }
 
 #[cfg(test)]

@@ -43,6 +43,9 @@ pub struct ServerConfig {
     pub session: SessionConfig,
     /// Where stream sessions are recorded to MCAP (`serve --record DIR`; default: none).
     pub record: Option<crate::outlet::record::RecordConfig>,
+    /// Whether stream sessions learn the room's floor colours from the frames they have seen
+    /// (`serve --learn-room`; default off, [`groundnav_pipeline::room`]).
+    pub room_learning: groundnav_pipeline::RoomLearning,
 }
 
 impl Default for ServerConfig {
@@ -64,6 +67,7 @@ impl Default for ServerConfig {
             decode_limits: DecodeLimits::default(),
             session: SessionConfig::default(),
             record: None,
+            room_learning: groundnav_pipeline::RoomLearning::default(),
         }
     }
 }

@@ -26,6 +26,7 @@ mod web;
 
 pub use config::ServerConfig;
 pub use error::ApiError;
+pub use groundnav_pipeline::{RoomLearning, room};
 pub use models::{ModelSource, ModelStore};
 
 use axum::Router;

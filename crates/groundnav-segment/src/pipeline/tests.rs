@@ -249,3 +249,98 @@ fn a_passed_deadline_stops_the_segmentation_and_leaves_the_segmenter_usable() {
         .unwrap();
     assert_eq!(after.mask, fresh.mask);
 }
+
+/// A frame at the cut's resolution: a red-brown wall above row 20, a grey floor below with a
+/// green rug (`x` in `rug_x`, rows 35..52); mild texture everywhere. Returns the image, the
+/// true floor and the rug's pixels.
+fn rug_frame(rug_x: std::ops::Range<u32>) -> (RgbImage, Vec<bool>, Vec<bool>) {
+    let (w, h) = (80u32, 60u32);
+    let rug = |x: u32, y: u32| rug_x.contains(&x) && (35..52).contains(&y);
+    let img = RgbImage::from_fn(w, h, |x, y| {
+        let t = ((x * 7 + y * 13) % 5) as u8;
+        image::Rgb(if y < 20 {
+            [170 + t, 70 + t, 60 + t]
+        } else if rug(x, y) {
+            [60 + t, 125 + t, 70 + t]
+        } else {
+            [100 + t, 104 + t, 112 + t]
+        })
+    });
+    let truth = (0..w * h).map(|i| i / w >= 20).collect();
+    let on_rug = (0..w * h).map(|i| rug(i % w, i / w)).collect();
+    (img, truth, on_rug)
+}
+
+/// Share of the `region` pixels that `mask` calls floor.
+fn floor_share(mask: &[bool], region: &[bool]) -> f64 {
+    let n = region.iter().filter(|&&r| r).count();
+    let f = mask.iter().zip(region).filter(|(m, r)| **m && **r).count();
+    f as f64 / n as f64
+}
+
+#[test]
+fn the_rooms_learnt_colours_fix_a_rug_the_frame_alone_takes_for_wall() {
+    use crate::room_colours::{RoomColourParams, RoomColours, SureLabel, ViewHistogram};
+    let (img, truth, on_rug) = rug_frame(30..60);
+    // The frame's cues took the rug for wall: the seed leaves it out.
+    let seed: Vec<bool> = truth.iter().zip(&on_rug).map(|(&t, &r)| t && !r).collect();
+    let mut seg =
+        Segmenter::new(crate::default_models().unwrap(), PipelineParams::default()).unwrap();
+    let mut timings = StageTimings::default();
+    let (cold, _) = seg.refine(&img, &seed, &mut timings).unwrap();
+    let cold = cold.last().unwrap();
+    assert!(
+        floor_share(cold, &on_rug) < 0.1,
+        "cold: {}",
+        floor_share(cold, &on_rug)
+    );
+
+    // Earlier frames of the session: the car drove over the rug (sure floor) and the wall
+    // was sure not floor; the car came nearer the rug, which filled more of each frame.
+    let mut room = RoomColours::new(RoomColourParams::default());
+    for k in 0..20 {
+        let (earlier, _, rug) = rug_frame(0..4 + 4 * k);
+        let colours: Vec<[u8; 3]> = earlier.pixels().map(|p| p.0).collect();
+        let labels: Vec<SureLabel> = (0..colours.len())
+            .map(|i| {
+                if rug[i] {
+                    SureLabel::Floor
+                } else if i < 80 * 20 {
+                    SureLabel::NotFloor
+                } else {
+                    SureLabel::Unsure
+                }
+            })
+            .collect();
+        let view = ViewHistogram::of_image(&earlier, 1);
+        assert!(!room.observe_view(&view));
+        let out = room.learn(&view, &colours, &labels);
+        assert!(out.floor && out.other, "frame {k}: {out:?}");
+    }
+    seg.room = room.prior();
+    let (warm, _) = seg.refine(&img, &seed, &mut timings).unwrap();
+    let warm = warm.last().unwrap();
+    assert!(
+        floor_share(warm, &on_rug) > 0.95,
+        "learnt: {}",
+        floor_share(warm, &on_rug)
+    );
+    let s = crate::metrics::score_masks(warm, &truth, 80, 60, 1);
+    assert!(s.iou > 0.95, "{s:?}");
+}
+
+#[test]
+fn segmenting_in_a_room_without_a_prior_is_segmenting() {
+    let (img, _) = synthetic_frame(3, 200, 150);
+    let params = PipelineParams {
+        working_size: [200, 150],
+        ..PipelineParams::default()
+    };
+    let mut a = Segmenter::new(crate::default_models().unwrap(), params.clone()).unwrap();
+    let mut b = Segmenter::new(crate::default_models().unwrap(), params).unwrap();
+    let plain = a.segment(&img).unwrap();
+    let in_room = b.segment_in_room(&img, Deadline::NEVER, None).unwrap();
+    assert_eq!(plain.mask, in_room.mask);
+    assert_eq!(plain.generic_mask, in_room.generic_mask);
+    assert_eq!(plain.rounds, in_room.rounds);
+}

@@ -63,7 +63,7 @@ use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use groundnav_core::image_io::DecodeLimits;
 use groundnav_nav::{Answer, HelloError, Session};
-use groundnav_pipeline::{Stepped, perceive};
+use groundnav_pipeline::{RoomLearner, Stepped, perceive_in_room};
 use groundnav_protocol::{
     ClientMessage, Command, FrameHeader, PROTOCOL_VERSION, Reason, ServerMessage, decode_frame,
 };
@@ -460,8 +460,10 @@ struct Processed {
 /// the replay runs too), the map when it is due ([`map_schedule`]), the command and its JSON;
 /// what observers see is kept in the tap (only while someone watches), the mask, map and plan
 /// for the outlet (only while it wants them).
+#[allow(clippy::too_many_arguments)] // the session's parts, each behind its own lock
 fn process_frame(
     session: &Mutex<Session>,
+    room: &Mutex<RoomLearner>,
     schedule: &Mutex<MapSchedule>,
     models: &crate::models::LoadedModels,
     limits: &DecodeLimits,
@@ -470,16 +472,21 @@ fn process_frame(
     watchers: &Watchers,
 ) -> Result<Processed, FrameFailure> {
     let header = &frame.header;
-    let seen = perceive(models, limits, &frame.image).map_err(|e| FrameFailure {
-        code: e.code(),
-        message: e.to_string(),
+    let prior = lock(room).prior();
+    let seen = perceive_in_room(models, limits, &frame.image, prior.as_ref()).map_err(|e| {
+        FrameFailure {
+            code: e.code(),
+            message: e.to_string(),
+        }
     })?;
     let times = FrameMs {
         decode: seen.decode_ms,
         segment: seen.segment_ms,
     };
     let mut session = lock(session);
-    let Stepped { answer, fix } = seen.step(&mut session, header);
+    let stepped = seen.step(&mut session, header);
+    seen.teach(&mut lock(room), &session, header, &stepped, None);
+    let Stepped { answer, fix } = stepped;
     let seg = &seen.seg;
     watchers.tap.keep(
         header.seq,
@@ -550,6 +557,7 @@ async fn process(
 ) {
     let watchers = Arc::new(watchers);
     let schedule = Arc::new(Mutex::new(MapSchedule::default()));
+    let room = Arc::new(Mutex::new(RoomLearner::new(state.config.room_learning)));
     // This session's share of `groundnav_stream_session_memory_bytes`, taken back however the
     // task ends (it is aborted when the session closes).
     let mut memory = MemoryShare::new(state.metrics.clone());
@@ -562,10 +570,11 @@ async fn process(
             let models = state.models.current();
             let limits = state.config.decode_limits;
             let (session, schedule, job_frame) = (session.clone(), schedule.clone(), frame.clone());
+            let room = room.clone();
             let (dropped, watchers) = (slot.dropped(), watchers.clone());
             let job = move || {
                 process_frame(
-                    &session, &schedule, &models, &limits, &job_frame, dropped, &watchers,
+                    &session, &room, &schedule, &models, &limits, &job_frame, dropped, &watchers,
                 )
             };
             match state.pool.run(&state.metrics, job).await {
