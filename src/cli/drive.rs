@@ -23,8 +23,9 @@ pub struct DriveArgs {
     /// Print summary.json on stdout.
     #[arg(long)]
     pub json: bool,
-    /// Also keep every frame sent and its true floor mask in <out>/frames
-    /// (`frame-NNNN.jpg`, `floor-NNNN.png`), to look at what the server saw.
+    /// Also keep every frame sent, its true floor mask and where it was taken in <out>/frames
+    /// (`frame-NNNN.jpg`, `floor-NNNN.png`, `place-NNNN.json`), to look at what the server saw
+    /// (`eval --drive-frames` reads them).
     #[arg(long)]
     pub keep_frames: bool,
     /// Record the drive to this MCAP file (camera, floor mask, map, pose, path, plan,

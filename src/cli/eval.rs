@@ -16,8 +16,21 @@ use std::process::ExitCode;
 #[derive(Debug, Args)]
 pub struct EvalArgs {
     /// DATASET.md folder with frame0.png and floor0.png per scene.
-    #[arg(long, required_unless_present = "labelme", conflicts_with = "labelme")]
+    #[arg(
+        long,
+        required_unless_present_any = ["labelme", "drive_frames"],
+        conflicts_with_all = ["labelme", "drive_frames"]
+    )]
     pub dataset: Option<PathBuf>,
+    /// The frames `sim drive --keep-frames` kept (frame, true floor and place per frame):
+    /// each segmented cold and after the frames before it were streamed through a room
+    /// learner, both scored against the true floor (see `eval_drive_frames`).
+    #[arg(long, conflicts_with = "labelme")]
+    pub drive_frames: Option<PathBuf>,
+    /// With `--drive-frames`: draw the frame where learning changed the IoU most, cold mask
+    /// left and learnt right, to this PNG.
+    #[arg(long, requires = "drive_frames")]
+    pub picture: Option<PathBuf>,
     /// Folder of LabelMe JSON files (`floor` shapes paint floor, later shapes cut it out,
     /// `ignore` shapes are left out of every score): IoU, boundary F and free-row miss per
     /// image and their means.
@@ -32,11 +45,13 @@ pub struct EvalArgs {
     /// streamed through a room learner, and both are scored (see `eval_sequence`).
     #[arg(long, requires = "labelme")]
     pub sequence: Option<PathBuf>,
-    /// With `--sequence`: the room learner's rate (weight of one learnt frame).
-    #[arg(long, default_value_t = 0.1, requires = "sequence")]
+    /// With `--sequence` or `--drive-frames`: the room learner's rate (weight of one learnt
+    /// frame).
+    #[arg(long, default_value_t = 0.1)]
     pub room_rate: f32,
-    /// With `--sequence`: the largest weight of the learnt colours in the cut's unary.
-    #[arg(long, default_value_t = 0.5, requires = "sequence")]
+    /// With `--sequence` or `--drive-frames`: the largest weight of the learnt colours in the
+    /// cut's unary.
+    #[arg(long, default_value_t = 0.5)]
     pub room_blend: f32,
     /// With `--labelme --out`: how many of the worst frames (lowest IoU) the sheet shows.
     #[arg(long, default_value_t = 12)]
@@ -94,15 +109,19 @@ fn mean(v: impl Iterator<Item = f64>) -> f64 {
 pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
     let models = super::segment::load_models(args.models.as_deref())?;
     let mut seg = Segmenter::new(models, args.pipeline.params()?)?;
+    anyhow::ensure!(
+        (0.0..=1.0).contains(&args.room_rate) && (0.0..=1.0).contains(&args.room_blend),
+        "--room-rate and --room-blend must be in 0..=1"
+    );
+    let mut learning = groundnav_server::RoomLearning::on();
+    learning.colours.rate = args.room_rate;
+    learning.colours.blend = args.room_blend;
     if let (Some(dir), Some(sequence)) = (&args.labelme, &args.sequence) {
-        anyhow::ensure!(
-            (0.0..=1.0).contains(&args.room_rate) && (0.0..=1.0).contains(&args.room_blend),
-            "--room-rate and --room-blend must be in 0..=1"
-        );
-        let mut learning = groundnav_server::RoomLearning::on();
-        learning.colours.rate = args.room_rate;
-        learning.colours.blend = args.room_blend;
         return super::eval_sequence::run(dir, sequence, &mut seg, learning, args.json);
+    }
+    if let Some(dir) = &args.drive_frames {
+        let picture = args.picture.as_deref();
+        return super::eval_drive_frames::run(dir, &mut seg, learning, picture, args.json);
     }
     if let Some(dir) = &args.labelme {
         let output = super::eval_labelme::LabelmeOutput {

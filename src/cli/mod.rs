@@ -7,6 +7,7 @@ mod eval;
 mod eval_ahead;
 mod eval_depth;
 mod eval_drive;
+mod eval_drive_frames;
 mod eval_labelme;
 mod eval_sequence;
 mod healthcheck;

@@ -192,3 +192,36 @@ fn a_hook_that_is_sure_teaches_and_a_disabled_learner_does_nothing() {
     assert!(off.prior().is_none());
     assert_eq!(off.colours().masses(), (0.0, 0.0));
 }
+
+#[test]
+fn with_learning_off_a_stream_of_frames_segments_bit_identically() {
+    use crate::models::{LoadedModels, ModelSource};
+    use groundnav_core::image_io::DecodeLimits;
+    let text = groundnav_segment::DEFAULT_MODELS_JSON;
+    let models = LoadedModels::parse(text, &ModelSource::Embedded(text)).unwrap();
+    let limits = DecodeLimits::default();
+    let mut off = RoomLearner::new(RoomLearning::default());
+    assert!(!off.enabled());
+    for k in 0..4u32 {
+        let img = RgbImage::from_fn(W, H, |x, y| {
+            let t = ((x * 3 + y * 5 + k) % 7) as u8;
+            image::Rgb(if y < 40 + 5 * k {
+                [RED[0], RED[1] + t, RED[2]]
+            } else {
+                [GREY[0] + t, GREY[1], GREY[2]]
+            })
+        });
+        let mut png = Vec::new();
+        img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .unwrap();
+        let cold = crate::perceive(&models, &limits, &png).unwrap();
+        let prior = off.prior();
+        assert!(prior.is_none());
+        let seen = crate::perceive_in_room(&models, &limits, &png, prior.as_ref()).unwrap();
+        assert_eq!(seen.seg.mask, cold.seg.mask, "frame {k}");
+        assert_eq!(seen.seg.rounds, cold.seg.rounds);
+        assert_eq!(seen.seg.free_space_rows, cold.seg.free_space_rows);
+        off.after_frame(&seen.rgb, &seen.seg, Some(place_at(0.1 * k as f64)), None);
+    }
+    assert_eq!(off.colours().learnt_frames(), 0);
+}
