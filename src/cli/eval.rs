@@ -53,6 +53,10 @@ pub struct EvalArgs {
     /// cut's unary.
     #[arg(long, default_value_t = 0.5)]
     pub room_blend: f32,
+    /// With `--sequence` or `--drive-frames`: the learnt evidence (weight x log ratio) at
+    /// which the learnt colours overrule the cut's seed.
+    #[arg(long, default_value_t = groundnav_segment::room_colours::SEED_EVIDENCE)]
+    pub room_seed_evidence: f32,
     /// With `--labelme --out`: how many of the worst frames (lowest IoU) the sheet shows.
     #[arg(long, default_value_t = 12)]
     pub worst: usize,
@@ -113,9 +117,14 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
         (0.0..=1.0).contains(&args.room_rate) && (0.0..=1.0).contains(&args.room_blend),
         "--room-rate and --room-blend must be in 0..=1"
     );
+    anyhow::ensure!(
+        args.room_seed_evidence.is_finite() && args.room_seed_evidence > 0.0,
+        "--room-seed-evidence must be a positive number"
+    );
     let mut learning = groundnav_server::RoomLearning::on();
     learning.colours.rate = args.room_rate;
     learning.colours.blend = args.room_blend;
+    learning.colours.seed_evidence = args.room_seed_evidence;
     if let (Some(dir), Some(sequence)) = (&args.labelme, &args.sequence) {
         return super::eval_sequence::run(dir, sequence, &mut seg, learning, args.json);
     }

@@ -94,6 +94,9 @@ pub struct RoomColourParams {
     /// Distance from the last learnt view under which a frame is not learnt from (default
     /// 0.01).
     pub still_distance: f64,
+    /// Learnt evidence (`w x log ratio`, natural-log units) at which the room's colours
+    /// overrule the cut's seed mask (default [`SEED_EVIDENCE`]).
+    pub seed_evidence: f32,
 }
 
 impl Default for RoomColourParams {
@@ -105,6 +108,7 @@ impl Default for RoomColourParams {
             min_pixels: 50,
             reset_distance: 0.5,
             still_distance: 0.01,
+            seed_evidence: SEED_EVIDENCE,
         }
     }
 }
@@ -325,7 +329,11 @@ impl RoomColours {
             .zip(&po)
             .map(|(a, b)| ((a + EPS) / (b + EPS)).ln().clamp(-cap, cap))
             .collect();
-        Some(ColourPrior { table, weight })
+        Some(ColourPrior {
+            table,
+            weight,
+            seed_evidence: self.params.seed_evidence,
+        })
     }
 }
 
@@ -334,16 +342,19 @@ impl RoomColours {
 pub struct ColourPrior {
     table: Vec<f32>,
     weight: f32,
+    seed_evidence: f32,
 }
 
 impl ColourPrior {
-    /// A prior from a table of [`BINS`] log ratios and a weight in `[0, 1]`; `None` when the
-    /// table has another length or a value is not finite.
+    /// A prior from a table of [`BINS`] log ratios and a weight in `[0, 1]`, overruling the
+    /// seed at [`SEED_EVIDENCE`]; `None` when the table has another length or a value is not
+    /// finite.
     pub fn new(table: Vec<f32>, weight: f32) -> Option<Self> {
         (table.len() == BINS && table.iter().all(|v| v.is_finite()) && weight.is_finite())
             .then_some(Self {
                 table,
                 weight: weight.clamp(0.0, 1.0),
+                seed_evidence: SEED_EVIDENCE,
             })
     }
 
@@ -365,16 +376,17 @@ impl ColourPrior {
     }
 
     /// Corrects the cut's seed mask (one flag per pixel of `rgb`, interleaved RGB) where
-    /// the learnt evidence is at least [`SEED_EVIDENCE`] either way: floor where it is that
+    /// the learnt evidence is at least the seed evidence ([`RoomColourParams::seed_evidence`])
+    /// either way: floor where it is that
     /// much for floor, not floor where it is that much against. The frame's own mixtures
     /// are then fitted to the corrected seed (they would otherwise learn the seed's mistakes
     /// with a confidence no blend of the unary outweighs).
     pub fn correct_seed(&self, seed: &mut [bool], rgb: &[u8]) {
         for (m, p) in seed.iter_mut().zip(rgb.chunks_exact(3)) {
             let e = self.evidence([p[0], p[1], p[2]]);
-            if e >= SEED_EVIDENCE {
+            if e >= self.seed_evidence {
                 *m = true;
-            } else if e <= -SEED_EVIDENCE {
+            } else if e <= -self.seed_evidence {
                 *m = false;
             }
         }
@@ -382,10 +394,13 @@ impl ColourPrior {
 }
 
 /// Learnt evidence (`w x log ratio`, natural-log units) at which the room's colours
-/// overrule the frame's seed mask (1.0: with the full blend weight 0.5, colours at least
-/// e^2, about 7 times likelier in one class than in the other; a young model, of a few learnt
-/// frames, overrules nothing).
-pub const SEED_EVIDENCE: f32 = 1.0;
+/// overrule the frame's seed mask (2.0: with the full blend weight 0.5, colours at least
+/// e^4, about 55 times likelier in one class than in the other — colours both classes show,
+/// such as a grey floor under a grey wall, are left to the frame's own position-aware
+/// mixtures; a young model, of fewer than about 6 learnt frames, overrules nothing). At 1.0
+/// a simulated room with a grey floor and grey walls lost its whole floor
+/// (docs/experiments/2026-12-25-session-learning.md).
+pub const SEED_EVIDENCE: f32 = 2.0;
 
 #[cfg(test)]
 mod tests;

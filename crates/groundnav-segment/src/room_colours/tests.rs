@@ -187,12 +187,13 @@ fn the_seed_takes_the_learnt_side_only_where_the_evidence_is_strong() {
     let mut table = vec![0f32; BINS];
     table[colour_bin(GREY)] = 4.0;
     table[colour_bin(RED)] = -4.0;
-    table[colour_bin(BLUE)] = 1.0;
+    table[colour_bin(BLUE)] = 3.0;
     let prior = ColourPrior::new(table.clone(), 0.5).unwrap();
     let rgb: Vec<u8> = [GREY, RED, BLUE, GREY, RED].concat();
     let mut seed = vec![false, true, false, true, false];
     prior.correct_seed(&mut seed, &rgb);
-    // grey: evidence 2 -> floor; red: -2 -> not floor; blue: 0.5, too weak -> unchanged.
+    // grey: evidence 2 -> floor; red: -2 -> not floor; blue: 1.5, too weak -> unchanged.
+    assert_eq!(SEED_EVIDENCE, 2.0);
     assert_eq!(seed, vec![true, false, false, true, false]);
     // A young model (weight 0.1: evidence 0.4) overrules nothing.
     let young = ColourPrior::new(table, 0.1).unwrap();
