@@ -13,32 +13,34 @@ use groundnav_pipeline::room::{FramePlace, RoomLearner, RoomLearning};
 use groundnav_segment::room_colours::RoomColourParams;
 use groundnav_segment::{ColourPrior, PipelineParams, Segmentation, Segmenter, default_models};
 use image::RgbImage;
+use image::imageops::FilterType;
 use std::sync::OnceLock;
 
 const DEFAULT_FRAME: &str = "/work/shared/datasets/blender-dev/scenes/000/frame0.png";
 
+/// The benchmark frame at 640x480 (see the module docs).
 fn frame() -> &'static RgbImage {
     static FRAME: OnceLock<RgbImage> = OnceLock::new();
     FRAME.get_or_init(|| {
         let path = std::env::var("GROUNDNAV_BENCH_FRAME").unwrap_or_else(|_| DEFAULT_FRAME.into());
-        match image::open(&path) {
-            Ok(img) => image::imageops::resize(
-                &img.to_rgb8(),
-                640,
-                480,
-                image::imageops::FilterType::Triangle,
-            ),
-            Err(e) => {
-                eprintln!("bench frame {path}: {e}; using a synthetic frame");
-                RgbImage::from_fn(640, 480, |x, y| {
-                    if y > 240 {
-                        image::Rgb([120, 118, (x % 7) as u8 + 120])
-                    } else {
-                        image::Rgb([(x % 256) as u8, 200, ((x / 20) % 2 * 100) as u8])
-                    }
+        let resize = |i: image::DynamicImage| {
+            image::imageops::resize(&i.to_rgb8(), 640, 480, FilterType::Triangle)
+        };
+        image::open(&path).map(resize).unwrap_or_else(|e| {
+            eprintln!("bench frame {path}: {e}; a grey floor under a striped wall instead");
+            RgbImage::from_fn(640, 480, |x, y| {
+                let wall = [
+                    (x % 256) as u8,
+                    200,
+                    if (x / 20) % 2 == 0 { 0 } else { 100 },
+                ];
+                image::Rgb(if y > 240 {
+                    [120, 118, 120 + (x % 7) as u8]
+                } else {
+                    wall
                 })
-            }
-        }
+            })
+        })
     })
 }
 
