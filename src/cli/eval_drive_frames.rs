@@ -36,6 +36,15 @@ struct CarPose {
     yaw_rad: f64,
 }
 
+/// The frame whose IoU learning changed most: the change, the frame, both masks, the truth.
+struct Changed {
+    gain: f64,
+    rgb: RgbImage,
+    cold: Vec<bool>,
+    warm: Vec<bool>,
+    truth: Vec<bool>,
+}
+
 /// Frames counted as "after the session learnt": from this frame on.
 const WARMED_FROM: usize = 40;
 
@@ -58,8 +67,7 @@ pub fn run(
     let limits = DecodeLimits::default();
     let mut learner = RoomLearner::new(learning);
     let (mut cold_iou, mut warm_iou) = (Vec::new(), Vec::new());
-    // (IoU gain, frame, cold mask, warm mask, truth)
-    let mut best: Option<(f64, RgbImage, Vec<bool>, Vec<bool>, Vec<bool>)> = None;
+    let mut best: Option<Changed> = None;
     for n in 0.. {
         let frame = dir.join(format!("frame-{n:04}.jpg"));
         if !frame.exists() {
@@ -87,14 +95,14 @@ pub fn run(
         let wi = score_masks(&warm.mask, &truth, w, h, 2).iou;
         cold_iou.push(c);
         warm_iou.push(wi);
-        if picture.is_some() && best.as_ref().is_none_or(|b| (wi - c).abs() > b.0.abs()) {
-            best = Some((
-                wi - c,
-                rgb.clone(),
-                cold.mask.clone(),
-                warm.mask.clone(),
+        if picture.is_some() && best.as_ref().is_none_or(|b| (wi - c).abs() > b.gain.abs()) {
+            best = Some(Changed {
+                gain: wi - c,
+                rgb: rgb.clone(),
+                cold: cold.mask.clone(),
+                warm: warm.mask.clone(),
                 truth,
-            ));
+            });
         }
         let camera = if (place.intrinsics.width, place.intrinsics.height) == (w as u32, h as u32) {
             place.intrinsics
@@ -141,7 +149,17 @@ pub fn run(
             learner.colours().resets()
         );
     }
-    if let (Some(path), Some((_, rgb, cold, warm, truth))) = (picture, best) {
+    if let (
+        Some(path),
+        Some(Changed {
+            rgb,
+            cold,
+            warm,
+            truth,
+            ..
+        }),
+    ) = (picture, best)
+    {
         let (w, h) = (rgb.width() as usize, rgb.height() as usize);
         let none = vec![false; truth.len()];
         let rows = free_space_rows(&truth, w, h);
