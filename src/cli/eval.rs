@@ -1,7 +1,8 @@
 //! `groundnav eval --dataset DIR [--models FILE] [--json]`: per-scene and mean IoU, precision,
 //! recall, boundary F-score (2 px) and median time per stage, with the ablations (each cue
 //! alone, the generic mask, after each cut). With `--labelme DIR` instead: real frames against
-//! LabelMe polygons (see `eval_labelme`).
+//! LabelMe polygons (see `eval_labelme`); with `--labelme DIR --sequence SEQ`: the labelled
+//! frames of a recorded sequence, cold and after the session learnt the room (`eval_sequence`).
 
 use super::segment::PipelineArgs;
 use anyhow::Context;
@@ -15,8 +16,21 @@ use std::process::ExitCode;
 #[derive(Debug, Args)]
 pub struct EvalArgs {
     /// DATASET.md folder with frame0.png and floor0.png per scene.
-    #[arg(long, required_unless_present = "labelme", conflicts_with = "labelme")]
+    #[arg(
+        long,
+        required_unless_present_any = ["labelme", "drive_frames"],
+        conflicts_with_all = ["labelme", "drive_frames"]
+    )]
     pub dataset: Option<PathBuf>,
+    /// The frames `sim drive --keep-frames` kept (frame, true floor and place per frame):
+    /// each segmented cold and after the frames before it were streamed through a room
+    /// learner, both scored against the true floor (see `eval_drive_frames`).
+    #[arg(long, conflicts_with = "labelme")]
+    pub drive_frames: Option<PathBuf>,
+    /// With `--drive-frames`: draw the frame where learning changed the IoU most, cold mask
+    /// left and learnt right, to this PNG.
+    #[arg(long, requires = "drive_frames")]
+    pub picture: Option<PathBuf>,
     /// Folder of LabelMe JSON files (`floor` shapes paint floor, later shapes cut it out,
     /// `ignore` shapes are left out of every score): IoU, boundary F and free-row miss per
     /// image and their means.
@@ -26,6 +40,23 @@ pub struct EvalArgs {
     /// sheet of the worst frames (`labelme-worst.png`, `labelme-worst.csv`) here.
     #[arg(long, requires = "labelme")]
     pub out: Option<PathBuf>,
+    /// With `--labelme`: the recorded sequence (a folder with `records.jsonl`) the labelled
+    /// frames come from; each is segmented cold and after its session's earlier frames were
+    /// streamed through a room learner, and both are scored (see `eval_sequence`).
+    #[arg(long, requires = "labelme")]
+    pub sequence: Option<PathBuf>,
+    /// With `--sequence` or `--drive-frames`: the room learner's rate (weight of one learnt
+    /// frame).
+    #[arg(long, default_value_t = 0.1)]
+    pub room_rate: f32,
+    /// With `--sequence` or `--drive-frames`: the largest weight of the learnt colours in the
+    /// cut's unary.
+    #[arg(long, default_value_t = 0.5)]
+    pub room_blend: f32,
+    /// With `--sequence` or `--drive-frames`: the learnt evidence (weight x log ratio) at
+    /// which the learnt colours overrule the cut's seed.
+    #[arg(long, default_value_t = groundnav_segment::room_colours::SEED_EVIDENCE)]
+    pub room_seed_evidence: f32,
     /// With `--labelme --out`: how many of the worst frames (lowest IoU) the sheet shows.
     #[arg(long, default_value_t = 12)]
     pub worst: usize,
@@ -82,6 +113,25 @@ fn mean(v: impl Iterator<Item = f64>) -> f64 {
 pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
     let models = super::segment::load_models(args.models.as_deref())?;
     let mut seg = Segmenter::new(models, args.pipeline.params()?)?;
+    anyhow::ensure!(
+        (0.0..=1.0).contains(&args.room_rate) && (0.0..=1.0).contains(&args.room_blend),
+        "--room-rate and --room-blend must be in 0..=1"
+    );
+    anyhow::ensure!(
+        args.room_seed_evidence.is_finite() && args.room_seed_evidence > 0.0,
+        "--room-seed-evidence must be a positive number"
+    );
+    let mut learning = groundnav_server::RoomLearning::on();
+    learning.colours.rate = args.room_rate;
+    learning.colours.blend = args.room_blend;
+    learning.colours.seed_evidence = args.room_seed_evidence;
+    if let (Some(dir), Some(sequence)) = (&args.labelme, &args.sequence) {
+        return super::eval_sequence::run(dir, sequence, &mut seg, learning, args.json);
+    }
+    if let Some(dir) = &args.drive_frames {
+        let picture = args.picture.as_deref();
+        return super::eval_drive_frames::run(dir, &mut seg, learning, picture, args.json);
+    }
     if let Some(dir) = &args.labelme {
         let output = super::eval_labelme::LabelmeOutput {
             out: args.out.as_deref(),

@@ -9,14 +9,18 @@
 //!   and the hello limits a session is opened with ([`frame::hello_limits`]);
 //! - [`plane`]: the plane cue of a frame from the frame before it ([`plane::plane_evidence`]),
 //!   for the segmentation to fuse.
+//! - [`room`]: what a session learns of the room's colours from the frames it has seen
+//!   ([`room::RoomLearner`]), blended into the next frames' cuts ([`frame::perceive_with`]).
 #![warn(missing_docs)]
 
 pub mod frame;
 pub mod models;
 pub mod plane;
+pub mod room;
 
 pub use frame::{
     FrameError, Perceived, PlaneContext, Stepped, hello_limits, perceive, perceive_with,
 };
 pub use models::{ModelSource, ModelStore};
 pub use plane::PlaneMemory;
+pub use room::{RoomLearner, RoomLearning};

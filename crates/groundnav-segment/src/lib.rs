@@ -16,6 +16,8 @@
 //!   and [`metrics`] scoring masks (IoU, precision, recall, boundary F).
 //! - [`evidence`]: per-pixel floor evidence from outside the appearance models (the plane
 //!   cue of two frames) and its fusion into the generic mask and the cut.
+//! - [`room_colours`]: what a stream session learns of the room's floor and non-floor
+//!   colours, blended into the cut ([`Segmenter::segment_in_room`]).
 //! - [`free_space`]: the free space ahead on real frames (the free-space score of an image,
 //!   the free-row miss of a labelled frame, AUC and accuracy of blocked vs free), with
 //!   [`sheet`] drawing evaluation overlays and contact sheets.
@@ -56,6 +58,7 @@ pub mod models;
 pub mod overlay;
 pub mod pipeline;
 pub mod polygon;
+pub mod room_colours;
 pub mod sheet;
 mod simd;
 pub mod superpixels;
@@ -91,6 +94,7 @@ pub use pipeline::{
     StageTimings, UnaryModel, free_space_rows,
 };
 pub use polygon::{fill_polygon, point_in_polygon};
+pub use room_colours::{ColourPrior, RoomColourParams, RoomColours, SureLabel, ViewHistogram};
 pub use superpixels::{SlicParams, Superpixels, slic};
 pub use threshold::{OTSU_BINS, ThresholdRule, otsu_threshold};
 pub use training::{

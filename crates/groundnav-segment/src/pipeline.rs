@@ -75,6 +75,7 @@ use crate::features::{FEATURE_COUNT, compute_features};
 use crate::geometry::{cue_from_edges, frame_edges};
 use crate::hough::HoughWorkspace;
 use crate::models::{Models, position_cue};
+use crate::room_colours::ColourPrior;
 use crate::superpixels::slic;
 use groundnav_core::Deadline;
 use groundnav_learn::Gmm;
@@ -105,6 +106,9 @@ pub struct Segmenter {
     graph: Option<GridGraph<i32>>,
     /// The deadline of the frame being segmented ([`Segmenter::segment_within`]).
     deadline: Deadline,
+    /// The room's learnt colours for the frame being segmented
+    /// ([`Segmenter::segment_in_room`]; `None`: the frame's own mixtures alone).
+    room: Option<ColourPrior>,
 }
 
 impl Segmenter {
@@ -128,6 +132,7 @@ impl Segmenter {
             hough: HoughWorkspace::default(),
             graph: None,
             deadline: Deadline::NEVER,
+            room: None,
         })
     }
 
@@ -187,13 +192,52 @@ impl Segmenter {
     /// has passed: polled after the superpixels and after the features, and before each round
     /// of mixture fit and cut.
     pub fn segment_within(&mut self, frame: &RgbImage, deadline: Deadline) -> Result<Segmentation> {
-        self.segment_with_evidence(frame, None, deadline)
+        self.segment_with(frame, deadline, None, None)
     }
 
     /// Segments one frame with floor evidence from outside the appearance models (the plane
     /// cue of two frames; [`crate::evidence`] says how it is fused), within `deadline` as
     /// [`Segmenter::segment_within`]. `None` is exactly [`Segmenter::segment_within`].
     pub fn segment_with_evidence(
+        &mut self,
+        frame: &RgbImage,
+        evidence: Option<&FloorEvidence>,
+        deadline: Deadline,
+    ) -> Result<Segmentation> {
+        self.segment_with(frame, deadline, evidence, None)
+    }
+
+    /// [`Segmenter::segment_within`] with the room's learnt colours blended into every cut
+    /// round's unary term: `u = (1 - w) u_frame + w u_room(c)` ([`crate::room_colours`]).
+    /// With `room` `None` it is exactly [`Segmenter::segment_within`].
+    pub fn segment_in_room(
+        &mut self,
+        frame: &RgbImage,
+        deadline: Deadline,
+        room: Option<&ColourPrior>,
+    ) -> Result<Segmentation> {
+        self.segment_with(frame, deadline, None, room)
+    }
+
+    /// Segments one frame with both: the plane cue's `evidence` fused as in
+    /// [`Segmenter::segment_with_evidence`] and the `room`'s learnt colours blended as in
+    /// [`Segmenter::segment_in_room`] (the room's blend first, then the evidence's bias on
+    /// the cut's unary). Both `None` is exactly [`Segmenter::segment_within`].
+    pub fn segment_with(
+        &mut self,
+        frame: &RgbImage,
+        deadline: Deadline,
+        evidence: Option<&FloorEvidence>,
+        room: Option<&ColourPrior>,
+    ) -> Result<Segmentation> {
+        self.room = room.cloned();
+        let result = self.segment_frame(frame, evidence, deadline);
+        self.room = None;
+        result
+    }
+
+    /// The segmentation of one frame (the prior in `self.room`, if any, blended in).
+    fn segment_frame(
         &mut self,
         frame: &RgbImage,
         evidence: Option<&FloorEvidence>,
@@ -360,6 +404,9 @@ impl Segmenter {
         };
         let mut graph = graph;
         let mut mask = seed_mask.to_vec();
+        if let Some(room) = &self.room {
+            room.correct_seed(&mut mask, img.as_raw());
+        }
         let mut masks = Vec::new();
         let mut rounds = Vec::new();
         let mut warm: Option<Gmm> = None;
@@ -430,6 +477,9 @@ impl Segmenter {
                 }
                 *u = u.clamp(-50.0, 50.0);
             });
+            if let Some(room) = &self.room {
+                blend_room(&mut unary, img, room);
+            }
             if let Some(bias) = bias {
                 unary
                     .iter_mut()
@@ -509,6 +559,16 @@ impl Segmenter {
         self.graph = Some(graph);
         Ok((masks, rounds))
     }
+}
+
+/// `u = (1 - w) u + w r(c)` per pixel of `img` (the cut's resolution), `r` the room's learnt
+/// log ratio at the pixel's colour and `w` its weight.
+fn blend_room(unary: &mut [f32], img: &RgbImage, room: &ColourPrior) {
+    let w = room.weight();
+    unary
+        .par_iter_mut()
+        .zip(img.as_raw().par_chunks_exact(3))
+        .for_each(|(u, p)| *u = (1.0 - w) * *u + w * room.log_ratio([p[0], p[1], p[2]]));
 }
 
 #[cfg(test)]

@@ -46,6 +46,9 @@ pub struct ServerConfig {
     /// Fuse the plane cue of each stream frame against the one before it
     /// (`serve --plane-cue`; default off: the CI drive guard was not re-run with it on).
     pub plane_cue: bool,
+    /// Whether stream sessions learn the room's floor colours from the frames they have seen
+    /// (`serve --learn-room`; default off, [`groundnav_pipeline::room`]).
+    pub room_learning: groundnav_pipeline::RoomLearning,
 }
 
 impl Default for ServerConfig {
@@ -68,6 +71,7 @@ impl Default for ServerConfig {
             session: SessionConfig::default(),
             record: None,
             plane_cue: false,
+            room_learning: groundnav_pipeline::RoomLearning::default(),
         }
     }
 }

@@ -63,7 +63,7 @@ use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use groundnav_core::image_io::DecodeLimits;
 use groundnav_nav::{Answer, HelloError, Session};
-use groundnav_pipeline::{PlaneContext, PlaneMemory, Stepped, perceive_with};
+use groundnav_pipeline::{PlaneContext, PlaneMemory, RoomLearner, Stepped, perceive_with};
 use groundnav_protocol::{
     ClientMessage, Command, FrameHeader, PROTOCOL_VERSION, Reason, ServerMessage, decode_frame,
 };
@@ -460,9 +460,10 @@ struct Processed {
 /// the replay runs too), the map when it is due ([`map_schedule`]), the command and its JSON;
 /// what observers see is kept in the tap (only while someone watches), the mask, map and plan
 /// for the outlet (only while it wants them).
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments)] // the session's parts, each behind its own lock
 fn process_frame(
     session: &Mutex<Session>,
+    room: &Mutex<RoomLearner>,
     schedule: &Mutex<MapSchedule>,
     plane: Option<&Mutex<PlaneMemory>>,
     models: &crate::models::LoadedModels,
@@ -481,16 +482,21 @@ fn process_frame(
             mount: *s.mount(),
         }
     });
-    let seen = perceive_with(models, limits, &frame.image, plane).map_err(|e| FrameFailure {
-        code: e.code(),
-        message: e.to_string(),
+    let prior = lock(room).prior();
+    let seen = perceive_with(models, limits, &frame.image, plane, prior.as_ref()).map_err(|e| {
+        FrameFailure {
+            code: e.code(),
+            message: e.to_string(),
+        }
     })?;
     let times = FrameMs {
         decode: seen.decode_ms,
         segment: seen.segment_ms,
     };
     let mut session = lock(session);
-    let Stepped { answer, fix } = seen.step(&mut session, header);
+    let stepped = seen.step(&mut session, header);
+    seen.teach(&mut lock(room), &session, header, &stepped, None);
+    let Stepped { answer, fix } = stepped;
     let seg = &seen.seg;
     watchers.tap.keep(
         header.seq,
@@ -566,6 +572,7 @@ async fn process(
         .config
         .plane_cue
         .then(|| Arc::new(Mutex::new(PlaneMemory::default())));
+    let room = Arc::new(Mutex::new(RoomLearner::new(state.config.room_learning)));
     // This session's share of `groundnav_stream_session_memory_bytes`, taken back however the
     // task ends (it is aborted when the session closes).
     let mut memory = MemoryShare::new(state.metrics.clone());
@@ -579,9 +586,11 @@ async fn process(
             let limits = state.config.decode_limits;
             let (session, schedule, job_frame) = (session.clone(), schedule.clone(), frame.clone());
             let (dropped, watchers, plane) = (slot.dropped(), watchers.clone(), plane.clone());
+            let room = room.clone();
             let job = move || {
                 process_frame(
                     &session,
+                    &room,
                     &schedule,
                     plane.as_deref(),
                     &models,
