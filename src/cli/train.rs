@@ -1,5 +1,5 @@
 //! `groundnav train [--dataset DIR ...] [--labelme DIR ...] --out DIR [--seed S]
-//! [--svm-features linear|quadratic] [--svm-c C]`: trains the
+//! [--svm-features linear|quadratic] [--svm-c C] [--feature-set report|invariant]`: trains the
 //! calibrated SVM and the position KDE from DATASET.md scenes and from folders of LabelMe
 //! JSON polygon annotations (labels "floor" / "ground"), and writes
 //! `DIR/segment-models.json` with its training metadata. A `--dataset` folder without
@@ -10,7 +10,7 @@ use clap::{Args, ValueEnum};
 use groundnav_learn::FeatureMapKind;
 use groundnav_segment::json_files as labelme_json_files;
 use groundnav_segment::{
-    PipelineParams, TrainParams, TrainingSet, dataset_samples, labelme_samples, train,
+    FeatureSet, PipelineParams, TrainParams, TrainingSet, dataset_samples, labelme_samples, train,
 };
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
@@ -40,6 +40,29 @@ pub struct TrainArgs {
     /// Hinge-loss weight C of the SVM (> 0; the default is the SVM's own, 0.1).
     #[arg(long)]
     pub svm_c: Option<f64>,
+    /// Superpixel features: the report's 41, or those and the 14 cast- and
+    /// exposure-invariant ones (log-chromaticity against the image and the near floor,
+    /// edges of the log-brightness); the model file records the choice.
+    #[arg(long, value_enum, default_value_t = FeatureSetArg::Report)]
+    pub feature_set: FeatureSetArg,
+}
+
+/// The superpixel features (see `groundnav_segment::FeatureSet`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FeatureSetArg {
+    /// The report's 41 features.
+    Report,
+    /// The report's 41 and the 14 invariant ones (55).
+    Invariant,
+}
+
+impl From<FeatureSetArg> for FeatureSet {
+    fn from(f: FeatureSetArg) -> Self {
+        match f {
+            FeatureSetArg::Report => Self::Report,
+            FeatureSetArg::Invariant => Self::Invariant,
+        }
+    }
 }
 
 /// The features the SVM is linear in (see `groundnav_learn::feature_map`).
@@ -75,7 +98,11 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
         .validate()
         .map_err(|e| anyhow::anyhow!("--svm-c: {e}"))?;
     let params = PipelineParams::default();
-    let mut set = TrainingSet::default();
+    let feature_set = FeatureSet::from(args.feature_set);
+    let mut set = TrainingSet {
+        feature_set,
+        ..TrainingSet::default()
+    };
     let mut sources: Vec<(PathBuf, bool)> = Vec::new();
     for dir in &args.datasets {
         if !dir.is_dir() {
@@ -106,13 +133,13 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
         }
         bar.set_message(dir.display().to_string());
         let part = if *labelme {
-            labelme_samples(dir, &params, &|| bar.inc(1))
+            labelme_samples(dir, &params, feature_set, &|| bar.inc(1))
         } else {
-            dataset_samples(dir, &params, &|| bar.inc(1))
+            dataset_samples(dir, &params, feature_set, &|| bar.inc(1))
         }
         .with_context(|| format!("reading {}", dir.display()))?;
         bar.finish();
-        set.extend(part);
+        set.extend(part)?;
     }
     if set.is_empty() {
         bail!(
@@ -120,9 +147,11 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
         );
     }
     println!(
-        "training on {} superpixels from {} images",
+        "training on {} superpixels from {} images, {} features each ({:?})",
         set.len(),
-        set.images
+        set.images,
+        set.dim(),
+        feature_set
     );
     let models = train(
         &set,

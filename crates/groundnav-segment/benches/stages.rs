@@ -8,9 +8,9 @@
 //! Run: `cargo bench -p groundnav-segment --bench stages`.
 
 use groundnav_segment::{
-    GeometryParams, HoughWorkspace, Models, PipelineParams, Segmenter, SlicParams, Superpixels,
-    TrainParams, UnaryModel, canny, compute_features, cue_from_edges, image_samples, slic, to_grey,
-    train,
+    FeatureSet, GeometryParams, HoughWorkspace, Models, PipelineParams, Segmenter, SlicParams,
+    Superpixels, TrainParams, UnaryModel, canny, compute_features, cue_from_edges, image_samples,
+    slic, to_grey, train,
 };
 use image::{GrayImage, RgbImage};
 use std::sync::OnceLock;
@@ -71,7 +71,7 @@ fn models() -> &'static Models {
                 })
             });
         let params = PipelineParams::default();
-        let set = image_samples(frame(), &floor, &params).expect("samples");
+        let set = image_samples(frame(), &floor, &params, FeatureSet::Report).expect("samples");
         train(&set, &TrainParams::default(), vec![floor_path]).expect("train")
     })
 }
@@ -87,6 +87,17 @@ fn slic_default() -> usize {
 fn features_41() -> usize {
     let sp = superpixels();
     compute_features(divan::black_box(frame()), sp)
+        .map(|f| f.len())
+        .unwrap_or(0)
+}
+
+/// The report's 41 features and the 14 invariant ones ([`FeatureSet::Invariant`]) of the
+/// same frame and superpixels: the cost of the invariant set is the ratio to `features_41`.
+#[divan::bench]
+fn features_41_and_invariant() -> usize {
+    let sp = superpixels();
+    FeatureSet::Invariant
+        .compute(divan::black_box(frame()), sp)
         .map(|f| f.len())
         .unwrap_or(0)
 }
@@ -113,8 +124,12 @@ fn geometry_cue_after_canny(bencher: divan::Bencher) {
 /// tables) of every superpixel of the frame.
 #[divan::bench]
 fn svm_and_position_cues(bencher: divan::Bencher) {
-    let features = compute_features(frame(), superpixels()).expect("features");
     let seg = Segmenter::new(models().clone(), PipelineParams::default()).expect("segmenter");
+    let features = seg
+        .models()
+        .feature_set
+        .compute(frame(), superpixels())
+        .expect("features");
     bencher.bench_local(|| {
         seg.appearance_cues(divan::black_box(&features))
             .map(|(wa, wb)| wa.len() + wb.len())

@@ -5,7 +5,9 @@
 //! - [`superpixels`]: SLIC superpixels (CIELAB + xy k-means, sigma-8 pre-blur, connectivity
 //!   enforced).
 //! - [`features`]: the 41 features per superpixel (colour, histograms, Gabor texture,
-//!   position, shape), with the Gabor bank of [`GaborScale`].
+//!   position, shape), with the Gabor bank of [`GaborScale`]; [`invariant`]: 14 more that a
+//!   colour cast or an exposure error leaves unchanged; [`feature_set`]: which of them a
+//!   model uses.
 //! - [`edges`], [`hough`], [`polygon`], [`geometry`]: the line-geometry cue Wc (Canny,
 //!   probabilistic Hough, vertical / inclined segments, the floor polygon).
 //!
@@ -41,12 +43,14 @@ mod default_models;
 pub mod edges;
 mod error;
 pub mod evaluation;
+pub mod feature_set;
 pub mod features;
 pub mod free_space;
 pub mod fusion;
 mod gabor;
 pub mod geometry;
 pub mod hough;
+pub mod invariant;
 pub mod labelme;
 pub mod metrics;
 pub mod models;
@@ -64,6 +68,7 @@ pub use default_models::{DEFAULT_MODELS_JSON, default_models};
 pub use edges::{CannyParams, EdgeMap, canny};
 pub use error::{Result, SegmentError};
 pub use evaluation::{BOUNDARY_TOLERANCE_PX, FrameEval, evaluate_frame};
+pub use feature_set::{FeatureSet, FrameFeatures};
 pub use features::{FEATURE_COUNT, FEATURE_NAMES, Features, compute_features};
 pub use free_space::{
     BLOCKED_SCORE_THRESHOLD, FREE_ROW_TOLERANCE, accuracy_at, auc, best_threshold, central_columns,
@@ -78,6 +83,7 @@ pub use geometry::{
 pub use hough::{
     AdaptiveHoughParams, HoughParams, HoughResult, HoughWorkspace, adaptive_hough, hough_segments,
 };
+pub use invariant::{EDGE_THRESHOLD, INVARIANT_COUNT, INVARIANT_NAMES, invariant_features};
 pub use labelme::{LabelmeError, LabelmeFile, LabelmeImage, json_files};
 pub use metrics::{MaskScores, score_masks, score_masks_ignoring};
 pub use models::{MODEL_FORMAT_VERSION, Models, TrainingMetadata, position_cue};

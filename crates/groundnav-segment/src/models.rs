@@ -2,7 +2,7 @@
 //! stored as one versioned JSON file with its training metadata.
 
 use crate::error::{Result, SegmentError};
-use crate::features::{FEATURE_COUNT, FEATURE_NAMES};
+use crate::feature_set::FeatureSet;
 use crate::fusion::LearnedFusion;
 use groundnav_learn::{CalibratedSvm, DensityTable};
 use serde::{Deserialize, Serialize};
@@ -80,9 +80,13 @@ pub struct TrainingMetadata {
 pub struct Models {
     /// [`MODEL_FORMAT_VERSION`] at the time of writing.
     pub format_version: u32,
-    /// The feature names in order; must equal [`FEATURE_NAMES`].
+    /// The superpixel features the SVM was trained on (absent in files written before there
+    /// was a choice: the report's 41).
+    #[serde(default)]
+    pub feature_set: FeatureSet,
+    /// The feature names in order; must equal [`FeatureSet::names`] of `feature_set`.
     pub feature_names: Vec<String>,
-    /// Calibrated linear SVM on the 41 features: Wa = P(floor | features).
+    /// Calibrated SVM on the features of `feature_set`: Wa = P(floor | features).
     pub svm: CalibratedSvm,
     /// Density table of the floor-position KDE over `[0, 1]^2`.
     pub kde: DensityTable,
@@ -108,20 +112,19 @@ impl Models {
                 self.format_version
             )));
         }
-        if self.feature_names.len() != FEATURE_COUNT
-            || self
-                .feature_names
-                .iter()
-                .zip(FEATURE_NAMES)
-                .any(|(a, b)| a != b)
+        let names = self.feature_set.names();
+        if self.feature_names.len() != names.len()
+            || self.feature_names.iter().zip(&names).any(|(a, b)| a != b)
         {
-            return Err(SegmentError::Model(
-                "the model was trained on a different feature list".into(),
-            ));
-        }
-        if self.svm.dim() != FEATURE_COUNT {
             return Err(SegmentError::Model(format!(
-                "the SVM expects {} features, not {FEATURE_COUNT}",
+                "the model's feature list is not that of its feature set {:?}",
+                self.feature_set
+            )));
+        }
+        let count = self.feature_set.count();
+        if self.svm.dim() != count {
+            return Err(SegmentError::Model(format!(
+                "the SVM expects {} features, not the {count} of its feature set",
                 self.svm.dim()
             )));
         }
@@ -190,6 +193,70 @@ impl Models {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const DEFAULT: &str = include_str!("../../../models/segment-models.json");
+
+    #[test]
+    fn a_file_without_a_feature_set_is_the_report_set_and_checks_its_layout() {
+        // The default file predates the field.
+        assert!(!DEFAULT.contains("\"feature_set\""));
+        let models = Models::from_json(DEFAULT).unwrap();
+        assert_eq!(models.feature_set, FeatureSet::Report);
+        // Written again, it records the set, and reads back equal.
+        let text = models.to_json().unwrap();
+        assert!(text.contains("\"feature_set\": \"report\""));
+        assert_eq!(Models::from_json(&text).unwrap(), models);
+        // Claiming the invariant set with the 41 names or a 41-feature SVM is refused.
+        let mut wrong = models.clone();
+        wrong.feature_set = FeatureSet::Invariant;
+        assert!(
+            wrong
+                .validate()
+                .unwrap_err()
+                .to_string()
+                .contains("feature list")
+        );
+        wrong.feature_names = FeatureSet::Invariant
+            .names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        assert!(wrong.validate().unwrap_err().to_string().contains("55"));
+    }
+
+    #[test]
+    fn report_models_give_bit_identical_cues_to_the_41_feature_rows() {
+        // Wa as the code before feature sets computed it (the SVM on the 41 features' rows,
+        // flattened) against the segmenter's cue from `FeatureSet::Report`, bit for bit.
+        use crate::pipeline::{PipelineParams, Segmenter};
+        use image::{Rgb, RgbImage};
+        let models = Models::from_json(DEFAULT).unwrap();
+        let img = RgbImage::from_fn(640, 480, |x, y| {
+            if y > 240 {
+                Rgb([120 + (x % 7) as u8, 110, 100 + (y % 5) as u8])
+            } else {
+                Rgb([(x / 3) as u8, 200 - (y / 3) as u8, ((x * y) % 251) as u8])
+            }
+        });
+        let sp = crate::superpixels::slic(&img, &Default::default()).unwrap();
+        let base = crate::features::compute_features(&img, &sp).unwrap();
+        let flat: Vec<f32> = base.rows().iter().flatten().copied().collect();
+        let before: Vec<u32> = models
+            .svm
+            .predict_proba_batch(&flat)
+            .unwrap()
+            .into_iter()
+            .map(|p| (p as f32).to_bits())
+            .collect();
+        let seg = Segmenter::new(models.clone(), PipelineParams::default()).unwrap();
+        let features = FeatureSet::Report.compute(&img, &sp).unwrap();
+        let (wa, _) = seg.appearance_cues(&features).unwrap();
+        assert_eq!(wa.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), before);
+        assert!(before.len() > 100);
+        // Features of another set are refused rather than misread.
+        let other = FeatureSet::Invariant.compute(&img, &sp).unwrap();
+        assert!(seg.appearance_cues(&other).is_err());
+    }
 
     #[test]
     fn save_replaces_the_file_whole_and_leaves_no_temporary_file() {

@@ -70,7 +70,7 @@
 //! the unary scores (and the result of an empty last cut is that seed).
 
 use crate::error::{Result, SegmentError, invalid};
-use crate::features::{FEATURE_COUNT, compute_features};
+use crate::feature_set::FrameFeatures;
 use crate::geometry::{cue_from_edges, frame_edges};
 use crate::hough::HoughWorkspace;
 use crate::models::{Models, position_cue};
@@ -148,16 +148,19 @@ impl Segmenter {
         }
     }
 
-    /// Wa and Wb of every superpixel.
-    pub fn appearance_cues(
-        &self,
-        features: &crate::features::Features,
-    ) -> Result<(Vec<f32>, Vec<f32>)> {
-        let flat: Vec<f32> = features.rows().iter().flatten().copied().collect();
+    /// Wa and Wb of every superpixel, from features of the models' feature set (an error
+    /// for another set).
+    pub fn appearance_cues(&self, features: &FrameFeatures) -> Result<(Vec<f32>, Vec<f32>)> {
+        if features.set != self.models.feature_set {
+            return Err(SegmentError::Model(format!(
+                "features of set {:?} for a model of set {:?}",
+                features.set, self.models.feature_set
+            )));
+        }
         let wa = self
             .models
             .svm
-            .predict_proba_batch(&flat)
+            .predict_proba_batch(&features.rows)
             .map_err(|e| SegmentError::Model(format!("SVM: {e}")))?
             .into_iter()
             .map(|p| p as f32)
@@ -169,7 +172,7 @@ impl Segmenter {
                     &m.kde,
                     &m.kde_all,
                     m.floor_prior,
-                    &features.position_points(l),
+                    &features.base.position_points(l),
                 )
             })
             .collect();
@@ -214,13 +217,9 @@ impl Segmenter {
         self.check_deadline("features")?;
 
         let t = Instant::now();
-        let features = compute_features(img, &sp)?;
+        let features = self.models.feature_set.compute(img, &sp)?;
         timings.features_ms = ms(t);
         self.check_deadline("cues")?;
-        debug_assert_eq!(
-            features.rows().first().map_or(FEATURE_COUNT, |r| r.len()),
-            FEATURE_COUNT
-        );
 
         let t = Instant::now();
         let (wa, wb) = self.appearance_cues(&features)?;

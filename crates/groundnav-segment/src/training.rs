@@ -1,13 +1,14 @@
 //! Building the training set from DATASET.md scenes and training the models.
 //!
 //! Each scene's `frame0.png` is resized to the pipeline's working size (as at run time),
-//! cut into superpixels and described by the 41 features; a superpixel is labelled floor
+//! cut into superpixels and described by the features of the chosen [`FeatureSet`] (the
+//! report's 41 by default); a superpixel is labelled floor
 //! when more than half of its pixels are floor in `floor0.png` (resized with nearest
 //! neighbour). The calibrated SVM is trained on all superpixels; the KDE on the four
 //! position points (mean, 10th, 50th, 90th percentile) of every floor superpixel.
 
 use crate::error::{Result, SegmentError};
-use crate::features::{FEATURE_COUNT, FEATURE_NAMES, compute_features};
+use crate::feature_set::FeatureSet;
 use crate::fusion::{FUSION_FOLDS, FusionSamples, LearnedFusion, search};
 use crate::geometry::geometry_cue;
 use crate::hough::HoughWorkspace;
@@ -25,7 +26,9 @@ use std::path::Path;
 /// Superpixel features with labels, accumulated over images.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct TrainingSet {
-    /// Row-major features, [`FEATURE_COUNT`] per superpixel.
+    /// The features the rows hold.
+    pub feature_set: FeatureSet,
+    /// Row-major features, [`FeatureSet::count`] of `feature_set` per superpixel.
     pub rows: Vec<f32>,
     /// `true` = floor.
     pub labels: Vec<bool>,
@@ -54,8 +57,17 @@ impl TrainingSet {
     pub fn is_empty(&self) -> bool {
         self.labels.is_empty()
     }
-    /// Appends another set.
-    pub fn extend(&mut self, other: TrainingSet) {
+    /// Appends another set; an error when it holds another feature set (an empty set takes
+    /// the other's).
+    pub fn extend(&mut self, other: TrainingSet) -> Result<()> {
+        if self.is_empty() && self.images == 0 {
+            self.feature_set = other.feature_set;
+        } else if other.feature_set != self.feature_set && !other.is_empty() {
+            return Err(SegmentError::Dataset(format!(
+                "cannot join samples of feature sets {:?} and {:?}",
+                self.feature_set, other.feature_set
+            )));
+        }
         let offset = self.images as u32;
         self.image_of
             .extend(other.image_of.iter().map(|&i| i + offset));
@@ -67,6 +79,12 @@ impl TrainingSet {
         self.floor_positions.extend(other.floor_positions);
         self.all_positions.extend(other.all_positions);
         self.images += other.images;
+        Ok(())
+    }
+
+    /// Features per superpixel.
+    pub fn dim(&self) -> usize {
+        self.feature_set.count()
     }
 }
 
@@ -99,11 +117,12 @@ pub fn floor_counts(sp: &Superpixels, floor: &GrayImage) -> Result<Vec<u32>> {
 }
 
 /// The training samples of one image with its floor mask (any size; both are resized to
-/// the working size of `params`).
+/// the working size of `params`), described by `feature_set`.
 pub fn image_samples(
     frame: &RgbImage,
     floor: &GrayImage,
     params: &PipelineParams,
+    feature_set: FeatureSet,
 ) -> Result<TrainingSet> {
     let [ww, wh] = params.working_size;
     let frame = if frame.dimensions() == (ww, wh) {
@@ -117,7 +136,7 @@ pub fn image_samples(
         image::imageops::resize(floor, ww, wh, image::imageops::FilterType::Nearest)
     };
     let sp = slic(&frame, &params.slic)?;
-    let features = compute_features(&frame, &sp)?;
+    let features = feature_set.compute(&frame, &sp)?;
     let floor_pixels = floor_counts(&sp, &floor)?;
     let labels: Vec<bool> = floor_pixels
         .iter()
@@ -131,6 +150,7 @@ pub fn image_samples(
         &mut HoughWorkspace::default(),
     )?;
     let mut set = TrainingSet {
+        feature_set,
         images: 1,
         wc: geometry.wc,
         sizes: sp.sizes(),
@@ -141,7 +161,7 @@ pub fn image_samples(
     for (l, &label) in labels.iter().enumerate() {
         set.rows.extend_from_slice(features.row(l));
         set.labels.push(label);
-        for p in features.position_points(l) {
+        for p in features.base.position_points(l) {
             let p = [p[0] as f64, p[1] as f64];
             set.all_positions.push(p);
             if label {
@@ -158,6 +178,7 @@ pub fn image_samples(
 pub fn dataset_samples(
     dir: &Path,
     params: &PipelineParams,
+    feature_set: FeatureSet,
     progress: &(dyn Fn() + Sync),
 ) -> Result<TrainingSet> {
     let ds = Dataset::open(dir).map_err(|e| SegmentError::Dataset(e.to_string()))?;
@@ -171,14 +192,17 @@ pub fn dataset_samples(
             let floor = scene
                 .floor0()
                 .map_err(|e| SegmentError::Dataset(e.to_string()))?;
-            let s = image_samples(&frame, &floor, params);
+            let s = image_samples(&frame, &floor, params, feature_set);
             progress();
             s
         })
         .collect();
-    let mut set = TrainingSet::default();
+    let mut set = TrainingSet {
+        feature_set,
+        ..TrainingSet::default()
+    };
     for p in parts {
-        set.extend(p?);
+        set.extend(p?)?;
     }
     Ok(set)
 }
@@ -190,6 +214,7 @@ pub fn dataset_samples(
 pub fn labelme_samples(
     dir: &Path,
     params: &PipelineParams,
+    feature_set: FeatureSet,
     progress: &(dyn Fn() + Sync),
 ) -> Result<TrainingSet> {
     let files = labelme::json_files(dir)
@@ -206,15 +231,18 @@ pub fn labelme_samples(
         .map(|json| {
             let img = labelme::load(json, &limits)
                 .map_err(|e| SegmentError::Dataset(format!("LabelMe {e}")))?;
-            let s = image_samples(&img.frame, &img.floor, params)
+            let s = image_samples(&img.frame, &img.floor, params, feature_set)
                 .map_err(|e| SegmentError::Dataset(format!("LabelMe {}: {e}", json.display())));
             progress();
             s
         })
         .collect();
-    let mut set = TrainingSet::default();
+    let mut set = TrainingSet {
+        feature_set,
+        ..TrainingSet::default()
+    };
     for p in parts {
-        set.extend(p?);
+        set.extend(p?)?;
     }
     Ok(set)
 }
@@ -269,12 +297,13 @@ struct Cues {
 /// KDE bandwidth is cross-validated unless `bandwidth` fixes it.
 fn fit_cues(
     rows: &[f32],
+    dim: usize,
     labels: &[bool],
     positions: &[[f64; 2]],
     params: &TrainParams,
     bandwidth: Option<f64>,
 ) -> Result<Cues> {
-    let svm = CalibratedSvm::train(rows, FEATURE_COUNT, labels, &params.svm)
+    let svm = CalibratedSvm::train(rows, dim, labels, &params.svm)
         .map_err(|e| SegmentError::Model(format!("SVM training: {e}")))?;
     let floor_positions: Vec<[f64; 2]> = positions
         .chunks_exact(4)
@@ -321,6 +350,7 @@ pub fn learn_fusion(
     bandwidth: f64,
 ) -> Result<Option<LearnedFusion>> {
     let n = set.len();
+    let d = set.dim();
     if set.images < FUSION_FOLDS || set.wc.len() != n || set.image_of.len() != n {
         return Ok(None);
     }
@@ -336,7 +366,7 @@ pub fn learn_fusion(
         let held = |i: usize| set.image_of[i] as usize % FUSION_FOLDS == fold;
         let (mut rows, mut labels, mut positions) = (Vec::new(), Vec::new(), Vec::new());
         for i in (0..n).filter(|&i| !held(i)) {
-            rows.extend_from_slice(&set.rows[i * FEATURE_COUNT..(i + 1) * FEATURE_COUNT]);
+            rows.extend_from_slice(&set.rows[i * d..(i + 1) * d]);
             labels.push(set.labels[i]);
             positions.extend_from_slice(&set.all_positions[4 * i..4 * i + 4]);
         }
@@ -344,15 +374,11 @@ pub fn learn_fusion(
         if floor < 3 || labels.len() - floor < 3 {
             return Ok(None);
         }
-        let cues = fit_cues(&rows, &labels, &positions, params, Some(bandwidth))?;
+        let cues = fit_cues(&rows, d, &labels, &positions, params, Some(bandwidth))?;
         let held_idx: Vec<usize> = (0..n).filter(|&i| held(i)).collect();
         let held_rows: Vec<f32> = held_idx
             .iter()
-            .flat_map(|&i| {
-                set.rows[i * FEATURE_COUNT..(i + 1) * FEATURE_COUNT]
-                    .iter()
-                    .copied()
-            })
+            .flat_map(|&i| set.rows[i * d..(i + 1) * d].iter().copied())
             .collect();
         let wa = cues
             .svm
@@ -388,7 +414,14 @@ pub fn train(set: &TrainingSet, params: &TrainParams, datasets: Vec<String>) -> 
     if set.is_empty() {
         return Err(SegmentError::Dataset("no training superpixels".into()));
     }
-    let cues = fit_cues(&set.rows, &set.labels, &set.all_positions, params, None)?;
+    let cues = fit_cues(
+        &set.rows,
+        set.dim(),
+        &set.labels,
+        &set.all_positions,
+        params,
+        None,
+    )?;
     let fusion = learn_fusion(set, params, cues.kde.bandwidth())?;
     let Cues {
         svm,
@@ -401,7 +434,13 @@ pub fn train(set: &TrainingSet, params: &TrainParams, datasets: Vec<String>) -> 
     let floor = set.labels.iter().filter(|&&l| l).count();
     Ok(Models {
         format_version: MODEL_FORMAT_VERSION,
-        feature_names: FEATURE_NAMES.iter().map(|s| s.to_string()).collect(),
+        feature_set: set.feature_set,
+        feature_names: set
+            .feature_set
+            .names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
         svm,
         kde: table,
         kde_all: table_all,
@@ -467,7 +506,8 @@ mod tests {
                 }
             });
             let floor = GrayImage::from_fn(160, 120, |_, y| Luma([if y >= 60 { 255 } else { 0 }]));
-            set.extend(image_samples(&frame, &floor, &params).unwrap());
+            set.extend(image_samples(&frame, &floor, &params, FeatureSet::Report).unwrap())
+                .unwrap();
         }
         let models = train(&set, &TrainParams::default(), vec!["synthetic".into()]).unwrap();
         assert!(models.metadata.cv_accuracy > 0.95, "{:?}", models.metadata);

@@ -23,7 +23,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Models::load(models_out)?
     } else {
         let t = std::time::Instant::now();
-        let set = dataset_samples(Path::new(train_dir), &params, &|| {})?;
+        let set = dataset_samples(
+            Path::new(train_dir),
+            &params,
+            groundnav_segment::FeatureSet::Report,
+            &|| {},
+        )?;
         println!(
             "collected {} superpixels from {} images in {:.1} s",
             set.len(),

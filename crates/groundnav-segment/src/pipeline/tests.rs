@@ -63,7 +63,11 @@ fn whole_pipeline_finds_the_floor_of_synthetic_frames() {
                 0
             }])
         });
-        set.extend(crate::training::image_samples(&img, &floor, &params).unwrap());
+        set.extend(
+            crate::training::image_samples(&img, &floor, &params, crate::FeatureSet::Report)
+                .unwrap(),
+        )
+        .unwrap();
     }
     let models =
         crate::training::train(&set, &crate::training::TrainParams::default(), vec![]).unwrap();
