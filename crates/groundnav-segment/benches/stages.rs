@@ -10,7 +10,7 @@
 use groundnav_segment::{
     FeatureSet, GeometryParams, HoughWorkspace, Models, PipelineParams, Segmenter, SlicParams,
     Superpixels, TrainParams, UnaryModel, canny, compute_features, cue_from_edges, image_samples,
-    slic, to_grey, train,
+    invariant_features, slic, to_grey, train,
 };
 use image::{GrayImage, RgbImage};
 use std::sync::OnceLock;
@@ -98,6 +98,14 @@ fn features_41_and_invariant() -> usize {
     let sp = superpixels();
     FeatureSet::Invariant
         .compute(divan::black_box(frame()), sp)
+        .map(|f| f.len())
+        .unwrap_or(0)
+}
+
+/// The 14 invariant features alone (`invariant_features`), on the same superpixels.
+#[divan::bench]
+fn invariant_14() -> usize {
+    invariant_features(divan::black_box(frame()), superpixels())
         .map(|f| f.len())
         .unwrap_or(0)
 }
