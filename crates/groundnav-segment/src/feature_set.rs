@@ -104,11 +104,12 @@ mod tests {
         let report = FeatureSet::Report.compute(&img, &sp).unwrap();
         let invariant = FeatureSet::Invariant.compute(&img, &sp).unwrap();
         let extra = invariant_features(&img, &sp).unwrap();
-        for l in 0..2 {
+        for (l, e) in extra.iter().enumerate() {
             assert_eq!(report.row(l), report.base.row(l).as_slice());
             assert_eq!(&invariant.row(l)[..41], report.base.row(l).as_slice());
-            assert_eq!(&invariant.row(l)[41..], extra[l].as_slice());
+            assert_eq!(&invariant.row(l)[41..], e.as_slice());
         }
+        assert_eq!(extra.len(), 2);
         assert_eq!(report.rows.len(), 2 * 41);
         assert_eq!(invariant.rows.len(), 2 * 55);
         assert_eq!(FeatureSet::Invariant.names().len(), 55);

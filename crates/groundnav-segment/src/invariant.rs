@@ -184,17 +184,17 @@ pub fn invariant_features(
                 std::array::from_fn(|k| (s.square[k] / c - mean[k] * mean[k]).max(0.0));
             let edges: u32 = s.edges.iter().sum();
             let mut f = [0f32; INVARIANT_COUNT];
-            for k in 0..3 {
-                f[k] = (mean[k] - image_mean[k]) as f32;
-                f[3 + k] = (mean[k] - reference[k]) as f32;
+            for (k, m) in mean.iter().enumerate() {
+                f[k] = (m - image_mean[k]) as f32;
+                f[3 + k] = (m - reference[k]) as f32;
             }
             f[6] = (var[0] + var[1]).sqrt() as f32;
             f[7] = var[2].sqrt() as f32;
             f[8] = (edges as f64 / c) as f32;
             f[9] = (s.gradient / c) as f32;
-            for k in 0..4 {
-                f[10 + k] = if edges > 0 {
-                    (s.edges[k] as f64 / edges as f64) as f32
+            for (share, &e) in f[10..].iter_mut().zip(&s.edges) {
+                *share = if edges > 0 {
+                    (e as f64 / edges as f64) as f32
                 } else {
                     0.0
                 };

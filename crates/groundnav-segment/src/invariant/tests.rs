@@ -59,11 +59,8 @@ fn a_cast_and_an_exposure_change_leave_the_features_unchanged() {
     let b = invariant_features(&cast, &sp).unwrap();
     for (ra, rb) in a.iter().zip(&b) {
         // Colour, brightness and spread: within the rounding to 8 bits and the +1 of ln(c + 1).
-        for k in 0..8 {
-            assert!(
-                (ra[k] - rb[k]).abs() < 0.02,
-                "feature {k}: {ra:?} vs {rb:?}"
-            );
+        for (k, (x, y)) in ra.iter().zip(rb).take(8).enumerate() {
+            assert!((x - y).abs() < 0.02, "feature {k}: {ra:?} vs {rb:?}");
         }
         // Edges: the steps (about ln 3) are far from the threshold, so the same pixels.
         for k in [8, 10, 11, 12, 13] {
@@ -162,11 +159,11 @@ fn colour_is_measured_against_the_image_and_the_near_floor() {
     let sp = Superpixels::from_labels(w, h, labels).unwrap();
     let f = invariant_features(&img, &sp).unwrap();
     let (a, b) = (uvl(ca), uvl(cb));
-    for k in 0..3 {
-        let mean = (a[k] + b[k]) / 2.0;
-        assert!((f[0][k] as f64 - (a[k] - mean)).abs() < 1e-5, "gw {k}");
-        assert!((f[1][k] as f64 - (b[k] - mean)).abs() < 1e-5, "gw {k}");
-        assert!((f[0][3 + k] as f64 - (a[k] - b[k])).abs() < 1e-5, "ref {k}");
+    for (k, (a, b)) in a.into_iter().zip(b).enumerate() {
+        let mean = (a + b) / 2.0;
+        assert!((f[0][k] as f64 - (a - mean)).abs() < 1e-5, "gw {k}");
+        assert!((f[1][k] as f64 - (b - mean)).abs() < 1e-5, "gw {k}");
+        assert!((f[0][3 + k] as f64 - (a - b)).abs() < 1e-5, "ref {k}");
         assert!(f[1][3 + k].abs() < 1e-5, "ref {k}");
     }
     assert_eq!(reference_region(40, 40), (10..30, 32..40));
