@@ -241,9 +241,9 @@ fn colour_row_body(rgb: &[u8], grey_out: &mut [f32], hsv_out: &mut [[f32; 3]]) {
 /// shared out among threads.
 const BAND: usize = 16;
 
-/// Computes the 41 features (module table) of every superpixel of `image`.
-pub fn compute_features(image: &RgbImage, superpixels: &Superpixels) -> Result<Features> {
-    let (w, h) = (image.width() as usize, image.height() as usize);
+/// Checks that a label map fits its image and that the image is at least 4x4 pixels (what
+/// every superpixel feature pass needs).
+pub(crate) fn check_frame(image: &RgbImage, superpixels: &Superpixels) -> Result<()> {
     if (superpixels.width(), superpixels.height()) != image.dimensions() {
         return Err(SegmentError::SizeMismatch {
             what: "superpixel label map",
@@ -253,7 +253,7 @@ pub fn compute_features(image: &RgbImage, superpixels: &Superpixels) -> Result<F
             want_height: image.height(),
         });
     }
-    if w < 4 || h < 4 {
+    if image.width() < 4 || image.height() < 4 {
         return Err(SegmentError::ImageTooSmall {
             width: image.width(),
             height: image.height(),
@@ -261,6 +261,13 @@ pub fn compute_features(image: &RgbImage, superpixels: &Superpixels) -> Result<F
             min_height: 4,
         });
     }
+    Ok(())
+}
+
+/// Computes the 41 features (module table) of every superpixel of `image`.
+pub fn compute_features(image: &RgbImage, superpixels: &Superpixels) -> Result<Features> {
+    check_frame(image, superpixels)?;
+    let (w, h) = (image.width() as usize, image.height() as usize);
     let n = superpixels.count();
     let labels = superpixels.labels();
     let raw = image.as_raw();

@@ -39,7 +39,8 @@
 //! contrast- and exposure-dependent), so the SVM chooses. Costs one pass over the pixels
 //! with table look-ups and no transcendental function per pixel (see docs/benchmarks.md).
 
-use crate::error::{Result, SegmentError};
+use crate::error::Result;
+use crate::features::check_frame;
 use crate::superpixels::Superpixels;
 use image::RgbImage;
 use std::sync::OnceLock;
@@ -112,24 +113,8 @@ pub fn invariant_features(
     image: &RgbImage,
     superpixels: &Superpixels,
 ) -> Result<Vec<[f32; INVARIANT_COUNT]>> {
+    check_frame(image, superpixels)?;
     let (w, h) = (image.width() as usize, image.height() as usize);
-    if (superpixels.width(), superpixels.height()) != image.dimensions() {
-        return Err(SegmentError::SizeMismatch {
-            what: "superpixel label map",
-            got_width: superpixels.width(),
-            got_height: superpixels.height(),
-            want_width: image.width(),
-            want_height: image.height(),
-        });
-    }
-    if w < 4 || h < 4 {
-        return Err(SegmentError::ImageTooSmall {
-            width: image.width(),
-            height: image.height(),
-            min_width: 4,
-            min_height: 4,
-        });
-    }
     let table = log_table();
     let raw = image.as_raw();
     // Per-pixel u, v and L.

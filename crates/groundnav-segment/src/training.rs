@@ -524,4 +524,50 @@ mod tests {
         let back = Models::from_json(&models.to_json().unwrap()).unwrap();
         assert_eq!(back, models);
     }
+
+    #[test]
+    fn invariant_models_record_their_set_and_segment_with_it() {
+        // Striped wall over a flat floor, as above, with the invariant set.
+        let params = PipelineParams {
+            working_size: [160, 120],
+            ..PipelineParams::default()
+        };
+        let frame = |k: u32| {
+            RgbImage::from_fn(160, 120, |x, y| {
+                if y < 60 {
+                    let v = if (x / 8 + k).is_multiple_of(2) {
+                        200
+                    } else {
+                        120
+                    };
+                    Rgb([v, v / 2 + 20 * k as u8, 60])
+                } else {
+                    Rgb([90 + 5 * k as u8, 90, 95])
+                }
+            })
+        };
+        let floor = GrayImage::from_fn(160, 120, |_, y| Luma([if y >= 60 { 255 } else { 0 }]));
+        let mut set = TrainingSet::default();
+        for k in 0..6u32 {
+            set.extend(image_samples(&frame(k), &floor, &params, FeatureSet::Invariant).unwrap())
+                .unwrap();
+        }
+        assert_eq!((set.feature_set, set.dim()), (FeatureSet::Invariant, 55));
+        assert_eq!(set.rows.len(), 55 * set.len());
+        // Samples of the other set do not join.
+        let report = image_samples(&frame(0), &floor, &params, FeatureSet::Report).unwrap();
+        assert!(set.extend(report).is_err());
+        let models = train(&set, &TrainParams::default(), vec!["synthetic".into()]).unwrap();
+        assert_eq!(models.feature_set, FeatureSet::Invariant);
+        assert_eq!(models.feature_names.len(), 55);
+        assert_eq!(models.svm.dim(), 55);
+        let back = Models::from_json(&models.to_json().unwrap()).unwrap();
+        assert_eq!(back, models);
+        // The segmenter computes the 55 features the model needs: the floor comes out.
+        let mut seg = crate::pipeline::Segmenter::new(models, params).unwrap();
+        let out = seg.segment(&frame(7)).unwrap();
+        let truth: Vec<bool> = (0..160 * 120).map(|i| i / 160 >= 60).collect();
+        let iou = crate::metrics::score_masks(&out.mask, &truth, 160, 120, 2).iou;
+        assert!(iou > 0.9, "{iou}");
+    }
 }

@@ -1,4 +1,5 @@
 use super::*;
+use crate::error::SegmentError;
 use crate::features::compute_features;
 use image::Rgb;
 
