@@ -268,3 +268,42 @@ fn quadratic_svm_features_are_trained_recorded_and_used() {
         assert!(!tmp.path().join("never").exists());
     }
 }
+
+#[test]
+fn the_invariant_feature_set_is_trained_recorded_and_used() {
+    let (tmp, ds) = four_sim_scenes();
+    let out = tmp.path().join("mi");
+    let models = train(
+        &[
+            "--dataset".as_ref(),
+            ds.as_os_str(),
+            "--feature-set".as_ref(),
+            "invariant".as_ref(),
+        ],
+        &out,
+    );
+    // The file names its set and lists the 41 features, then the 14 invariant ones.
+    assert_eq!(models["feature_set"], "invariant");
+    let names = models["feature_names"].as_array().unwrap();
+    assert_eq!(names.len(), 55);
+    assert_eq!(
+        (names[40].as_str(), names[41].as_str()),
+        (Some("height_minus_width"), Some("gw_log_rg"))
+    );
+    // A working model: `eval` computes the 55 features it needs.
+    let eval = groundnav()
+        .args(["eval", "--json", "--dataset"])
+        .arg(&ds)
+        .arg("--models")
+        .arg(out.join("segment-models.json"))
+        .output()
+        .unwrap();
+    assert!(
+        eval.status.success(),
+        "{}",
+        String::from_utf8_lossy(&eval.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
+    let iou = summary["mean_iou"].as_f64().unwrap();
+    assert!(iou > 0.85, "mean IoU {iou} on the training scenes");
+}
