@@ -63,7 +63,11 @@ fn synthetic_models() -> (PipelineParams, crate::models::Models) {
                 0
             }])
         });
-        set.extend(crate::training::image_samples(&img, &floor, &params).unwrap());
+        set.extend(
+            crate::training::image_samples(&img, &floor, &params, crate::FeatureSet::Report)
+                .unwrap(),
+        )
+        .unwrap();
     }
     let models =
         crate::training::train(&set, &crate::training::TrainParams::default(), vec![]).unwrap();
