@@ -94,8 +94,18 @@ fn a_short_drive_writes_a_summary_consistent_with_its_trajectory() {
         assert_eq!((jpeg.width(), jpeg.height()), (640, 480));
         assert_eq!(floor.dimensions(), (640, 480));
         assert!(floor.pixels().all(|p| p[0] == 0 || p[0] == 255));
+        let place = read_json(&frames.join(format!("place-{n:04}.json")));
+        // Where the frame was taken: the car's true pose of the step that sent it.
+        let truth = &steps[n]["truth"];
+        let car = &place["car"];
+        assert!(
+            (f(&car["x_m"]) - f(&truth[0])).abs() < 1e-9
+                && (f(&car["y_m"]) - f(&truth[1])).abs() < 1e-9,
+            "place-{n:04}.json {car} against the step's truth {truth}"
+        );
     }
-    assert_eq!(std::fs::read_dir(&frames).unwrap().count(), 2 * steps.len());
+    // A JPEG, a floor mask and a place per frame, nothing else.
+    assert_eq!(std::fs::read_dir(&frames).unwrap().count(), 3 * steps.len());
     // The report's mission: s, g1, g2, g3.
     assert_eq!(summary["goals_total"], 4);
     // Collisions recomputed from trajectory.json against map_true.png.
