@@ -60,7 +60,7 @@ pub enum SimCommand {
     },
     /// Drive a simulated car through a room in closed loop with a real server: trajectory,
     /// built and true maps, summary (see `groundnav::drive`).
-    Drive(super::drive::DriveArgs),
+    Drive(Box<super::drive::DriveArgs>),
     /// Render one view of one room: frame.png, floor.png, depth.png (mm) and map.png.
     Render {
         /// Seed of the room.
@@ -94,7 +94,7 @@ pub enum SimCommand {
 pub fn run(cmd: SimCommand) -> anyhow::Result<ExitCode> {
     let k = Intrinsics::raspberry_pi_640x480();
     match cmd {
-        SimCommand::Drive(args) => super::drive::run(args),
+        SimCommand::Drive(args) => super::drive::run(*args),
         SimCommand::Dataset {
             seed,
             count,

@@ -86,7 +86,7 @@ fn a_short_drive_writes_a_summary_consistent_with_its_trajectory() {
     assert!((f(&summary["sim_time_s"]) - (steps.len() - 1) as f64 * dt).abs() < 1e-9);
     // Every frame sent was kept, as the 640x480 JPEG sent and its true floor mask.
     let frames = dir.path().join("frames");
-    for n in 0..steps.len() {
+    for (n, step) in steps.iter().enumerate() {
         let jpeg = image::open(frames.join(format!("frame-{n:04}.jpg"))).unwrap();
         let floor = image::open(frames.join(format!("floor-{n:04}.png")))
             .unwrap()
@@ -96,7 +96,7 @@ fn a_short_drive_writes_a_summary_consistent_with_its_trajectory() {
         assert!(floor.pixels().all(|p| p[0] == 0 || p[0] == 255));
         let place = read_json(&frames.join(format!("place-{n:04}.json")));
         // Where the frame was taken: the car's true pose of the step that sent it.
-        let truth = &steps[n]["truth"];
+        let truth = &step["truth"];
         let car = &place["car"];
         assert!(
             (f(&car["x_m"]) - f(&truth[0])).abs() < 1e-9

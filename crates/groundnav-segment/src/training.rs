@@ -472,6 +472,23 @@ mod tests {
     use super::*;
     use image::{Luma, Rgb};
 
+    /// A 160x120 frame: a striped wall (stripes 8 px wide, shifted and tinted by `k`) over
+    /// rows 0..60, a flat floor below, its grey shifted by `k`.
+    fn striped_wall_frame(k: u32) -> RgbImage {
+        RgbImage::from_fn(160, 120, |x, y| {
+            if y < 60 {
+                let v = if (x / 8 + k).is_multiple_of(2) {
+                    200
+                } else {
+                    120
+                };
+                Rgb([v, v / 2 + 20 * k as u8, 60])
+            } else {
+                Rgb([90 + 5 * k as u8, 90, 95])
+            }
+        })
+    }
+
     #[test]
     fn majority_labels() {
         // Two superpixels (left/right halves of 8x4); floor covers columns 0..=5: left
@@ -493,18 +510,7 @@ mod tests {
         };
         let mut set = TrainingSet::default();
         for k in 0..6u32 {
-            let frame = RgbImage::from_fn(160, 120, |x, y| {
-                if y < 60 {
-                    let v = if (x / 8 + k).is_multiple_of(2) {
-                        200
-                    } else {
-                        120
-                    };
-                    Rgb([v, v / 2 + 20 * k as u8, 60])
-                } else {
-                    Rgb([90 + 5 * k as u8, 90, 95])
-                }
-            });
+            let frame = striped_wall_frame(k);
             let floor = GrayImage::from_fn(160, 120, |_, y| Luma([if y >= 60 { 255 } else { 0 }]));
             set.extend(image_samples(&frame, &floor, &params, FeatureSet::Report).unwrap())
                 .unwrap();
@@ -532,20 +538,7 @@ mod tests {
             working_size: [160, 120],
             ..PipelineParams::default()
         };
-        let frame = |k: u32| {
-            RgbImage::from_fn(160, 120, |x, y| {
-                if y < 60 {
-                    let v = if (x / 8 + k).is_multiple_of(2) {
-                        200
-                    } else {
-                        120
-                    };
-                    Rgb([v, v / 2 + 20 * k as u8, 60])
-                } else {
-                    Rgb([90 + 5 * k as u8, 90, 95])
-                }
-            })
-        };
+        let frame = striped_wall_frame;
         let floor = GrayImage::from_fn(160, 120, |_, y| Luma([if y >= 60 { 255 } else { 0 }]));
         let mut set = TrainingSet::default();
         for k in 0..6u32 {
