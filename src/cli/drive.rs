@@ -104,6 +104,10 @@ pub struct DriveSettings {
     /// its session has seen (default off; docs/guide.md, "Learning the room").
     #[arg(long)]
     pub learn_room: bool,
+    /// The server started in this process fuses the plane cue into its sessions' frames, as
+    /// `serve --plane-cue` (default off).
+    #[arg(long)]
+    pub plane_cue: bool,
 }
 
 impl DriveSettings {
@@ -144,6 +148,11 @@ impl DriveSettings {
             "--learn-room is for the server started in this process, not for --server"
         );
         cfg.learn_room = self.learn_room;
+        anyhow::ensure!(
+            self.server.is_none() || !self.plane_cue,
+            "--plane-cue is for the server started in this process, not for --server"
+        );
+        cfg.plane_cue = self.plane_cue;
         Ok(cfg)
     }
 }
@@ -227,5 +236,40 @@ pub(super) fn report_recording(r: &drive::record::RecordOutcome) {
             "warning: the recording's shadow session answered {} frames differently from the server (first: seq {seq}); its masks and maps may not be the server's",
             r.shadow_differing
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::DriveSettings;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        settings: DriveSettings,
+    }
+
+    fn settings(args: &[&str]) -> DriveSettings {
+        Cli::try_parse_from(std::iter::once("drive").chain(args.iter().copied()))
+            .unwrap()
+            .settings
+    }
+
+    #[test]
+    fn the_cue_flags_reach_the_drive_and_are_refused_with_an_outside_server() {
+        let plain = settings(&[]).config(1).unwrap();
+        assert!(!plain.plane_cue && !plain.learn_room);
+        let both = settings(&["--plane-cue", "--learn-room"])
+            .config(1)
+            .unwrap();
+        assert!(both.plane_cue && both.learn_room);
+        for flag in ["--plane-cue", "--learn-room"] {
+            let err = settings(&["--server", "ws://127.0.0.1:9/v1/stream", flag])
+                .config(1)
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(flag) && err.contains("--server"), "{err}");
+        }
     }
 }

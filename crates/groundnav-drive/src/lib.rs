@@ -94,6 +94,9 @@ pub struct DriveConfig {
     /// The server started in this process learns the room's colours in its sessions
     /// (`--learn-room`; default off). Not used with `server`.
     pub learn_room: bool,
+    /// The server started in this process fuses the plane cue into its sessions' frames
+    /// (`--plane-cue`; default off). Not used with `server`.
+    pub plane_cue: bool,
 }
 
 impl DriveConfig {
@@ -121,6 +124,7 @@ impl DriveConfig {
             record: None,
             odometry: odometry::OdometryMode::default(),
             learn_room: false,
+            plane_cue: false,
         }
     }
 }
@@ -275,6 +279,7 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
                     enabled: cfg.learn_room,
                     ..groundnav_server::RoomLearning::default()
                 },
+                plane_cue: cfg.plane_cue,
                 ..groundnav_server::ServerConfig::default()
             };
             Some(server::LocalServer::start_with(
