@@ -37,6 +37,9 @@ pub enum ClientError {
     /// The actuator failed (the car may not be able to stop: check it).
     #[error(transparent)]
     Actuator(#[from] ActuatorError),
+    /// The recording folder could not be started ([`crate::SessionConfig::record`]).
+    #[error("--record: {0}")]
+    Record(String),
     /// The frame source failed.
     #[error("frame source: {0}")]
     Source(#[from] SourceError),

@@ -62,6 +62,7 @@ mod error;
 pub mod fused_odometry;
 pub mod mission;
 pub mod odometry;
+mod pose_stamp;
 pub mod reanchor;
 pub mod record;
 pub mod sensors;

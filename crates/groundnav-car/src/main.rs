@@ -28,7 +28,8 @@ struct Cli {
     #[arg(long)]
     sweep: bool,
     /// Write every frame, pose and command into DIR, in the folder format `--source DIR`
-    /// replays (the folder must not hold a recording already).
+    /// replays (the folder must not hold a recording already); a live camera's poses are the
+    /// car's odometry.
     #[arg(long, value_name = "DIR")]
     record: Option<PathBuf>,
     /// Server stream URL: ws://HOST:PORT/v1/stream (or wss://).
@@ -322,12 +323,13 @@ async fn real_main(cli: Cli) -> Result<()> {
     config.backoff_max = Duration::from_millis(cli.max_backoff_ms);
     config.max_attempts = cli.max_attempts;
     config.ca_file = cli.ca_file.clone();
+    config.record = cli.record.clone();
     let car = load_car_config(&cli, &mut hello)?;
     if cli.command == Some(Command::Doctor) {
         return doctor_cli::doctor(&cli, hello, config, car.as_ref()).await;
     }
-    let mut actuator = open_actuator(&cli, &mut hello, car.as_ref())?;
-    let mut source = open_source(&cli, &hello)?;
+    let actuator = open_actuator(&cli, &mut hello, car.as_ref())?;
+    let source = open_source(&cli, &hello)?;
     // The motion sensors serve a live camera's odometry only (the car stands still now:
     // the actuator is at rest, so the gyro's bias can be measured).
     let sensors = match &car {
@@ -342,16 +344,6 @@ async fn real_main(cli: Cli) -> Result<()> {
         }
         _ => groundnav_car::sensors::Sensors::default(),
     };
-    if let Some(dir) = &cli.record {
-        source = Box::new(
-            groundnav_car::record::RecordingSource::new(source, dir)
-                .with_context(|| format!("--record {}", dir.display()))?,
-        );
-        actuator = Box::new(
-            groundnav_car::record::RecordingActuator::new(actuator, dir)
-                .with_context(|| format!("--record {}", dir.display()))?,
-        );
-    }
     let shutdown = async {
         if tokio::signal::ctrl_c().await.is_err() {
             std::future::pending::<()>().await;

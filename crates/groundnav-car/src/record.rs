@@ -1,5 +1,6 @@
 //! `--record DIR`: a drive written down in the folder format that `--source DIR` plays back
-//! ([`crate::FolderSource`]).
+//! ([`crate::FolderSource`]). The session does the recording when
+//! [`crate::SessionConfig::record`] names a folder.
 //!
 //! - Every frame the source gives is written as `DIR/000001.jpg` (or `.png`), numbered from 1
 //!   in the order read, with a line `000001.jpg,x_m,y_m,yaw_rad` appended to `DIR/poses.csv`
@@ -9,16 +10,18 @@
 //!   answers (frame `seq` is the `seq`-th frame *sent*; frames the session dropped as stale are
 //!   recorded too, so file numbers and `seq` differ when frames were dropped).
 //!
-//! The poses written are the frames' poses as the source gives them (a live camera's is the
-//! fixed `--pose`); a session that stamps live frames with poses of its own after the source
-//! would have to record after that step for them to be in the recording.
+//! The poses written are the poses the session stamped the frames with when they were read
+//! ([`crate::session`]): a source's own poses as they are, a live camera's the car's odometry
+//! (the commands applied, the encoders and gyro where present), never the fixed `--pose` the
+//! camera source starts from. They are the car's own poses, before a new connection's
+//! re-anchoring onto the server's estimate, so one recording is one consistent path.
 //!
 //! Each line is flushed as it is written, so a drive cut short (power off) leaves a folder
 //! that replays up to its last frame. A folder that already holds images or a poses file is
 //! refused: recordings are not mixed.
 
 use crate::actuator::{Actuator, ActuatorError, DriveCommand, LogActuator, StopReason};
-use crate::source::{Frame, FrameSource, SourceError};
+use crate::source::{Frame, SourceError};
 use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -49,42 +52,32 @@ pub fn prepare_dir(dir: &Path) -> Result<(), SourceError> {
     Ok(())
 }
 
-/// A source that writes every frame it passes on (see the module doc).
-pub struct RecordingSource<S: FrameSource> {
-    inner: S,
+/// Writes frames and their poses into a recording folder (see the module doc).
+pub struct FrameRecorder {
     dir: PathBuf,
     poses: File,
     written: u64,
 }
 
-impl<S: FrameSource> RecordingSource<S> {
-    /// Records the frames of `inner` into `dir` (prepared with [`prepare_dir`] first).
-    pub fn new(inner: S, dir: &Path) -> Result<Self, SourceError> {
+impl FrameRecorder {
+    /// Starts a recording in `dir` (refused, with nothing written, by [`prepare_dir`] when the
+    /// folder holds one already).
+    pub fn new(dir: &Path) -> Result<Self, SourceError> {
         prepare_dir(dir)?;
         let path = dir.join("poses.csv");
         let mut poses = File::create(&path).map_err(|e| io(&path, e))?;
         poses
             .write_all(b"file,x_m,y_m,yaw_rad\n")
             .map_err(|e| io(&path, e))?;
-        Ok(RecordingSource {
-            inner,
+        Ok(FrameRecorder {
             dir: dir.to_path_buf(),
             poses,
             written: 0,
         })
     }
 
-    /// Frames written so far.
-    pub fn written(&self) -> u64 {
-        self.written
-    }
-}
-
-impl<S: FrameSource> FrameSource for RecordingSource<S> {
-    fn next_frame(&mut self) -> Result<Option<Frame>, SourceError> {
-        let Some(frame) = self.inner.next_frame()? else {
-            return Ok(None);
-        };
+    /// Writes `frame`'s image as the next numbered file and its pose as the next line.
+    pub fn write(&mut self, frame: &Frame) -> Result<(), SourceError> {
         let ext = if frame.image.starts_with(b"\x89PNG") {
             "png"
         } else {
@@ -101,15 +94,12 @@ impl<S: FrameSource> FrameSource for RecordingSource<S> {
             .and_then(|()| self.poses.flush())
             .map_err(|e| io(&poses, e))?;
         self.written += 1;
-        Ok(Some(frame))
+        Ok(())
     }
 
-    fn has_own_poses(&self) -> bool {
-        self.inner.has_own_poses()
-    }
-
-    fn pose_source(&self) -> Option<groundnav_protocol::PoseSource> {
-        self.inner.pose_source()
+    /// Frames written so far.
+    pub fn written(&self) -> u64 {
+        self.written
     }
 }
 
@@ -159,7 +149,7 @@ impl<A: Actuator> Actuator for RecordingActuator<A> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::FolderSource;
+    use crate::{FolderSource, FrameSource};
     use groundnav_protocol::Pose;
 
     const ORIGIN: Pose = Pose {
@@ -169,18 +159,6 @@ mod tests {
     };
 
     /// Frames with awkward poses (many digits, negative zero-ish), JPEG and PNG.
-    struct Scripted(Vec<Frame>);
-
-    impl FrameSource for Scripted {
-        fn next_frame(&mut self) -> Result<Option<Frame>, SourceError> {
-            Ok(if self.0.is_empty() {
-                None
-            } else {
-                Some(self.0.remove(0))
-            })
-        }
-    }
-
     fn frames() -> Vec<Frame> {
         let pose = |x_m: f64, y_m: f64, yaw_rad: f64| Pose { x_m, y_m, yaw_rad };
         vec![
@@ -209,12 +187,10 @@ mod tests {
     fn a_recorded_folder_replays_the_same_frames_and_poses() {
         let d = tempfile::tempdir().unwrap();
         let dir = d.path().join("drive-1");
-        let mut rec = RecordingSource::new(Scripted(frames()), &dir).unwrap();
-        let mut passed = Vec::new();
-        while let Some(f) = rec.next_frame().unwrap() {
-            passed.push(f);
+        let mut rec = FrameRecorder::new(&dir).unwrap();
+        for f in frames() {
+            rec.write(&f).unwrap();
         }
-        assert_eq!(passed, frames(), "frames pass through unchanged");
         assert_eq!(rec.written(), 3);
         let mut replay = FolderSource::open(&dir, ORIGIN, false).unwrap();
         for want in frames() {
@@ -231,9 +207,7 @@ mod tests {
             .collect();
         assert_eq!(names, ["000001.jpg", "000002.png", "000003.jpg"]);
         // The folder now holds a recording: a second one is refused.
-        let e = RecordingSource::new(Scripted(frames()), &dir)
-            .err()
-            .unwrap();
+        let e = FrameRecorder::new(&dir).err().unwrap();
         assert!(e.to_string().contains("already holds a recording"), "{e}");
     }
 

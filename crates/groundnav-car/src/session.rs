@@ -17,15 +17,20 @@
 //!   [`FrameSource::pose_source`]); a live camera's frames get the odometry of the commands
 //!   applied so far, with the encoders' distance and the gyro's heading in their place when
 //!   [`run_with_sensors`] was given them ([`FusedOdometry`]), from the first frame's pose,
-//!   tagged by what it came from (`commands`, `encoders`, `commands_gyro`, `encoders_gyro`). When the server sends its own pose estimate, a new connection (a new server
-//!   session) continues from the last one ([`Reanchor`]).
+//!   tagged by what it came from (`commands`, `encoders`, `commands_gyro`, `encoders_gyro`).
+//!   Frames are stamped when they are read, not when sent ([`crate::pose_stamp`]). When the
+//!   server sends its own pose estimate, a new connection (a new server session) continues
+//!   from the last one ([`Reanchor`]).
+//! - **Recording** ([`SessionConfig::record`]): every frame read, with the pose it was
+//!   stamped with, and every command applied ([`crate::record`]).
 
 use crate::actuator::{Actuator, DriveCommand, StopReason};
 use crate::backoff::{Backoff, XorShift64};
 use crate::connect::{self, Failure};
 use crate::error::ClientError;
-use crate::fused_odometry::FusedOdometry;
+use crate::pose_stamp::{PoseStamp, SharedStamp};
 use crate::reanchor::Reanchor;
+use crate::record::{FrameRecorder, RecordingActuator};
 use crate::sensors::Sensors;
 use crate::seq_filter::SeqFilter;
 use crate::slot::{Feed, FeedItem};
@@ -33,7 +38,7 @@ use crate::source::{Frame, FrameSource, SourceError};
 use crate::watchdog::Watchdog;
 use futures_util::{SinkExt, StreamExt};
 use groundnav_protocol::{
-    ClientMessage, Command, FrameHeader, Hello, Pose, PoseSource, ServerMessage, encode_frame,
+    ClientMessage, Command, FrameHeader, Hello, PoseSource, ServerMessage, encode_frame,
 };
 use std::future::Future;
 use std::path::PathBuf;
@@ -68,6 +73,9 @@ pub struct SessionConfig {
     pub ca_file: Option<PathBuf>,
     /// Seed of the backoff jitter (`None`: from the clock).
     pub jitter_seed: Option<u64>,
+    /// Record the drive into this folder ([`crate::record`]; `None`, the default: no
+    /// recording). A folder holding a recording already is refused before the car moves.
+    pub record: Option<PathBuf>,
 }
 
 impl SessionConfig {
@@ -85,6 +93,7 @@ impl SessionConfig {
             max_attempts: None,
             ca_file: None,
             jitter_seed: None,
+            record: None,
         }
     }
 
@@ -146,66 +155,10 @@ struct Driver {
     /// The pan the actuator was last told to point the camera at, radians (`None` until a
     /// command carried one: a fixed camera, or none received yet).
     camera_pan_rad: Option<f64>,
-    /// How frames get their poses.
-    poses: PoseStamp,
+    /// How frames get their poses (shared with the reader, which stamps them).
+    poses: SharedStamp,
     /// The server's estimate kept across connections.
     reanchor: Reanchor,
-}
-
-/// How the session stamps frames with poses.
-enum PoseStamp {
-    /// The source's own, tagged with its pose source (if any).
-    Own(Option<PoseSource>),
-    /// Odometry of the commands applied and the sensors (started at the first frame's
-    /// pose), for a car of this wheelbase and steering lock (metres, radians).
-    Odometry {
-        wheelbase_m: f64,
-        max_steer_rad: f64,
-        /// Handed to the odometry at the first frame.
-        sensors: Option<Sensors>,
-        odometry: Option<Box<FusedOdometry>>,
-    },
-}
-
-impl PoseStamp {
-    /// The pose to send with `frame` and its source.
-    fn stamp(&mut self, frame: &Frame) -> (Pose, Option<PoseSource>) {
-        match self {
-            PoseStamp::Own(source) => (frame.pose, *source),
-            PoseStamp::Odometry {
-                wheelbase_m,
-                max_steer_rad,
-                sensors,
-                odometry,
-            } => {
-                // The pose when the frame is sent: the newest frame, read at most one frame
-                // interval ago (`captured_ms` may have any epoch, so it is not used).
-                let taken = Instant::now().into_std();
-                let o = odometry.get_or_insert_with(|| {
-                    let s = sensors.take().unwrap_or_default();
-                    Box::new(FusedOdometry::new(
-                        frame.pose,
-                        *wheelbase_m,
-                        *max_steer_rad,
-                        s,
-                        taken,
-                    ))
-                });
-                let (pose, source) = o.pose_at(taken);
-                (pose, Some(source))
-            }
-        }
-    }
-
-    /// The car drives `speed_m_s` at `steering_rad` from now on (0, 0: stopped).
-    fn applied(&mut self, speed_m_s: f64, steering_rad: f64) {
-        if let PoseStamp::Odometry {
-            odometry: Some(o), ..
-        } = self
-        {
-            o.apply(speed_m_s, steering_rad, Instant::now().into_std());
-        }
-    }
 }
 
 impl Driver {
@@ -217,7 +170,7 @@ impl Driver {
             _ => {}
         }
         self.actuator.stop(&reason)?;
-        self.poses.applied(0.0, 0.0);
+        self.poses.applied(0.0, 0.0, Instant::now().into_std());
         Ok(())
     }
 
@@ -246,7 +199,8 @@ impl Driver {
                 speed_m_s: c.speed_m_s,
                 reason: c.reason,
             })?;
-            self.poses.applied(c.speed_m_s, c.steering_rad);
+            self.poses
+                .applied(c.speed_m_s, c.steering_rad, Instant::now().into_std());
             self.watchdog.feed(Instant::now());
             Ok(())
         }
@@ -267,11 +221,20 @@ async fn sleep_until_opt(at: Option<Instant>) {
     }
 }
 
-/// Reads the source at most once per `interval` on a blocking thread, into the feed.
+/// A frame as read: its pose stamped ([`SharedStamp`]), and where the pose came from.
+struct Stamped {
+    frame: Frame,
+    pose_source: Option<PoseSource>,
+}
+
+/// Reads the source at most once per `interval` on a blocking thread, stamps each frame with
+/// the pose at its reading, records it when asked, and puts it into the feed.
 async fn produce(
     mut source: Box<dyn FrameSource>,
     interval: Duration,
-    feed: Arc<Feed<Frame, SourceError>>,
+    stamp: SharedStamp,
+    mut recorder: Option<FrameRecorder>,
+    feed: Arc<Feed<Stamped, SourceError>>,
 ) {
     let mut ticker = tokio::time::interval(interval);
     ticker.set_missed_tick_behavior(MissedTickBehavior::Delay);
@@ -282,15 +245,35 @@ async fn produce(
             (source, r)
         })
         .await;
-        match read {
+        let mut frame = match read {
             Ok((s, Ok(Some(frame)))) => {
                 source = s;
-                feed.put(frame);
+                frame
             }
             Ok((_, Ok(None))) => return feed.end(Ok(())),
             Ok((_, Err(e))) => return feed.end(Err(e)),
             Err(e) => return feed.end(Err(SourceError::Other(format!("source panicked: {e}")))),
+        };
+        // The clock the session's commands are timed by (tokio's, so paused in tests).
+        let pose_source = stamp.stamp(&mut frame, Instant::now().into_std());
+        if let Some(mut r) = recorder.take() {
+            let written = tokio::task::spawn_blocking(move || {
+                let w = r.write(&frame);
+                (r, frame, w)
+            })
+            .await;
+            match written {
+                Ok((r, f, Ok(()))) => {
+                    recorder = Some(r);
+                    frame = f;
+                }
+                Ok((_, _, Err(e))) => return feed.end(Err(e)),
+                Err(e) => {
+                    return feed.end(Err(SourceError::Other(format!("recording panicked: {e}"))));
+                }
+            }
         }
+        feed.put(Stamped { frame, pose_source });
     }
 }
 
@@ -309,7 +292,7 @@ enum Event {
     Message(Option<Result<Message, tokio_tungstenite::tungstenite::Error>>),
     FlightExpired,
     LinkSilent,
-    Feed(FeedItem<Frame, SourceError>),
+    Feed(FeedItem<Stamped, SourceError>),
 }
 
 /// Sends one message, but gives up at `limit`: a send that cannot complete by the watchdog's
@@ -327,7 +310,7 @@ async fn send_by(ws: &mut connect::Ws, msg: Message, limit: Instant) -> Result<(
 async fn drive<S: Future<Output = ()>>(
     mut ws: connect::Ws,
     driver: &mut Driver,
-    feed: &Feed<Frame, SourceError>,
+    feed: &Feed<Stamped, SourceError>,
     cfg: &SessionConfig,
     shutdown: &mut std::pin::Pin<&mut S>,
 ) -> Result<SessionEnd, ClientError> {
@@ -413,9 +396,8 @@ async fn drive<S: Future<Output = ()>>(
                 ));
             }
             Event::Feed(FeedItem::Ended(done)) => source_done = Some(done),
-            Event::Feed(FeedItem::Item(frame)) => {
-                let (own, pose_source) = driver.poses.stamp(&frame);
-                let pose = driver.reanchor.sent(driver.next_seq, own);
+            Event::Feed(FeedItem::Item(Stamped { frame, pose_source })) => {
+                let pose = driver.reanchor.sent(driver.next_seq, frame.pose);
                 let header = FrameHeader {
                     seq: driver.next_seq,
                     pose,
@@ -517,10 +499,25 @@ where
             odometry: None,
         }
     };
-    let feed: Arc<Feed<Frame, SourceError>> = Arc::new(Feed::default());
+    let poses = SharedStamp::new(poses);
+    let (recorder, actuator) = match &config.record {
+        Some(dir) => {
+            let recorder =
+                FrameRecorder::new(dir).map_err(|e| ClientError::Record(e.to_string()))?;
+            let actuator: Box<dyn Actuator> = Box::new(
+                RecordingActuator::new(actuator, dir)
+                    .map_err(|e| ClientError::Record(format!("{}: {e}", dir.display())))?,
+            );
+            (Some(recorder), actuator)
+        }
+        None => (None, actuator),
+    };
+    let feed: Arc<Feed<Stamped, SourceError>> = Arc::new(Feed::default());
     let _producer = AbortOnDrop(tokio::spawn(produce(
         source,
         config.frame_interval,
+        poses.clone(),
+        recorder,
         feed.clone(),
     )));
     let mut driver = Driver {

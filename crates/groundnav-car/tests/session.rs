@@ -478,6 +478,95 @@ async fn a_live_cameras_frames_carry_the_dead_reckoning_of_the_commands_applied(
     }
 }
 
+/// `record`: a live camera's recording holds every frame with the pose it was sent with (the
+/// dead reckoning, not the camera's fixed start pose), numbered as read, beside the commands
+/// applied; a folder holding a recording is refused before the car is driven.
+#[tokio::test(flavor = "current_thread", start_paused = true)]
+async fn a_recorded_live_drive_holds_the_odometry_poses_it_sent() {
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path().join("drive");
+    let server = FakeServer::start("127.0.0.1:0", Behaviour::Answer, u64::MAX).await;
+    let mut cfg = config(server.url());
+    cfg.record = Some(dir.clone());
+    let report = groundnav_car::run(
+        cfg.clone(),
+        hello(),
+        Box::new(LiveCamera { left: 5 }),
+        Box::new(LogActuator::new(Box::new(SharedLog::default()))),
+        std::future::pending(),
+    )
+    .await
+    .unwrap();
+    assert_eq!((report.frames_sent, report.frames_dropped), (5, 0));
+    let seen = server.kill();
+    let sent: Vec<Pose> = seen
+        .lock()
+        .unwrap()
+        .frames
+        .iter()
+        .map(|(h, _)| h.pose)
+        .collect();
+    let text = std::fs::read_to_string(dir.join("poses.csv")).unwrap();
+    let recorded: Vec<(String, Pose)> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let n = |i: usize| f[i].parse::<f64>().unwrap();
+            let pose = Pose {
+                x_m: n(1),
+                y_m: n(2),
+                yaw_rad: n(3),
+            };
+            (f[0].to_string(), pose)
+        })
+        .collect();
+    let names: Vec<&str> = recorded.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "000001.png",
+            "000002.png",
+            "000003.png",
+            "000004.png",
+            "000005.png"
+        ]
+    );
+    let poses: Vec<Pose> = recorded.iter().map(|(_, p)| *p).collect();
+    assert_eq!(poses, sent, "the recording holds the poses sent");
+    let last = poses[4];
+    let driven = (last.x_m - 1.0).hypot(last.y_m - 2.0);
+    assert!(
+        driven > 0.1 && last.yaw_rad > 0.0,
+        "the odometry moved the car, not the fixed start pose: {last:?}"
+    );
+    let commands = std::fs::read_to_string(dir.join("commands.jsonl")).unwrap();
+    assert!(
+        commands.lines().filter(|l| l.contains("\"apply\"")).count() >= 4,
+        "{commands}"
+    );
+    // A second drive into the same folder is refused before connecting: nothing overwritten.
+    let server = FakeServer::start("127.0.0.1:0", Behaviour::Answer, u64::MAX).await;
+    let mut cfg = config(server.url());
+    cfg.record = Some(dir.clone());
+    let e = groundnav_car::run(
+        cfg,
+        hello(),
+        Box::new(LiveCamera { left: 5 }),
+        Box::new(LogActuator::new(Box::new(SharedLog::default()))),
+        std::future::pending(),
+    )
+    .await
+    .unwrap_err();
+    assert!(matches!(e, ClientError::Record(_)), "{e}");
+    assert!(e.to_string().contains("already holds a recording"), "{e}");
+    assert!(server.kill().lock().unwrap().frames.is_empty());
+    assert_eq!(
+        std::fs::read_to_string(dir.join("poses.csv")).unwrap(),
+        text
+    );
+}
+
 /// What [`Observed`] kept: the `seq` of every command seen, and every frame error.
 #[derive(Clone, Default)]
 struct ObservedLog {
