@@ -211,6 +211,49 @@ fn sim_render_writes_a_view_with_truth() {
     assert!(matches!(depth, image::DynamicImage::ImageLuma16(_)));
 }
 
+/// `--style small-robot` renders the small-robot room of the seed: room 5000019 has a wooden
+/// threshold 9 cm deep across the door in its wall at x = 3.87 m (centre (3.82, 1.18)), which
+/// the classic room of the seed has not. Facing it from 0.7 m, the floor ends ~8 pixels lower
+/// in the image (the threshold's foot at 0.63 m instead of the wall's at 0.72 m), and the
+/// truth map holds the threshold.
+#[test]
+fn sim_render_small_robot_style_renders_the_door_threshold() {
+    let tmp = tempfile::tempdir().unwrap();
+    let render = |style: &str| {
+        let out = tmp.path().join(style);
+        groundnav()
+            .args([
+                "sim", "render", "--room", "5000019", "--x", "3.15", "--y", "1.18",
+            ])
+            .args(["--yaw-deg", "0", "--height-m", "0.08", "--pitch-deg", "12"])
+            .args(["--style", style, "--out"])
+            .arg(&out)
+            .assert()
+            .success();
+        let floor = image::open(out.join("floor.png")).unwrap().to_luma8();
+        // The topmost floor row of the middle column.
+        let top = (0..floor.height())
+            .find(|&r| floor.get_pixel(320, r).0[0] > 0)
+            .unwrap();
+        let map = image::open(out.join("map.png")).unwrap().to_luma8();
+        (top, map)
+    };
+    let (classic_top, classic_map) = render("classic");
+    let (small_top, small_map) = render("small-robot");
+    assert!(
+        (4..=14).contains(&(small_top as i64 - classic_top as i64)),
+        "floor starts at row {small_top} with the threshold, {classic_top} without"
+    );
+    let room = groundnav_sim::room::Room::generate(5000019);
+    let [col, row] = groundnav_sim::truth::room_to_map_px(&room, 3.82, 1.18);
+    let at = |m: &image::GrayImage| m.get_pixel(col.round() as u32, row.round() as u32).0[0];
+    assert_eq!(
+        (at(&classic_map), at(&small_map)),
+        (255, 0),
+        "free without, blocked with"
+    );
+}
+
 /// The report's planning map, as the planner's own tests keep it.
 fn seed_map() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("crates/groundnav-plan/tests/data/seed-map.json")

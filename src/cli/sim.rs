@@ -10,7 +10,7 @@ use groundnav_sim::rng::Rng;
 use groundnav_sim::scene::{
     View, depth_to_mm, generate_scene_for, generate_sequence, place_camera,
 };
-use groundnav_sim::small_robot::generate_small_robot_scene;
+use groundnav_sim::small_robot::{generate_small_robot_scene, small_robot_simulator};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -84,6 +84,10 @@ pub enum SimCommand {
         /// Sensor noise standard deviation in 8-bit levels.
         #[arg(long, default_value_t = 1.5)]
         noise: f32,
+        /// Whose room: `classic` or `small-robot` (the room of that seed with a small robot's
+        /// floor, clutter and door thresholds; the camera stays the one given here).
+        #[arg(long, value_enum, default_value_t = StyleArg::Classic)]
+        style: StyleArg,
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
@@ -165,6 +169,7 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<ExitCode> {
             height_m,
             pitch_deg,
             noise,
+            style,
             out,
         } => {
             if !(0.01..=2.0).contains(&height_m) {
@@ -173,7 +178,10 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<ExitCode> {
             if !(-60.0..=60.0).contains(&pitch_deg) {
                 bail!("--pitch-deg must be between -60 and 60 degrees, got {pitch_deg}");
             }
-            let sim = Simulator::new(room);
+            let sim = match style {
+                StyleArg::Classic => Simulator::new(room),
+                StyleArg::SmallRobot => small_robot_simulator(room),
+            };
             let map = sim.occupancy_map();
             let cam = match (x, y) {
                 (Some(x), Some(y)) => {

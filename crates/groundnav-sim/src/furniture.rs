@@ -38,6 +38,9 @@ pub enum Kind {
     Bottle,
     /// A pet-sized thing: a curled-up cat or a small dog's bed with a body in it.
     Pet,
+    /// A door threshold: a low strip of wood or metal across a doorway, 0.8–2.5 cm high
+    /// (placed at doors by `crate::small_robot`, never at random).
+    DoorThreshold,
 }
 
 /// The kinds the small-robot style adds to a classic room (see `crate::small_robot`).
@@ -162,6 +165,12 @@ pub fn random_size(rng: &mut Rng, kind: Kind) -> Size {
             depth: r(rng, 0.22, 0.4),
             height: r(rng, 0.14, 0.3),
         },
+        // The length is the door's, set where it is placed.
+        Kind::DoorThreshold => Size {
+            length: r(rng, 0.77, 0.97),
+            depth: r(rng, 0.04, 0.1),
+            height: r(rng, 0.008, 0.025),
+        },
     }
 }
 
@@ -193,7 +202,7 @@ pub fn build(rng: &mut Rng, kind: Kind, size: Size, x: f32, y: f32, yaw: f32) ->
     let (hl, hd, h) = (size.length / 2.0, size.depth / 2.0, size.height);
     let p = |ox, oy, hx, hy, z0, z1, slot| part((x, y, yaw), (ox, oy), (hx, hy), (z0, z1), slot);
     match kind {
-        Kind::Box | Kind::Clutter => vec![p(0.0, 0.0, hl, hd, 0.0, h, 0)],
+        Kind::Box | Kind::Clutter | Kind::DoorThreshold => vec![p(0.0, 0.0, hl, hd, 0.0, h, 0)],
         Kind::Cabinet => {
             let plinth = 0.06;
             let mut parts = vec![

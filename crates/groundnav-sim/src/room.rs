@@ -463,69 +463,84 @@ impl Room {
             }
             let Some((c, yaw)) = placed else { continue };
             footprints.push((c, half, yaw));
-            // Materials: main and secondary; sometimes the floor's colours.
-            let floor_coloured = rng.chance(0.2);
-            let main_role = match kind {
-                Kind::Sofa => "fabric",
-                Kind::Bin => *rng.pick(&["metal", "plastic"]),
-                Kind::Ball => "plastic",
-                Kind::Box => *rng.pick(&["cardboard", "cardboard", "painted", "wood", "plastic"]),
-                Kind::Clutter => *rng.pick(&["cardboard", "plastic", "painted", "fabric"]),
-                Kind::OfficeChair | Kind::Shoes | Kind::Pet => "fabric",
-                Kind::Cable | Kind::Bottle => "plastic",
-                _ => *rng.pick(&["wood", "wood", "painted"]),
-            };
-            let mut main = materials::furniture_material(rng, main_role);
-            if floor_coloured {
-                let floor = self.materials[Room::FLOOR];
-                main = coloured_like(
-                    &floor,
-                    if matches!(floor.pattern, Pattern::Planks { .. }) {
-                        Pattern::Wood
-                    } else {
-                        floor.pattern
-                    },
-                    "floor_coloured",
-                );
-            }
-            let second_role = *rng.pick(&["wood", "metal", "painted"]);
-            let second = materials::furniture_material(rng, second_role);
-            self.materials.push(main);
-            self.materials.push(second);
-            let (mi, si) = (self.materials.len() - 2, self.materials.len() - 1);
-            let object = self.objects.len();
-            let first = self.solids.len();
-            for p in furniture::build(rng, kind, size, c[0], c[1], yaw) {
-                let material = if p.material_slot == 0 { mi } else { si };
-                self.solids.push(Solid {
-                    shape: p.shape,
-                    material,
-                    object,
-                });
-            }
-            // Clusters of a few consecutive parts (a table, a shelf board and its books), each
-            // with its own box, keep rays from testing every book of a shelf.
-            let end = self.solids.len();
-            for start in (first..end).step_by(PARTS_PER_CLUSTER) {
-                let range = start..(start + PARTS_PER_CLUSTER).min(end);
-                let bounds = self.solids[range.clone()].iter().fold(
-                    [V3::repeat(f32::INFINITY), V3::repeat(f32::NEG_INFINITY)],
-                    |[lo, hi], s| {
-                        let [a, b] = s.shape.aabb();
-                        [lo.inf(&a), hi.sup(&b)]
-                    },
-                );
-                self.object_parts.push((range, bounds));
-            }
-            self.objects.push(Object {
-                kind,
-                centre: c,
-                yaw,
-                size,
-                material: main.name,
-                floor_coloured,
+            self.push_object(rng, kind, size, c, yaw);
+        }
+    }
+
+    /// Adds an object of `kind` and `size` at `c` facing `yaw` (no check that it fits): its
+    /// main and secondary materials (the main one sometimes in the floor's colours), its parts
+    /// and their bounding-box clusters.
+    pub(crate) fn push_object(
+        &mut self,
+        rng: &mut Rng,
+        kind: Kind,
+        size: Size,
+        c: [f32; 2],
+        yaw: f32,
+    ) {
+        // Materials: main and secondary; sometimes the floor's colours.
+        let floor_coloured = rng.chance(0.2);
+        let main_role = match kind {
+            Kind::Sofa => "fabric",
+            Kind::Bin => *rng.pick(&["metal", "plastic"]),
+            Kind::Ball => "plastic",
+            Kind::Box => *rng.pick(&["cardboard", "cardboard", "painted", "wood", "plastic"]),
+            Kind::Clutter => *rng.pick(&["cardboard", "plastic", "painted", "fabric"]),
+            Kind::OfficeChair | Kind::Shoes | Kind::Pet => "fabric",
+            Kind::Cable | Kind::Bottle => "plastic",
+            Kind::DoorThreshold => *rng.pick(&["wood", "metal", "wood"]),
+            _ => *rng.pick(&["wood", "wood", "painted"]),
+        };
+        let mut main = materials::furniture_material(rng, main_role);
+        if floor_coloured {
+            let floor = self.materials[Room::FLOOR];
+            main = coloured_like(
+                &floor,
+                if matches!(floor.pattern, Pattern::Planks { .. }) {
+                    Pattern::Wood
+                } else {
+                    floor.pattern
+                },
+                "floor_coloured",
+            );
+        }
+        let second_role = *rng.pick(&["wood", "metal", "painted"]);
+        let second = materials::furniture_material(rng, second_role);
+        self.materials.push(main);
+        self.materials.push(second);
+        let (mi, si) = (self.materials.len() - 2, self.materials.len() - 1);
+        let object = self.objects.len();
+        let first = self.solids.len();
+        for p in furniture::build(rng, kind, size, c[0], c[1], yaw) {
+            let material = if p.material_slot == 0 { mi } else { si };
+            self.solids.push(Solid {
+                shape: p.shape,
+                material,
+                object,
             });
         }
+        // Clusters of a few consecutive parts (a table, a shelf board and its books), each
+        // with its own box, keep rays from testing every book of a shelf.
+        let end = self.solids.len();
+        for start in (first..end).step_by(PARTS_PER_CLUSTER) {
+            let range = start..(start + PARTS_PER_CLUSTER).min(end);
+            let bounds = self.solids[range.clone()].iter().fold(
+                [V3::repeat(f32::INFINITY), V3::repeat(f32::NEG_INFINITY)],
+                |[lo, hi], s| {
+                    let [a, b] = s.shape.aabb();
+                    [lo.inf(&a), hi.sup(&b)]
+                },
+            );
+            self.object_parts.push((range, bounds));
+        }
+        self.objects.push(Object {
+            kind,
+            centre: c,
+            yaw,
+            size,
+            material: main.name,
+            floor_coloured,
+        });
     }
 
     fn add_lights(&mut self, rng: &mut Rng) {

@@ -8,7 +8,9 @@
 //! - **floors** ([`SMALL_ROBOT_FLOOR_KINDS`]) in three rooms of five: glossy tiles that mirror the
 //!   lamps and windows, painted concrete and wood with tape lanes, terrazzo, office carpet tiles;
 //! - **clutter** ([`furniture::SMALL_ROBOT_KINDS`]) added to the classic furniture: office chairs
-//!   on five spokes and castors, pairs of shoes, cables, bottles, pet-sized things;
+//!   on five spokes and castors, pairs of shoes, cables, bottles, pet-sized things; and at
+//!   three doors of five a **threshold** ([`DOOR_THRESHOLD_CHANCE`]): a strip of wood or metal
+//!   0.8–2.5 cm high and 4–10 cm deep across the doorway, against the door;
 //! - **cameras** 5–30 cm above the floor, pitched 0–30° down, at 224x224, 320x240 or 640x480,
 //!   with lenses of 60–110° horizontal field (some with barrel distortion) or equidistant
 //!   fisheyes of 140–170° whose image circle leaves black corners;
@@ -18,7 +20,7 @@
 //! The classic rooms stay as they were: a small-robot room of seed `s` is the classic room of
 //! `s` with its changes drawn from a separate stream of the same seed.
 
-use crate::furniture;
+use crate::furniture::{self, Kind};
 use crate::look::CameraLook;
 use crate::materials::{self, Material, Pattern, Tape, srgb_to_linear};
 use crate::rng::Rng;
@@ -41,6 +43,9 @@ pub const SMALL_ROBOT_FLOOR_KINDS: [&str; 5] = [
 /// Image sizes of small robots' cameras (a JetBot's 224x224, a webcam's 320x240, a Pi camera's
 /// 640x480).
 pub const SMALL_ROBOT_RESOLUTIONS: [(u32, u32); 3] = [(224, 224), (320, 240), (640, 480)];
+
+/// The chance that a door of a small-robot room has a threshold in front of it.
+pub const DOOR_THRESHOLD_CHANCE: f64 = 0.6;
 
 /// A random floor of one of the [`SMALL_ROBOT_FLOOR_KINDS`] (`kind`; another name gives glossy
 /// tiles).
@@ -105,9 +110,12 @@ pub fn small_robot_floor(rng: &mut Rng, kind: &str) -> Material {
 }
 
 /// The small-robot room of `seed`: the classic room of `seed`, with a small robot's floor in
-/// three of five and 2–6 more objects of [`furniture::SMALL_ROBOT_KINDS`] (more in larger rooms).
+/// three of five, door thresholds ([`DOOR_THRESHOLD_CHANCE`]) and 2–6 more objects of
+/// [`furniture::SMALL_ROBOT_KINDS`] (more in larger rooms).
 pub fn small_robot_room(seed: u64) -> Room {
     let mut room = Room::generate(seed);
+    // Drawn from a stream of their own, so the rest of the room is as it was without them.
+    add_door_thresholds(&mut room, &mut Rng::derive(seed, 0x7E5D));
     let mut rng = Rng::derive(seed, 0x5B0B);
     if rng.chance(0.6) {
         let kind = *rng.pick(&SMALL_ROBOT_FLOOR_KINDS);
@@ -117,6 +125,37 @@ pub fn small_robot_room(seed: u64) -> Room {
     let extra = 2 + (area / 6.0) as usize + rng.below(3);
     room.add_objects(&mut rng, &furniture::SMALL_ROBOT_KINDS, extra);
     room
+}
+
+/// Puts a [`Kind::DoorThreshold`] across each door of `room` at [`DOOR_THRESHOLD_CHANCE`]:
+/// as wide as the door plus 1 cm on each side, touching the wall inside the room. Doors keep
+/// the floor in front of them clear of other objects, so a threshold never overlaps one.
+fn add_door_thresholds(room: &mut Room, rng: &mut Rng) {
+    let doors: Vec<_> = room
+        .openings
+        .iter()
+        .filter(|o| !o.window)
+        .copied()
+        .collect();
+    for door in doors {
+        if !rng.chance(DOOR_THRESHOLD_CHANCE) {
+            continue;
+        }
+        let wall = room.walls[door.wall];
+        let dir = [
+            (wall.b[0] - wall.a[0]) / wall.length,
+            (wall.b[1] - wall.a[1]) / wall.length,
+        ];
+        let mut size = furniture::random_size(rng, Kind::DoorThreshold);
+        size.length = door.width + 0.02;
+        let along = door.s0 + door.width / 2.0;
+        let off = size.depth / 2.0 + 0.002;
+        let centre = [
+            wall.a[0] + dir[0] * along + wall.inward[0] * off,
+            wall.a[1] + dir[1] * along + wall.inward[1] * off,
+        ];
+        room.push_object(rng, Kind::DoorThreshold, size, centre, dir[1].atan2(dir[0]));
+    }
 }
 
 /// [`small_robot_room`] ready to render.
@@ -241,7 +280,6 @@ pub fn generate_small_robot_scene(seed: u64, index: u64, view: View) -> Generate
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::furniture::Kind;
     use crate::truth::{OBSTACLE_Z_MAX, OBSTACLE_Z_MIN};
 
     #[test]
@@ -255,8 +293,13 @@ mod tests {
                 assert_eq!((a.kind, a.centre, a.yaw), (b.kind, b.centre, b.yaw));
             }
             let added = &room.objects[classic.objects.len()..];
+            // Thresholds first (at doors), then the clutter.
+            let thresholds = added
+                .iter()
+                .take_while(|o| o.kind == Kind::DoorThreshold)
+                .count();
             assert!(
-                added
+                added[thresholds..]
                     .iter()
                     .all(|o| furniture::SMALL_ROBOT_KINDS.contains(&o.kind))
             );
@@ -283,6 +326,63 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Over 60 rooms, about three doors of five get a threshold; each spans its door (1 cm
+    /// beyond each side), touches the wall from inside, is 0.8–2.5 cm high, and is an obstacle
+    /// in the room's truth map; windows never get one.
+    #[test]
+    fn door_thresholds_lie_across_doors_against_the_wall_and_block_the_car() {
+        let (mut doors, mut thresholds) = (0usize, 0usize);
+        for seed in 0..60u64 {
+            let room = small_robot_room(seed);
+            let map = occupancy_map(&room);
+            let door_list: Vec<_> = room.openings.iter().filter(|o| !o.window).collect();
+            doors += door_list.len();
+            for t in room
+                .objects
+                .iter()
+                .filter(|o| o.kind == Kind::DoorThreshold)
+            {
+                thresholds += 1;
+                assert!(
+                    (0.008..=0.025).contains(&t.size.height) && t.size.height > OBSTACLE_Z_MIN,
+                    "{t:?}"
+                );
+                // Its door: the one whose middle it stands in front of.
+                let door = door_list
+                    .iter()
+                    .find(|d| {
+                        let w = room.walls[d.wall];
+                        let s = d.s0 + d.width / 2.0;
+                        let m = [
+                            w.a[0] + (w.b[0] - w.a[0]) / w.length * s,
+                            w.a[1] + (w.b[1] - w.a[1]) / w.length * s,
+                        ];
+                        let off = [t.centre[0] - m[0], t.centre[1] - m[1]];
+                        let into = off[0] * w.inward[0] + off[1] * w.inward[1];
+                        (off[0].hypot(off[1]) - into).abs() < 1e-4
+                            && (into - (t.size.depth / 2.0 + 0.002)).abs() < 1e-4
+                    })
+                    .unwrap_or_else(|| panic!("seed {seed}: a threshold at no door: {t:?}"));
+                assert!((t.size.length - (door.width + 0.02)).abs() < 1e-5, "{t:?}");
+                let [px, py] = crate::truth::room_to_map_px(
+                    &room,
+                    f64::from(t.centre[0]),
+                    f64::from(t.centre[1]),
+                );
+                assert_eq!(
+                    map.get_pixel(px.round() as u32, py.round() as u32).0[0],
+                    0,
+                    "seed {seed}: the threshold is an obstacle in the truth map"
+                );
+            }
+        }
+        let share = thresholds as f64 / doors as f64;
+        assert!(
+            doors > 60 && (0.45..=0.75).contains(&share),
+            "{thresholds} thresholds at {doors} doors"
+        );
     }
 
     #[test]

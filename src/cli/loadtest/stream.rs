@@ -481,6 +481,7 @@ fn error_kind(e: &ClientError) -> String {
         ClientError::Tls(_) => "tls".into(),
         ClientError::Config(m) => format!("config: {m}"),
         ClientError::Actuator(_) => "actuator".into(),
+        ClientError::Record(_) => "record".into(),
         ClientError::Source(_) => "source".into(),
         ClientError::GaveUp { last, .. } => format!("gave_up: {last}"),
     }
