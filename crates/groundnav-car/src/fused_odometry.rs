@@ -16,7 +16,8 @@
 //! dropped and the commands fill in from then on. Each pose says where it came from
 //! ([`PoseSource`]): `encoders_gyro`, `encoders`, `commands_gyro` or `commands`, by which
 //! sensors gave the last sample. With no sensor this is exactly
-//! [`crate::odometry::CommandOdometry`].
+//! [`crate::odometry::CommandOdometry`]. The gyro is told when the car is at rest (no command
+//! moving it), so that it can measure its bias again ([`crate::sensors::rest_bias`]).
 
 use crate::odometry::DeadReckoning;
 use crate::sensors::Sensors;
@@ -71,6 +72,9 @@ impl FusedOdometry {
             source: PoseSource::Commands,
         };
         o.source = o.tag(last_travel_m.is_some(), last_heading_rad.is_some());
+        if let Some(h) = &o.sensors.heading {
+            h.set_at_rest(true);
+        }
         o
     }
 
@@ -136,6 +140,9 @@ impl FusedOdometry {
         self.steering_rad = finite(steering_rad).clamp(-self.max_steer_rad, self.max_steer_rad);
         if self.speed_m_s != 0.0 {
             self.direction = self.speed_m_s.signum();
+        }
+        if let Some(h) = &self.sensors.heading {
+            h.set_at_rest(self.speed_m_s == 0.0);
         }
     }
 

@@ -30,9 +30,9 @@ impl DistanceSensor for FakeTravel {
     }
 }
 
-/// A heading sensor whose reading the test sets.
+/// A heading sensor whose reading the test sets; it keeps what it was told about rest.
 #[derive(Clone, Default)]
-struct FakeHeading(Arc<Mutex<Option<f64>>>);
+struct FakeHeading(Arc<Mutex<Option<f64>>>, Arc<Mutex<Vec<bool>>>);
 impl FakeHeading {
     fn set(&self, rad: f64) {
         *self.0.lock().unwrap() = Some(rad);
@@ -42,6 +42,28 @@ impl HeadingSensor for FakeHeading {
     fn heading_rad(&self) -> Option<f64> {
         *self.0.lock().unwrap()
     }
+    fn set_at_rest(&self, at_rest: bool) {
+        self.1.lock().unwrap().push(at_rest);
+    }
+}
+
+/// The gyro is told the car is at rest at the start, not while a command moves it (forwards
+/// or back), and at rest again after a stop or a zero-speed command.
+#[test]
+fn the_gyro_is_told_when_the_car_is_at_rest() {
+    let t0 = Instant::now();
+    let gyro = FakeHeading::default();
+    gyro.set(0.0);
+    let sensors = Sensors {
+        distance: None,
+        heading: Some(Box::new(gyro.clone())),
+    };
+    let mut o = FusedOdometry::new(ORIGIN, 0.16, 0.5, sensors, t0);
+    o.apply(0.3, 0.1, at(t0, 1.0));
+    o.apply(-0.2, 0.0, at(t0, 2.0));
+    o.stop(at(t0, 3.0));
+    o.apply(0.0, 0.2, at(t0, 4.0));
+    assert_eq!(*gyro.1.lock().unwrap(), [true, false, false, true, true]);
 }
 
 /// Odometry from `start` (wheelbase `wheelbase_m`, lock 0.5 rad) reading `enc`, whose

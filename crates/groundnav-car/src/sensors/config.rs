@@ -139,6 +139,14 @@ pub struct GyroConfig {
     /// The chip's top faces the floor (default `false`: faces up); turns the yaw's sign.
     #[serde(default)]
     pub upside_down: bool,
+    /// Measure the bias again whenever the car stands still during the drive (default
+    /// `true`; `sensors::rest_bias`: 0.5 s after a stop, over 1 s of still readings).
+    #[serde(default = "default_true")]
+    pub rest_bias: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 impl GyroConfig {

@@ -8,10 +8,12 @@
 //! - **Heading** ([`YawIntegrator`]): `(raw − bias) × scale`, integrated with the trapezoid
 //!   rule over the measured time between readings.
 //! - [`GyroThread`] reads a [`RateSource`] (the MPU-6050, or a script in tests) at
-//!   `rate_hz` and keeps the heading for the odometry (a [`HeadingSensor`]).
+//!   `rate_hz` and keeps the heading for the odometry (a [`HeadingSensor`]); given a
+//!   [`RestBias`], it takes a new bias from the readings whenever the car stands still.
 
 use super::HeadingSensor;
 use super::mpu6050::Mpu6050;
+use super::rest_bias::RestBias;
 use super::worker::Worker;
 use crate::actuator::pca9685::I2cReadBus;
 use std::sync::Arc;
@@ -159,36 +161,68 @@ impl YawIntegrator {
     pub fn heading_rad(&self) -> f64 {
         self.heading_rad
     }
+
+    /// Subtracts `bias_lsb` from the readings from now on, the last reading included (the
+    /// next step's trapezoid starts from it); the heading so far is kept.
+    pub fn set_bias(&mut self, bias_lsb: f64) {
+        if let Some((_, rate)) = &mut self.last {
+            *rate += self.sign * (self.bias_lsb - bias_lsb) * self.rad_s_per_lsb;
+        }
+        self.bias_lsb = bias_lsb;
+    }
+
+    /// The bias subtracted, counts.
+    pub fn bias_lsb(&self) -> f64 {
+        self.bias_lsb
+    }
 }
 
 /// A thread reading a gyro at a fixed rate into a heading; stopped when dropped.
 pub struct GyroThread {
     heading_bits: Arc<AtomicU64>,
     failed: Arc<AtomicBool>,
+    at_rest: Arc<AtomicBool>,
+    /// New biases taken at rest so far.
+    rebiased: Arc<AtomicU64>,
     worker: Worker,
 }
 
 impl GyroThread {
-    /// Starts reading `source` every `1 / rate_hz` seconds into `integrator`. A read error
-    /// stops the thread and makes the heading unknown (`None`), so the odometry falls back
-    /// to the steering.
+    /// Starts reading `source` every `1 / rate_hz` seconds into `integrator`, taking a new
+    /// bias from `rest` whenever the car is at rest ([`HeadingSensor::set_at_rest`]; it starts
+    /// at rest; `None`: the start's bias throughout). A read error stops the thread and makes
+    /// the heading unknown (`None`), so the odometry falls back to the steering.
     pub fn spawn(
         mut source: Box<dyn RateSource>,
         mut integrator: YawIntegrator,
         rate_hz: f64,
+        mut rest: Option<RestBias>,
     ) -> std::io::Result<Self> {
         let period = Duration::from_secs_f64(1.0 / rate_hz.clamp(1.0, 1000.0));
         let heading_bits = Arc::new(AtomicU64::new(0f64.to_bits()));
         let failed = Arc::new(AtomicBool::new(false));
-        let (h, f) = (heading_bits.clone(), failed.clone());
+        let at_rest = Arc::new(AtomicBool::new(true));
+        let rebiased = Arc::new(AtomicU64::new(0));
+        let (h, f, still, n) = (
+            heading_bits.clone(),
+            failed.clone(),
+            at_rest.clone(),
+            rebiased.clone(),
+        );
         let worker = Worker::spawn("gyro", move |stop| {
             let start = Instant::now();
             let mut next = start;
             while !stop.load(Ordering::Relaxed) {
                 match source.read_raw() {
                     Ok(raw) => {
-                        let heading = integrator.sample(raw, start.elapsed());
+                        let at = start.elapsed();
+                        let heading = integrator.sample(raw, at);
                         h.store(heading.to_bits(), Ordering::Relaxed);
+                        let resting = still.load(Ordering::Relaxed);
+                        if let Some(s) = rest.as_mut().and_then(|r| r.observe(raw, at, resting)) {
+                            integrator.set_bias(s.bias_lsb);
+                            n.fetch_add(1, Ordering::Relaxed);
+                        }
                     }
                     Err(e) => {
                         f.store(true, Ordering::Relaxed);
@@ -208,8 +242,15 @@ impl GyroThread {
         Ok(GyroThread {
             heading_bits,
             failed,
+            at_rest,
+            rebiased,
             worker,
         })
+    }
+
+    /// New biases taken at rest so far.
+    pub fn rebiased(&self) -> u64 {
+        self.rebiased.load(Ordering::Relaxed)
     }
 
     /// Stops the thread and returns the error it stopped on, if any.
@@ -224,6 +265,10 @@ impl HeadingSensor for GyroThread {
             return None;
         }
         Some(f64::from_bits(self.heading_bits.load(Ordering::Relaxed)))
+    }
+
+    fn set_at_rest(&self, at_rest: bool) {
+        self.at_rest.store(at_rest, Ordering::Relaxed);
     }
 }
 
@@ -321,6 +366,7 @@ mod tests {
             Box::new(Failing),
             YawIntegrator::new(1.0, 0.0, false),
             100.0,
+            None,
         )
         .unwrap();
         while t.heading_rad().is_some() {
@@ -331,9 +377,69 @@ mod tests {
         let bus = FakeMpuBus::new([(-20i16).to_be_bytes()]);
         let mpu = Mpu6050::init(bus, GyroRange::Dps500).unwrap();
         let y = YawIntegrator::new(mpu.rad_s_per_lsb(), -20.0, false);
-        let g = GyroThread::spawn(Box::new(mpu), y, 200.0).unwrap();
+        let g = GyroThread::spawn(Box::new(mpu), y, 200.0, None).unwrap();
         std::thread::sleep(Duration::from_millis(30));
         assert_eq!(g.heading_rad(), Some(0.0));
         assert!(g.stop().is_none());
+    }
+
+    /// A chip whose bias drifted from the start's 52 counts to 80: without rest biasing the
+    /// heading keeps turning while the car stands; with it, once a window at rest has passed,
+    /// the bias is 80 and a standing car's heading stays exactly where it is. Moving (not at
+    /// rest), no new bias is taken.
+    #[test]
+    fn a_drifted_bias_is_measured_again_at_rest() {
+        struct Drifted;
+        impl RateSource for Drifted {
+            fn read_raw(&mut self) -> std::io::Result<i16> {
+                Ok(80)
+            }
+            fn rad_s_per_lsb(&self) -> f64 {
+                GyroRange::Dps500.rad_s_per_lsb()
+            }
+        }
+        let scale = GyroRange::Dps500.rad_s_per_lsb();
+        let spawn = |rest| {
+            let y = YawIntegrator::new(scale, 52.0, false);
+            GyroThread::spawn(Box::new(Drifted), y, 1000.0, rest).unwrap()
+        };
+        let heading = |g: &GyroThread| g.heading_rad().unwrap();
+        // Waits (up to 10 s, however loaded the machine) for the heading to grow past `h`.
+        let turns_past = |g: &GyroThread, h: f64| {
+            let until = Instant::now() + Duration::from_secs(10);
+            while heading(g) <= h && Instant::now() < until {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            heading(g) > h
+        };
+        let rest = || {
+            Some(RestBias::new(
+                scale,
+                Duration::from_millis(5),
+                Duration::from_millis(20),
+            ))
+        };
+        // Moving from the start: never rebiased, the heading drifts.
+        let g = spawn(rest());
+        g.set_at_rest(false);
+        let h0 = heading(&g);
+        assert!(turns_past(&g, h0), "the stale bias turns the heading");
+        std::thread::sleep(Duration::from_millis(30));
+        assert_eq!(g.rebiased(), 0);
+        // At rest: a new bias, after which the heading stands still.
+        g.set_at_rest(true);
+        while g.rebiased() == 0 {
+            std::thread::yield_now();
+        }
+        let h1 = heading(&g);
+        std::thread::sleep(Duration::from_millis(30));
+        assert_eq!(heading(&g), h1, "bias 80 removed: a rate of exactly 0");
+        assert!(g.stop().is_none());
+        // Without rest biasing the same standing chip keeps turning.
+        let g = spawn(None);
+        std::thread::sleep(Duration::from_millis(30));
+        let h1 = heading(&g);
+        assert!(turns_past(&g, h1));
+        assert_eq!(g.rebiased(), 0);
     }
 }

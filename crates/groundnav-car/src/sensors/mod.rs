@@ -6,8 +6,8 @@
 //!   is the pin source, faked in tests), turned into metres by the config's `ticks_per_m`;
 //!   a [`DistanceSensor`].
 //! - **a gyro** ([`mpu6050`], [`gyro`]): an MPU-6050's yaw rate over I2C, its bias taken while
-//!   the car stands still at start, integrated into a heading by a thread of its own; a
-//!   [`HeadingSensor`].
+//!   the car stands still at start and again whenever it stands still during the drive
+//!   ([`rest_bias`]), integrated into a heading by a thread of its own; a [`HeadingSensor`].
 //!
 //! [`config`] holds their sections of the car's config file; [`open`] starts what a config
 //! names on the real hardware.
@@ -17,6 +17,7 @@ pub mod encoder;
 pub mod gyro;
 pub mod mpu6050;
 pub mod open;
+pub mod rest_bias;
 #[cfg(feature = "gpio")]
 pub mod rppal_edges;
 pub mod worker;
@@ -45,6 +46,10 @@ pub trait HeadingSensor: Send {
     /// seen from above), not wrapped; `None` when the sensor has failed, so the odometry
     /// falls back to the steering's.
     fn heading_rad(&self) -> Option<f64>;
+
+    /// The odometry says whether the car is at rest (no command moving it) from now on; a
+    /// gyro measures its bias again while it is ([`rest_bias`]). The default ignores it.
+    fn set_at_rest(&self, _at_rest: bool) {}
 }
 
 /// The motion sensors a session's odometry reads; either may be missing (the commands fill

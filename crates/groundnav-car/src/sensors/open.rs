@@ -5,6 +5,7 @@
 use super::Sensors;
 use super::config::{EncoderConfig, GyroConfig};
 use super::gyro::{GyroThread, RateSource, StillReading, YawIntegrator, read_still};
+use super::rest_bias::{DEFAULT_SETTLE, DEFAULT_WINDOW, RestBias};
 use std::time::Duration;
 
 /// Measures the still bias of `source` as `cfg` says (its `still_s` at its `rate_hz`), refuses
@@ -21,7 +22,13 @@ pub fn start_gyro(
         return Err(std::io::Error::other(format!("gyro: {why}")));
     }
     let integrator = YawIntegrator::new(source.rad_s_per_lsb(), still.bias_lsb, cfg.upside_down);
-    Ok((GyroThread::spawn(source, integrator, cfg.rate_hz)?, still))
+    let rest = cfg
+        .rest_bias
+        .then(|| RestBias::new(source.rad_s_per_lsb(), DEFAULT_SETTLE, DEFAULT_WINDOW));
+    Ok((
+        GyroThread::spawn(source, integrator, cfg.rate_hz, rest)?,
+        still,
+    ))
 }
 
 /// Opens the MPU-6050 of `cfg` on `/dev/i2c-N` (checking `WHO_AM_I` and setting it up).
