@@ -485,18 +485,20 @@ async fn a_live_cameras_frames_carry_the_dead_reckoning_of_the_commands_applied(
 async fn a_recorded_live_drive_holds_the_odometry_poses_it_sent() {
     let d = tempfile::tempdir().unwrap();
     let dir = d.path().join("drive");
+    // Five live frames to `server`, recorded into `dir`.
+    let drive = |server: &FakeServer| {
+        let mut cfg = config(server.url());
+        cfg.record = Some(dir.clone());
+        groundnav_car::run(
+            cfg,
+            hello(),
+            Box::new(LiveCamera { left: 5 }),
+            Box::new(LogActuator::new(Box::new(SharedLog::default()))),
+            std::future::pending(),
+        )
+    };
     let server = FakeServer::start("127.0.0.1:0", Behaviour::Answer, u64::MAX).await;
-    let mut cfg = config(server.url());
-    cfg.record = Some(dir.clone());
-    let report = groundnav_car::run(
-        cfg.clone(),
-        hello(),
-        Box::new(LiveCamera { left: 5 }),
-        Box::new(LogActuator::new(Box::new(SharedLog::default()))),
-        std::future::pending(),
-    )
-    .await
-    .unwrap();
+    let report = drive(&server).await.unwrap();
     assert_eq!((report.frames_sent, report.frames_dropped), (5, 0));
     let seen = server.kill();
     let sent: Vec<Pose> = seen
@@ -547,17 +549,7 @@ async fn a_recorded_live_drive_holds_the_odometry_poses_it_sent() {
     );
     // A second drive into the same folder is refused before connecting: nothing overwritten.
     let server = FakeServer::start("127.0.0.1:0", Behaviour::Answer, u64::MAX).await;
-    let mut cfg = config(server.url());
-    cfg.record = Some(dir.clone());
-    let e = groundnav_car::run(
-        cfg,
-        hello(),
-        Box::new(LiveCamera { left: 5 }),
-        Box::new(LogActuator::new(Box::new(SharedLog::default()))),
-        std::future::pending(),
-    )
-    .await
-    .unwrap_err();
+    let e = drive(&server).await.unwrap_err();
     assert!(matches!(e, ClientError::Record(_)), "{e}");
     assert!(e.to_string().contains("already holds a recording"), "{e}");
     assert!(server.kill().lock().unwrap().frames.is_empty());
