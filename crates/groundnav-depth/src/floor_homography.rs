@@ -143,11 +143,11 @@ impl WarpMap {
         let mut source = vec![[f32::NAN; 2]; w * ht];
         let mut parallax_px = vec![0f32; w * ht];
         let mut direction = vec![[0f32; 2]; w * ht];
-        for y in 0..ht {
-            let (gy, fy) = (y / g, (y % g) as f64 / g as f64);
-            for x in 0..w {
-                let (gx, fx) = (x / g, (x % g) as f64 / g as f64);
-                let at = |i: usize, j: usize| nodes[(j.min(ny - 1)) * nx + i.min(nx - 1)];
+        let at = |i: usize, j: usize| nodes[(j.min(ny - 1)) * nx + i.min(nx - 1)];
+        // Cell by cell: its four nodes once, then its pixels (a cell is left out unless all
+        // four see the floor).
+        for gy in 0..ht.div_ceil(g) {
+            for gx in 0..w.div_ceil(g) {
                 let (Some(a), Some(b), Some(c), Some(d)) = (
                     at(gx, gy),
                     at(gx + 1, gy),
@@ -156,22 +156,28 @@ impl WarpMap {
                 ) else {
                     continue;
                 };
-                let lerp = |a: f64, b: f64, c: f64, d: f64| {
-                    (a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy
-                };
-                let i = y * w + x;
-                source[i] = [
-                    lerp(a.0[0], b.0[0], c.0[0], d.0[0]) as f32,
-                    lerp(a.0[1], b.0[1], c.0[1], d.0[1]) as f32,
-                ];
-                parallax_px[i] = lerp(a.1, b.1, c.1, d.1) as f32;
-                let (dx, dy) = (
-                    lerp(a.2[0], b.2[0], c.2[0], d.2[0]),
-                    lerp(a.2[1], b.2[1], c.2[1], d.2[1]),
-                );
-                let n = dx.hypot(dy);
-                if n > 1e-9 {
-                    direction[i] = [(dx / n) as f32, (dy / n) as f32];
+                for y in gy * g..((gy + 1) * g).min(ht) {
+                    let fy = (y % g) as f64 / g as f64;
+                    for x in gx * g..((gx + 1) * g).min(w) {
+                        let fx = (x % g) as f64 / g as f64;
+                        let lerp = |a: f64, b: f64, c: f64, d: f64| {
+                            (a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy
+                        };
+                        let i = y * w + x;
+                        source[i] = [
+                            lerp(a.0[0], b.0[0], c.0[0], d.0[0]) as f32,
+                            lerp(a.0[1], b.0[1], c.0[1], d.0[1]) as f32,
+                        ];
+                        parallax_px[i] = lerp(a.1, b.1, c.1, d.1) as f32;
+                        let (dx, dy) = (
+                            lerp(a.2[0], b.2[0], c.2[0], d.2[0]),
+                            lerp(a.2[1], b.2[1], c.2[1], d.2[1]),
+                        );
+                        let n = (dx * dx + dy * dy).sqrt();
+                        if n > 1e-9 {
+                            direction[i] = [(dx / n) as f32, (dy / n) as f32];
+                        }
+                    }
                 }
             }
         }
@@ -220,21 +226,43 @@ impl WarpMap {
     /// The same with every source moved `shift_px` pixels along its parallax direction: the
     /// warp that a point standing above the floor there would follow.
     pub fn warp_shifted(&self, previous: &Plane, shift_px: f32) -> Plane {
-        let (pw, ph) = (previous.width() as f32, previous.height() as f32);
-        let data = self
-            .source
-            .iter()
-            .zip(&self.direction)
-            .map(|(&[u, v], &[du, dv])| {
-                let (u, v) = (u + shift_px * du, v + shift_px * dv);
-                if u >= 0.0 && v >= 0.0 && u <= pw - 1.0 && v <= ph - 1.0 {
-                    previous.sample(u, v)
-                } else {
-                    f32::NAN
-                }
-            })
-            .collect();
+        let mut data = vec![f32::NAN; self.width * self.height];
+        self.warp_shifted_into(previous, shift_px, None, &mut data);
         Plane::from_vec(self.width, self.height, data).expect("the map's own size")
+    }
+
+    /// [`Self::warp_shifted`] into `out` (row-major, the map's size), computed only where
+    /// `only` is true (everywhere when `None`; NaN elsewhere), so that a caller who needs the
+    /// warp round a few pixels pays only for those. The values are the same as
+    /// [`Self::warp_shifted`]'s.
+    pub fn warp_shifted_into(
+        &self,
+        previous: &Plane,
+        shift_px: f32,
+        only: Option<&[bool]>,
+        out: &mut [f32],
+    ) {
+        let (pw, ph) = (previous.width() as f32, previous.height() as f32);
+        for (i, o) in out.iter_mut().enumerate().take(self.source.len()) {
+            *o = f32::NAN;
+            if only.is_some_and(|m| !m[i]) {
+                continue;
+            }
+            let ([u, v], [du, dv]) = (self.source[i], self.direction[i]);
+            let (u, v) = (u + shift_px * du, v + shift_px * dv);
+            if u >= 0.0 && v >= 0.0 && u <= pw - 1.0 && v <= ph - 1.0 {
+                *o = previous.sample(u, v);
+            }
+        }
+    }
+
+    /// The first row with a mapped pixel (the height when none is mapped): above it, every
+    /// warp is NaN.
+    pub fn first_mapped_row(&self) -> usize {
+        self.source
+            .iter()
+            .position(|s| s[0].is_finite())
+            .map_or(self.height, |i| i / self.width)
     }
 }
 

@@ -42,6 +42,9 @@ use crate::motion::CameraMotion;
 use crate::visual_odometry::{PlanarMotion, VoError, VoEstimate, VoParams, floor_motion};
 use groundnav_core::Plane;
 use groundnav_core::camera::{CameraMount, Intrinsics};
+use window::WindowStats;
+
+mod window;
 
 /// Settings of [`plane_cue`]. The defaults are for 640x480 (or 320x240) frames of a camera
 /// 5-30 cm above the floor; each says why in its doc.
@@ -156,16 +159,16 @@ pub fn plane_cue(
     let kw = k.scaled_to(ww as u32, wh as u32);
     let homography = FloorHomography::new(mount, motion).ok_or(PlaneCueError::NoHomography)?;
     let map = WarpMap::new(&homography, &kw, &params.warp);
-    let stats = WindowStats::new(&b, &map.warp(&a), r);
-    let alternatives: Vec<WindowStats> = params
-        .alternative_shifts_px
-        .iter()
-        .map(|&s| WindowStats::new(&b, &map.warp_shifted(&a, s), r))
-        .collect();
     let n = ww * wh;
+    // One warp buffer and one window table serve the floor's warp and then each parallax
+    // shift in turn. Above the first mapped row nothing has a source: no window there has.
+    let first = map.first_mapped_row();
+    let mut warped = vec![f32::NAN; n];
+    let mut stats = WindowStats::new(ww, wh, r);
+    map.warp_shifted_into(&a, 0.0, None, &mut warped);
+    stats.fill(b.data(), &warped, first..wh);
     let (mut floor, mut weight, mut ncc) = (vec![0.5f32; n], vec![0f32; n], vec![f32::NAN; n]);
-    let span = params.ncc_follow - params.ncc_break;
-    for y in 0..wh {
+    for y in first.saturating_sub(r)..wh {
         for x in 0..ww {
             let Some((c, sd)) = stats.at(x, y) else {
                 continue;
@@ -176,17 +179,36 @@ pub fn plane_cue(
             let sensitivity =
                 (map.parallax_px(x, y) / params.min_parallax_px.max(1e-6)).clamp(0.0, 1.0);
             weight[i] = texture * sensitivity;
-            if weight[i] > 0.0 {
-                let alt = alternatives
-                    .iter()
-                    .filter_map(|s| s.at(x, y))
-                    .map(|(c, _)| c)
-                    .fold(-1f32, f32::max);
-                let by_margin = 0.5 + (c - alt) / (2.0 * params.margin.max(1e-6));
-                let by_level = (c - params.ncc_break) / span.max(1e-6);
-                floor[i] = by_margin.min(by_level).clamp(0.0, 1.0);
+        }
+    }
+    // The alternatives count only where the weight is above 0: each shift's warp is made
+    // only round those pixels (their windows), its table filled only over their rows and
+    // its ZNCC read only at them.
+    let counted: Vec<usize> = (0..n).filter(|&i| weight[i] > 0.0).collect();
+    let mut best_alternative = vec![-1f32; n];
+    if let (Some(&top), Some(&bottom)) = (counted.first(), counted.last()) {
+        let mut wanted = vec![false; n];
+        for &i in &counted {
+            wanted[i] = true;
+        }
+        let read = window::dilate(&wanted, ww, wh, r);
+        let rows = (top / ww).saturating_sub(r)..bottom / ww + r + 1;
+        for &shift in &params.alternative_shifts_px {
+            map.warp_shifted_into(&a, shift, Some(&read), &mut warped);
+            stats.fill(b.data(), &warped, rows.clone());
+            for &i in &counted {
+                if let Some((c, _)) = stats.at(i % ww, i / ww) {
+                    best_alternative[i] = best_alternative[i].max(c);
+                }
             }
         }
+    }
+    let span = params.ncc_follow - params.ncc_break;
+    for &i in &counted {
+        let (c, alt) = (ncc[i], best_alternative[i]);
+        let by_margin = 0.5 + (c - alt) / (2.0 * params.margin.max(1e-6));
+        let by_level = (c - params.ncc_break) / span.max(1e-6);
+        floor[i] = by_margin.min(by_level).clamp(0.0, 1.0);
     }
     let plane = |v| Plane::from_vec(ww, wh, v).expect("the working size");
     Ok(PlaneCue {
@@ -194,75 +216,6 @@ pub fn plane_cue(
         weight: plane(weight),
         ncc: plane(ncc),
     })
-}
-
-/// Box sums over the windows whose pixels both images have (the warped one is NaN outside
-/// its source), for the ZNCC.
-struct WindowStats {
-    width: usize,
-    radius: usize,
-    /// Summed-area tables (one row and column of zeros in front): count, I, J, I², J², IJ.
-    tables: [Vec<f64>; 6],
-}
-
-impl WindowStats {
-    fn new(current: &Plane, warped: &Plane, radius: usize) -> Self {
-        let (w, h) = (current.width(), current.height());
-        let stride = w + 1;
-        let mut tables: [Vec<f64>; 6] = std::array::from_fn(|_| vec![0f64; stride * (h + 1)]);
-        for y in 0..h {
-            let mut row = [0f64; 6];
-            for x in 0..w {
-                let (i, j) = (current.at(x, y) as f64, warped.at(x, y) as f64);
-                if j.is_finite() {
-                    let v = [1.0, i, j, i * i, j * j, i * j];
-                    for (r, v) in row.iter_mut().zip(v) {
-                        *r += v;
-                    }
-                }
-                let at = (y + 1) * stride + x + 1;
-                for (t, r) in tables.iter_mut().zip(row) {
-                    t[at] = t[at - stride] + r;
-                }
-            }
-        }
-        Self {
-            width: w,
-            radius,
-            tables,
-        }
-    }
-
-    /// `(ZNCC, smaller standard deviation)` of the window around `(x, y)`, or `None` when it
-    /// reaches outside the image or fewer than 80 % of its pixels have a source.
-    fn at(&self, x: usize, y: usize) -> Option<(f32, f32)> {
-        let r = self.radius;
-        let height = self.tables[0].len() / (self.width + 1) - 1;
-        if x < r || y < r || x + r >= self.width || y + r >= height {
-            return None;
-        }
-        let stride = self.width + 1;
-        let (x0, y0, x1, y1) = (x - r, y - r, x + r + 1, y + r + 1);
-        let sum = |t: &Vec<f64>| {
-            t[y1 * stride + x1] - t[y0 * stride + x1] - t[y1 * stride + x0] + t[y0 * stride + x0]
-        };
-        let [n, si, sj, sii, sjj, sij] = self.tables.each_ref().map(sum);
-        let full = ((2 * r + 1) * (2 * r + 1)) as f64;
-        if n < 0.8 * full {
-            return None;
-        }
-        let (mi, mj) = (si / n, sj / n);
-        let vi = (sii / n - mi * mi).max(0.0);
-        let vj = (sjj / n - mj * mj).max(0.0);
-        let cov = sij / n - mi * mj;
-        let sd = vi.sqrt().min(vj.sqrt());
-        let c = if vi * vj > 1e-12 {
-            (cov / (vi * vj).sqrt()).clamp(-1.0, 1.0)
-        } else {
-            0.0
-        };
-        Some((c as f32, sd as f32))
-    }
 }
 
 /// The near floor of a camera mounted as `mount`: every pixel below the horizon (the floor
@@ -482,6 +435,125 @@ mod tests {
                 && (m.left_m - small.left_m).abs() < 0.002
                 && (m.yaw_rad - small.yaw_rad).abs() < 0.3f64.to_radians(),
             "{e:?}"
+        );
+    }
+
+    /// The cue the slow way, as it was first built: every shift's warp over the whole
+    /// image and every window's sums by a loop over its pixels, at every pixel (also where
+    /// the weight is 0). The reference of [`plane_cue`]'s sparse, table-based path.
+    fn brute_force_cue(a: &Plane, b: &Plane, k: &Intrinsics, m: &CameraMotion) -> PlaneCue {
+        let params = PlaneCueParams::default();
+        let factor = (a.width() / params.work_width).max(1);
+        let (a, b) = (a.downsample(factor), b.downsample(factor));
+        let (w, h, r) = (b.width(), b.height(), params.window_radius as isize);
+        let kw = k.scaled_to(w as u32, h as u32);
+        let map = WarpMap::new(&FloorHomography::new(&MOUNT, m).unwrap(), &kw, &params.warp);
+        let zncc = |warped: &Plane, x: usize, y: usize| -> Option<(f32, f32)> {
+            let (x, y) = (x as isize, y as isize);
+            if x < r || y < r || x + r >= w as isize || y + r >= h as isize {
+                return None;
+            }
+            let mut s = [0f64; 6];
+            for v in y - r..=y + r {
+                for u in x - r..=x + r {
+                    let i = b.at(u as usize, v as usize) as f64;
+                    let j = warped.at(u as usize, v as usize) as f64;
+                    if j.is_finite() {
+                        for (s, t) in s.iter_mut().zip([1.0, i, j, i * i, j * j, i * j]) {
+                            *s += t;
+                        }
+                    }
+                }
+            }
+            let [n, si, sj, sii, sjj, sij] = s;
+            if n < 0.8 * ((2 * r + 1) * (2 * r + 1)) as f64 {
+                return None;
+            }
+            let (mi, mj) = (si / n, sj / n);
+            let (vi, vj) = ((sii / n - mi * mi).max(0.0), (sjj / n - mj * mj).max(0.0));
+            let c = if vi * vj > 1e-12 {
+                ((sij / n - mi * mj) / (vi * vj).sqrt()).clamp(-1.0, 1.0)
+            } else {
+                0.0
+            };
+            Some((c as f32, vi.sqrt().min(vj.sqrt()) as f32))
+        };
+        let base = map.warp(&a);
+        let shifted: Vec<Plane> = params
+            .alternative_shifts_px
+            .iter()
+            .map(|&s| map.warp_shifted(&a, s))
+            .collect();
+        let (mut floor, mut weight, mut ncc) = (
+            Plane::filled(w, h, 0.5),
+            Plane::zeros(w, h),
+            Plane::filled(w, h, f32::NAN),
+        );
+        for y in 0..h {
+            for x in 0..w {
+                let Some((c, sd)) = zncc(&base, x, y) else {
+                    continue;
+                };
+                ncc.data_mut()[y * w + x] = c;
+                let texture = ((sd - params.min_std) / params.min_std).clamp(0.0, 1.0);
+                let sensitivity = (map.parallax_px(x, y) / params.min_parallax_px).clamp(0.0, 1.0);
+                weight.data_mut()[y * w + x] = texture * sensitivity;
+                let alt = shifted
+                    .iter()
+                    .filter_map(|p| zncc(p, x, y))
+                    .fold(-1f32, |m, (c, _)| m.max(c));
+                let by_margin = 0.5 + (c - alt) / (2.0 * params.margin);
+                let by_level = (c - params.ncc_break) / (params.ncc_follow - params.ncc_break);
+                if texture * sensitivity > 0.0 {
+                    floor.data_mut()[y * w + x] = by_margin.min(by_level).clamp(0.0, 1.0);
+                }
+            }
+        }
+        PlaneCue { floor, weight, ncc }
+    }
+
+    /// The fast path (the alternatives only where the weight is above 0, their warps only
+    /// round those pixels, window sums from tables) gives the brute-force cue: the same
+    /// ZNCC and weight at every pixel to 1e-4, the same floor probability wherever the
+    /// weight counts, on the board scene where the answer is known (and the board still
+    /// breaks the plane: the test above).
+    #[test]
+    fn the_fast_cue_is_the_brute_force_cue() {
+        let k = Intrinsics::raspberry_pi_640x480();
+        let (a, _) = view(&k, PlanarMotion::default(), false, 1.0, 0.0);
+        let (b, floor_truth) = view(&k, step(), false, 1.4, -20.0);
+        let fast = stepped_cue(&a, &b);
+        let slow = brute_force_cue(&a, &b, &k, &step().camera_motion(&MOUNT));
+        let (w, h) = (slow.floor.width(), slow.floor.height());
+        assert_eq!((fast.floor.width(), fast.floor.height()), (w, h));
+        let (mut counted, mut breaks) = (0, 0);
+        for y in 0..h {
+            for x in 0..w {
+                let (f, s) = (fast.ncc.at(x, y), slow.ncc.at(x, y));
+                assert!(
+                    (f.is_nan() && s.is_nan()) || (f - s).abs() < 1e-4,
+                    "ncc at ({x}, {y}): {f} against {s}"
+                );
+                let (fw, sw) = (fast.weight.at(x, y), slow.weight.at(x, y));
+                assert!(
+                    (fw - sw).abs() < 1e-4,
+                    "weight at ({x}, {y}): {fw} against {sw}"
+                );
+                if sw > 1e-3 {
+                    let (ff, sf) = (fast.floor.at(x, y), slow.floor.at(x, y));
+                    assert!(
+                        (ff - sf).abs() < 1e-3,
+                        "floor at ({x}, {y}): {ff} against {sf}"
+                    );
+                    counted += 1;
+                    breaks += usize::from(sf < 0.5 && !floor_truth[2 * y * 640 + 2 * x]);
+                }
+            }
+        }
+        // Both see the scene: thousands of counted pixels, the board's among them.
+        assert!(
+            counted > 5_000 && breaks > 300,
+            "{counted} counted, {breaks} break on the board"
         );
     }
 

@@ -295,7 +295,19 @@ fn speed(repeat: usize) -> Result<(), String> {
     let (pa, pb) = (Plane::from_rgb(&a), Plane::from_rgb(&b));
     let mut s = segmenter()?;
     let (mut plain, mut known, mut estimated) = (Vec::new(), Vec::new(), Vec::new());
+    let mut cue_alone = Vec::new();
     for _ in 0..repeat {
+        let t = Instant::now();
+        plane_evidence(&PlaneInput {
+            previous: &pa,
+            current: &pb,
+            camera: &k,
+            mount: &SIM_MOUNT,
+            motion: Some(STEP),
+            previous_floor: None,
+        })
+        .map_err(|e| e.to_string())?;
+        cue_alone.push(t.elapsed().as_secs_f64() * 1e3);
         let t = Instant::now();
         mask(&mut s, &b, None)?;
         plain.push(t.elapsed().as_secs_f64() * 1e3);
@@ -323,10 +335,12 @@ fn speed(repeat: usize) -> Result<(), String> {
         median(&mut known),
         median(&mut estimated),
     );
+    let alone = median(&mut cue_alone);
     println!(
-        "640x480, {repeat} runs each, medians: frame {p:.1} ms; with the cue (known motion) {kn:.1} ms = {:.3}x; (estimated motion) {es:.1} ms = {:.3}x",
+        "640x480, {repeat} runs each, medians: frame {p:.1} ms; with the cue (known motion) {kn:.1} ms = {:.3}x; (estimated motion) {es:.1} ms = {:.3}x; the cue alone (known motion) {alone:.1} ms = {:.3}x",
         kn / p,
-        es / p
+        es / p,
+        alone / p
     );
     Ok(())
 }
