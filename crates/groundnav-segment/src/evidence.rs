@@ -101,11 +101,17 @@ impl FloorEvidence {
         &self.weight
     }
 
-    /// `(f, w)` at pixel `(x, y)` of an image of `width` x `height` (nearest neighbour).
-    fn at(&self, x: usize, y: usize, width: usize, height: usize) -> (f32, f32) {
-        let ex = ((x * 2 + 1) * self.floor.width() / (2 * width)).min(self.floor.width() - 1);
-        let ey = ((y * 2 + 1) * self.floor.height() / (2 * height)).min(self.floor.height() - 1);
-        (self.floor.at(ex, ey), self.weight.at(ex, ey))
+    /// The evidence's index under each pixel of a `width` x `height` image, row-major
+    /// (nearest neighbour: the evidence pixel whose centre is nearest the pixel's centre).
+    fn indices(&self, width: usize, height: usize) -> impl Iterator<Item = usize> + '_ {
+        let (ew, eh) = (self.floor.width(), self.floor.height());
+        let column: Vec<usize> = (0..width)
+            .map(|x| ((x * 2 + 1) * ew / (2 * width)).min(ew - 1))
+            .collect();
+        (0..height).flat_map(move |y| {
+            let row = ((y * 2 + 1) * eh / (2 * height)).min(eh - 1) * ew;
+            column.clone().into_iter().map(move |ex| row + ex)
+        })
     }
 
     /// Per superpixel of `sp`: `(p, q)`, the weighted mean floor probability (0.5 without
@@ -114,8 +120,9 @@ impl FloorEvidence {
         let (w, h) = (sp.width() as usize, sp.height() as usize);
         let n = sp.count();
         let (mut wf, mut ws, mut count) = (vec![0f64; n], vec![0f64; n], vec![0u32; n]);
-        for (i, &l) in sp.labels().iter().enumerate() {
-            let (f, wt) = self.at(i % w, i / w, w, h);
+        let (floor, weight) = (self.floor.data(), self.weight.data());
+        for (&l, e) in sp.labels().iter().zip(self.indices(w, h)) {
+            let (f, wt) = (floor[e], weight[e]);
             let l = l as usize;
             wf[l] += f64::from(wt * f);
             ws[l] += f64::from(wt);
@@ -139,11 +146,9 @@ impl FloorEvidence {
 
     /// The unary bias `γ w (2 f − 1)` of each pixel of a `width` x `height` image.
     pub fn unary_bias(&self, width: usize, height: usize, params: &EvidenceParams) -> Vec<f32> {
-        (0..width * height)
-            .map(|i| {
-                let (f, w) = self.at(i % width, i / width, width, height);
-                params.unary_gain * w * (2.0 * f - 1.0)
-            })
+        let (floor, weight) = (self.floor.data(), self.weight.data());
+        self.indices(width, height)
+            .map(|e| params.unary_gain * weight[e] * (2.0 * floor[e] - 1.0))
             .collect()
     }
 }

@@ -312,7 +312,13 @@ impl Segmenter {
         timings.fusion_ms = ms(t);
 
         let f = self.params.cut.downsample.max(1) as usize;
-        let bias = |w: usize, h: usize| evidence.map(|e| e.unary_bias(w, h, &self.params.evidence));
+        // A gain of 0 (the default) biases nothing: no bias plane to make and add.
+        let gain = self.params.evidence.unary_gain;
+        let bias = |w: usize, h: usize| {
+            evidence
+                .filter(|_| gain > 0.0)
+                .map(|e| e.unary_bias(w, h, &self.params.evidence))
+        };
         let (cut_masks, rounds) = if f == 1 {
             let bias = bias(ww as usize, wh as usize);
             self.refine(img, &generic_mask, bias.as_deref(), &mut timings)?
