@@ -147,11 +147,31 @@ paths:
           schema: {type: string, enum: ["0", "1", "true", "false"]}
       requestBody:
         required: true
-        description: A JPEG or PNG frame (at most `--max-image-side` pixels a side).
+        description: |
+          A JPEG or PNG frame (at most `--max-image-side` pixels a side); or, for the plane cue
+          (pixels that follow the floor's homography from the frame before are floor, pixels
+          that break it stand above the floor), `multipart/form-data` with the frame, the frame
+          before it and optionally the car's motion between them and the camera. Error codes of
+          the pair: `invalid_multipart` (a part missing, unknown or given twice),
+          `size_mismatch`, `invalid_motion`, `invalid_camera`, `plane_cue_failed` (no motion
+          given and the floor gave none), besides those of one frame.
         content:
           image/jpeg: {schema: {type: string, format: binary}}
           image/png: {schema: {type: string, format: binary}}
           application/octet-stream: {schema: {type: string, format: binary}}
+          multipart/form-data:
+            schema:
+              type: object
+              required: [frame, previous]
+              properties:
+                frame: {type: string, format: binary, description: The frame to segment (JPEG or PNG).}
+                previous: {type: string, format: binary, description: The frame before it (JPEG or PNG, the same size).}
+                motion:
+                  type: string
+                  description: 'JSON: {"forward_m", "left_m", "yaw_rad"}: the car''s motion from previous to frame in the car''s frame at previous (metres ahead, metres left, radians turned left; a step of at most 1 m, a turn of at most 1 rad). Absent: estimated from the near floor.'
+                camera:
+                  type: string
+                  description: 'JSON: {"intrinsics": {"width", "height", "fx", "fy", "cx", "cy", "distortion"}, "mount": {"height_m", "pitch_rad"}}, both optional (default a 62° pinhole at the frame''s size, 0.10 m high, pitched 10° down).'
       responses:
         "405": {$ref: "#/components/responses/MethodNotAllowed"}
         "200":
@@ -566,6 +586,21 @@ components:
             decode: {type: number}
             stages: {$ref: "#/components/schemas/StageTimings"}
         model_version: {type: string}
+        plane_cue:
+          type: object
+          description: Only when the previous frame was given.
+          required: [motion, estimated, coverage, ms]
+          properties:
+            motion:
+              type: object
+              required: [forward_m, left_m, yaw_rad]
+              properties:
+                forward_m: {type: number}
+                left_m: {type: number}
+                yaw_rad: {type: number}
+            estimated: {type: boolean, description: The motion was estimated from the near floor (none was given).}
+            coverage: {type: number, minimum: 0, maximum: 1, description: Share of the cue's pixels with a weight above 0.5.}
+            ms: {type: number, description: The cue's time (the estimate included), milliseconds.}
     ColumnDistance:
       type: object
       required: [column, boundary, flat_floor_m, flow_m, relative_difference, agree]

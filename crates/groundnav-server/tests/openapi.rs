@@ -327,6 +327,21 @@ async fn every_route_answers_as_the_spec_says() {
         )
         .await,
     );
+    // The pair form of /v1/segment: the answer with its plane cue, and a refusal.
+    let motion: &[u8] = br#"{"forward_m": 0.05, "left_m": 0, "yaw_rad": 0}"#;
+    for parts in [
+        vec![
+            ("frame", &f1[..]),
+            ("previous", &frame[..]),
+            ("motion", motion),
+        ],
+        vec![("frame", &f1[..])],
+    ] {
+        let (ctype, body) = multipart(&parts);
+        let ct = ("Content-Type", ctype.as_str());
+        let r = request(a, "POST", "/v1/segment", &[auth, ct], &body).await;
+        check("post", "/v1/segment", r);
+    }
     let (ctype, body) = multipart(&[("frame0", &frame)]);
     check(
         "post",

@@ -2,11 +2,13 @@
 //! clear [`ApiError`].
 
 use crate::error::ApiError;
+use axum::extract::Multipart;
 use axum::extract::rejection::BytesRejection;
-use axum::http::{HeaderMap, header};
+use axum::http::{HeaderMap, StatusCode, header};
 use groundnav_core::image_io::{DecodeError, DecodeLimits, decode};
 use image::RgbImage;
 use serde_json::Value;
+use std::collections::HashMap;
 
 /// The raw body, or why it could not be read (too large, cut off).
 pub type Body = Result<axum::body::Bytes, BytesRejection>;
@@ -105,5 +107,52 @@ pub fn decode_image(
             "invalid_image",
             format!("{field}: {e}"),
         )),
+    }
+}
+
+/// The parts of a `multipart/form-data` body by name, each one of `names` at most once.
+/// A part of another name or a repeated one is 400 `invalid_multipart` (the message lists
+/// `expected`); a body over the limit is 413 `payload_too_large`.
+pub async fn multipart_parts(
+    mut multipart: Multipart,
+    names: &[&'static str],
+    expected: &str,
+) -> Result<HashMap<&'static str, Vec<u8>>, ApiError> {
+    let mut parts = HashMap::new();
+    loop {
+        let field = match multipart.next_field().await {
+            Ok(Some(f)) => f,
+            Ok(None) => break,
+            Err(e) => return Err(multipart_error(e.status(), e.body_text())),
+        };
+        let name = field.name().unwrap_or("").to_string();
+        let Some(&known) = names.iter().find(|n| **n == name) else {
+            return Err(ApiError::bad_request(
+                "invalid_multipart",
+                format!("unknown part {name:?}: expected {expected}"),
+            ));
+        };
+        let data = field
+            .bytes()
+            .await
+            .map_err(|e| multipart_error(e.status(), format!("part {name:?}: {}", e.body_text())))?
+            .to_vec();
+        if parts.insert(known, data).is_some() {
+            return Err(ApiError::bad_request(
+                "invalid_multipart",
+                format!("part {name:?} is given twice"),
+            ));
+        }
+    }
+    Ok(parts)
+}
+
+/// A multipart body's failure: 413 `payload_too_large` over the limit, else 400
+/// `invalid_multipart`.
+pub fn multipart_error(status: StatusCode, text: String) -> ApiError {
+    if status == StatusCode::PAYLOAD_TOO_LARGE {
+        ApiError::new(status, "payload_too_large", text)
+    } else {
+        ApiError::bad_request("invalid_multipart", text)
     }
 }

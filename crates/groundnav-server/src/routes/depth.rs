@@ -28,11 +28,11 @@
 
 use crate::AppState;
 use crate::error::ApiError;
-use crate::routes::body::decode_image;
+use crate::routes::body::{decode_image, multipart_parts};
 use crate::routes::encode::{bytes_response, json_response, png};
 use axum::extract::multipart::MultipartRejection;
 use axum::extract::{Multipart, State};
-use axum::http::{HeaderMap, StatusCode, header};
+use axum::http::{HeaderMap, header};
 use axum::response::{IntoResponse, Response};
 use base64::Engine;
 use groundnav_core::Plane;
@@ -93,52 +93,21 @@ struct Parts {
     floor: Option<Vec<u8>>,
 }
 
-async fn read_parts(mut multipart: Multipart) -> Result<Parts, ApiError> {
-    let mut parts = Parts::default();
-    loop {
-        let field = match multipart.next_field().await {
-            Ok(Some(f)) => f,
-            Ok(None) => break,
-            Err(e) => return Err(multipart_error(e.status(), e.body_text())),
-        };
-        let name = field.name().unwrap_or("").to_string();
-        let data = field
-            .bytes()
-            .await
-            .map_err(|e| multipart_error(e.status(), format!("part {name:?}: {}", e.body_text())))?
-            .to_vec();
-        let slot = match name.as_str() {
-            "frame0" => &mut parts.frame0,
-            "frame1" => &mut parts.frame1,
-            "meta" => &mut parts.meta,
-            "camera" => &mut parts.camera,
-            "motion" => &mut parts.motion,
-            "floor" => &mut parts.floor,
-            other => {
-                return Err(ApiError::bad_request(
-                    "invalid_multipart",
-                    format!(
-                        "unknown part {other:?}: expected frame0, frame1, meta or camera and motion, floor"
-                    ),
-                ));
-            }
-        };
-        if slot.replace(data).is_some() {
-            return Err(ApiError::bad_request(
-                "invalid_multipart",
-                format!("part {name:?} is given twice"),
-            ));
-        }
-    }
-    Ok(parts)
-}
-
-fn multipart_error(status: StatusCode, text: String) -> ApiError {
-    if status == StatusCode::PAYLOAD_TOO_LARGE {
-        ApiError::new(status, "payload_too_large", text)
-    } else {
-        ApiError::bad_request("invalid_multipart", text)
-    }
+async fn read_parts(multipart: Multipart) -> Result<Parts, ApiError> {
+    let mut parts = multipart_parts(
+        multipart,
+        &["frame0", "frame1", "meta", "camera", "motion", "floor"],
+        "frame0, frame1, meta or camera and motion, floor",
+    )
+    .await?;
+    Ok(Parts {
+        frame0: parts.remove("frame0"),
+        frame1: parts.remove("frame1"),
+        meta: parts.remove("meta"),
+        camera: parts.remove("camera"),
+        motion: parts.remove("motion"),
+        floor: parts.remove("floor"),
+    })
 }
 
 fn json_part<T: for<'de> Deserialize<'de>>(name: &str, bytes: &[u8]) -> Result<T, ApiError> {

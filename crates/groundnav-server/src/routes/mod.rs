@@ -7,6 +7,7 @@ mod models;
 mod ops;
 mod plan;
 mod segment;
+mod segment_pair;
 
 use crate::AppState;
 use axum::Router;

@@ -1,15 +1,18 @@
 //! `POST /v1/segment`: the floor mask of one frame.
 //!
-//! The body is a JPEG or PNG. The answer is JSON (mask as a base64 PNG at the input size,
+//! The body is a JPEG or PNG, or `multipart/form-data` with the frame, the frame before it
+//! and optionally the motion between them and the camera: then the plane cue of the pair is
+//! fused too ([`super::segment_pair`]). The answer is JSON (mask as a base64 PNG at the input size,
 //! free-space boundary per column, ground fraction, per-stage timings, model version); with
 //! `Accept: image/png` the mask PNG itself (255 = floor, 0 = not); with `?overlay=1` a JPEG of
 //! the frame with the floor tinted green.
 
 use crate::AppState;
 use crate::error::ApiError;
-use crate::routes::body::{Body, bytes, decode_image, require_image_type};
+use crate::routes::body::{Body, bytes, content_type, decode_image, require_image_type};
 use crate::routes::encode::{bytes_response, jpeg, json_response, png};
-use axum::extract::{Query, State};
+use crate::routes::segment_pair::{PairRequest, plane_json, read_pair};
+use axum::extract::{FromRequest, Multipart, Query, Request, State};
 use axum::http::{HeaderMap, HeaderValue, header};
 use axum::response::{IntoResponse, Response};
 use base64::Engine;
@@ -75,24 +78,38 @@ pub async fn segment(
     State(state): State<AppState>,
     headers: HeaderMap,
     query: Result<Query<HashMap<String, String>>, axum::extract::rejection::QueryRejection>,
-    body: Body,
+    request: Request,
 ) -> Response {
-    match segment_inner(state, headers, query, body).await {
+    match segment_inner(state, headers, query, request).await {
         Ok(resp) => resp,
         Err(e) => e.into_response(),
     }
+}
+
+/// What a request gives: one frame, or a frame with the frame before it.
+enum Input {
+    One(axum::body::Bytes),
+    Pair(PairRequest),
 }
 
 async fn segment_inner(
     state: AppState,
     headers: HeaderMap,
     query: Result<Query<HashMap<String, String>>, axum::extract::rejection::QueryRejection>,
-    body: Body,
+    request: Request,
 ) -> Result<Response, ApiError> {
     let Query(query) = query.map_err(|e| ApiError::bad_request("invalid_query", e.body_text()))?;
     let output = wanted(&headers, &query)?;
-    require_image_type(&headers)?;
-    let bytes = bytes(body)?;
+    let input = if content_type(&headers) == "multipart/form-data" {
+        let multipart = Multipart::from_request(request, &state)
+            .await
+            .map_err(|e| ApiError::bad_request("invalid_multipart", e.body_text()))?;
+        Input::Pair(read_pair(multipart).await?)
+    } else {
+        require_image_type(&headers)?;
+        let body: Body = axum::body::Bytes::from_request(request, &state).await;
+        Input::One(bytes(body)?)
+    };
     let limits = state.config.decode_limits;
     let models = state.models.current();
     let version = models.info().version.clone();
@@ -104,16 +121,28 @@ async fn segment_inner(
         .pool
         .run(&state.metrics, move || -> Result<_, ApiError> {
             let t = std::time::Instant::now();
-            let frame = decode_image("body", &bytes, &limits)?;
+            let (frame, previous) = match &input {
+                Input::One(bytes) => (decode_image("body", bytes, &limits)?, None),
+                Input::Pair(pair) => (
+                    decode_image("frame", &pair.frame, &limits)?,
+                    Some(decode_image("previous", &pair.previous, &limits)?),
+                ),
+            };
             let decode_ms = t.elapsed().as_secs_f64() * 1e3;
+            let plane = match (&input, &previous) {
+                (Input::Pair(pair), Some(previous)) => Some(pair.plane_cue(&frame, previous)?),
+                _ => None,
+            };
+            let evidence = plane.as_ref().map(|p| &p.evidence);
             let seg = models
-                .with_segmenter(|s| s.segment_within(&frame, deadline.at))
+                .with_segmenter(|s| s.segment_with(&frame, deadline.at, evidence, None))
                 .map_err(ApiError::internal)?
                 .map_err(|e| match e {
                     SegmentError::DeadlinePassed { .. } => deadline.stopped(),
                     e => ApiError::unprocessable("segmentation_failed", e.to_string()),
                 })?;
-            let resp = answer(output, frame, &seg, decode_ms, &job_version)?;
+            let plane = plane.as_ref().map(plane_json);
+            let resp = answer(output, frame, &seg, decode_ms, &job_version, plane)?;
             Ok((resp, seg.timings, decode_ms))
         })
         .await??;
@@ -132,6 +161,7 @@ fn answer(
     seg: &Segmentation,
     decode_ms: f64,
     version: &str,
+    plane: Option<serde_json::Value>,
 ) -> Result<Response, ApiError> {
     let mask = || {
         GrayImage::from_fn(seg.width, seg.height, |x, y| {
@@ -148,18 +178,24 @@ fn answer(
             tint_mask(&mut frame, &seg.mask, [40, 220, 60], 0.45);
             bytes_response("image/jpeg", jpeg(&frame, 85)?)
         }
-        Output::Json => json_response(&json!({
-            "width": seg.width,
-            "height": seg.height,
-            "ground_fraction": seg.ground_fraction,
-            "free_space_rows": seg.free_space_rows,
-            "mask_png_base64": base64::engine::general_purpose::STANDARD.encode(png(&mask())?),
-            "working_size": seg.working_size,
-            "timings_ms": {
-                "decode": decode_ms,
-                "stages": seg.timings,
-            },
-            "model_version": version,
-        }))?,
+        Output::Json => {
+            let mut body = json!({
+                "width": seg.width,
+                "height": seg.height,
+                "ground_fraction": seg.ground_fraction,
+                "free_space_rows": seg.free_space_rows,
+                "mask_png_base64": base64::engine::general_purpose::STANDARD.encode(png(&mask())?),
+                "working_size": seg.working_size,
+                "timings_ms": {
+                    "decode": decode_ms,
+                    "stages": seg.timings,
+                },
+                "model_version": version,
+            });
+            if let Some(p) = plane {
+                body["plane_cue"] = p;
+            }
+            json_response(&body)?
+        }
     })
 }
