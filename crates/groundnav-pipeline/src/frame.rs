@@ -5,7 +5,7 @@
 //! apart so that a caller holding the session behind a lock takes it only for the step.
 
 use crate::models::LoadedModels;
-use crate::plane::PlaneMemory;
+use crate::plane::{PlaneMemory, PlaneOutcome, SureCue, sure_labels};
 use crate::room::{FrameLearning, FramePlace, RoomLearner};
 use groundnav_core::camera::Pose2;
 use groundnav_core::camera::{CameraMount, Intrinsics};
@@ -59,6 +59,9 @@ pub struct Perceived {
     pub segment_ms: f64,
     /// The plane cue's share of it, milliseconds, when the frame had one.
     pub plane_ms: Option<f64>,
+    /// The frame's plane cue, when it had one (the room learner's sure pixels come from it:
+    /// [`Perceived::plane_sure`]).
+    pub plane: Option<PlaneOutcome>,
 }
 
 /// Decodes `image` (JPEG or PNG) within `limits` and segments it with `models`. CPU work:
@@ -129,7 +132,8 @@ pub fn perceive_with(
         seg,
         decode_ms,
         segment_ms: ms(t),
-        plane_ms: outcome.map(|o| o.ms),
+        plane_ms: outcome.as_ref().map(|o| o.ms),
+        plane: outcome,
     })
 }
 
@@ -201,6 +205,29 @@ impl Perceived {
             mount: *session.mount(),
             car_radius_m: session.car_radius_m(),
         }
+    }
+
+    /// Where this frame's plane cue is sure ([`sure_labels`] with [`SureCue::default`]),
+    /// per pixel of the frame, row-major: `None` when the frame had no plane cue.
+    pub fn plane_sure(&self) -> Option<Vec<SureLabel>> {
+        let (w, h) = (self.seg.width as usize, self.seg.height as usize);
+        self.plane
+            .as_ref()
+            .map(|p| sure_labels(&p.cue, w, h, &SureCue::default()))
+    }
+
+    /// [`Perceived::teach`] with this frame's plane cue's sure pixels
+    /// ([`Perceived::plane_sure`]) as the sure labels: what a stream session (and its replay)
+    /// does after each frame. Nothing when learning is off.
+    pub fn teach_room(
+        &self,
+        learner: &mut RoomLearner,
+        session: &Session,
+        header: &FrameHeader,
+        stepped: &Stepped,
+    ) -> FrameLearning {
+        let sure = learner.enabled().then(|| self.plane_sure()).flatten();
+        self.teach(learner, session, header, stepped, sure.as_deref())
     }
 
     /// Gives this frame to the session's room `learner` ([`RoomLearner::after_frame`]) once

@@ -18,6 +18,7 @@ use groundnav_depth::plane_cue::{
 };
 use groundnav_depth::visual_odometry::{PlanarMotion, VoEstimate, VoParams};
 use groundnav_segment::FloorEvidence;
+use groundnav_segment::room_colours::SureLabel;
 use std::time::Instant;
 
 /// What the plane cue of one frame needs.
@@ -120,6 +121,59 @@ pub fn plane_evidence(input: &PlaneInput<'_>) -> Result<PlaneOutcome, PlaneError
         estimate,
         ms: t.elapsed().as_secs_f64() * 1e3,
     })
+}
+
+/// When the plane cue is sure enough to teach the room learner
+/// ([`crate::room::RoomLearner::after_frame`]'s `sure`): a pixel whose evidence has at least
+/// [`SureCue::min_weight`] is sure floor at a floor probability of at least
+/// [`SureCue::floor_at_least`], sure not floor at most [`SureCue::not_floor_at_most`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SureCue {
+    /// Smallest weight (texture times sensitivity, `[0, 1]`) that counts (default 0.8).
+    pub min_weight: f32,
+    /// Floor probability from which a pixel is sure floor (default 0.9).
+    pub floor_at_least: f32,
+    /// Floor probability up to which a pixel is sure not floor (default 0.1).
+    pub not_floor_at_most: f32,
+}
+
+impl Default for SureCue {
+    fn default() -> Self {
+        Self {
+            min_weight: 0.8,
+            floor_at_least: 0.9,
+            not_floor_at_most: 0.1,
+        }
+    }
+}
+
+/// The sure labels of `cue` at each pixel of a `width` x `height` frame, row-major (the
+/// cue's working pixel under it, nearest neighbour): floor, not floor, or unsure by `rule`.
+pub fn sure_labels(cue: &PlaneCue, width: usize, height: usize, rule: &SureCue) -> Vec<SureLabel> {
+    let (cw, ch) = (cue.floor.width(), cue.floor.height());
+    if cw == 0 || ch == 0 {
+        return vec![SureLabel::Unsure; width * height];
+    }
+    let column: Vec<usize> = (0..width)
+        .map(|x| ((2 * x + 1) * cw / (2 * width)).min(cw - 1))
+        .collect();
+    (0..height)
+        .flat_map(|y| {
+            let cy = ((2 * y + 1) * ch / (2 * height)).min(ch - 1);
+            column.iter().map(move |&cx| {
+                let (f, w) = (cue.floor.at(cx, cy), cue.weight.at(cx, cy));
+                if w < rule.min_weight {
+                    SureLabel::Unsure
+                } else if f >= rule.floor_at_least {
+                    SureLabel::Floor
+                } else if f <= rule.not_floor_at_most {
+                    SureLabel::NotFloor
+                } else {
+                    SureLabel::Unsure
+                }
+            })
+        })
+        .collect()
 }
 
 /// The longest step between two frames of a stream that the plane cue compares, metres
@@ -246,6 +300,75 @@ mod tests {
             Plane::from_rgb(&f.rgb)
         };
         (render(a, 0), render(b, 1))
+    }
+
+    /// A cue of 4x2 working pixels (left column pairs sure floor, then sure not floor, an
+    /// undecided one and a weak one) labels an 8x4 frame block by block.
+    #[test]
+    fn the_cue_is_sure_where_its_weight_and_probability_are_high_or_low() {
+        let floor = Plane::from_vec(4, 2, vec![1.0, 0.0, 0.5, 1.0, 0.95, 0.05, 0.5, 1.0]).unwrap();
+        let weight = Plane::from_vec(4, 2, vec![1.0, 1.0, 1.0, 0.5, 0.8, 0.9, 1.0, 0.79]).unwrap();
+        let cue = PlaneCue {
+            floor,
+            weight,
+            ncc: Plane::zeros(4, 2),
+        };
+        let labels = sure_labels(&cue, 8, 4, &SureCue::default());
+        use SureLabel::{Floor, NotFloor, Unsure};
+        let row = [
+            Floor, Floor, NotFloor, NotFloor, Unsure, Unsure, Unsure, Unsure,
+        ];
+        for y in 0..4 {
+            assert_eq!(labels[y * 8..(y + 1) * 8], row, "row {y}");
+        }
+    }
+
+    /// A stream frame perceived with the plane cue carries it, and its sure pixels (what the
+    /// room learner is taught) are thousands, every one below the horizon, where rays meet
+    /// the floor; the first frame, with nothing before it, has none.
+    #[test]
+    fn a_perceived_stream_frame_carries_the_cues_sure_pixels() {
+        use crate::frame::{PlaneContext, perceive_with};
+        use crate::models::{LoadedModels, ModelSource};
+        use groundnav_core::image_io::DecodeLimits;
+        use std::sync::Mutex;
+        let text = groundnav_segment::DEFAULT_MODELS_JSON;
+        let models = LoadedModels::parse(text, &ModelSource::Embedded(text)).unwrap();
+        let k = Intrinsics::raspberry_pi_640x480();
+        let start = Pose {
+            x_m: 0.0,
+            y_m: 0.0,
+            yaw_rad: 0.0,
+        };
+        let next = Pose { x_m: 0.05, ..start };
+        let (a, b) = frames(start, next);
+        let memory = Mutex::new(PlaneMemory::default());
+        let mut sure = None;
+        for (seq, (grey, pose)) in [(a, start), (b, next)].into_iter().enumerate() {
+            let img = grey.to_gray();
+            let mut png = Vec::new();
+            img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+                .unwrap();
+            let header = header(seq as u64, pose, Some(PoseSource::Truth));
+            let plane = PlaneContext {
+                memory: &memory,
+                header: &header,
+                camera: k,
+                mount: MOUNT,
+            };
+            let seen =
+                perceive_with(&models, &DecodeLimits::default(), &png, Some(plane), None).unwrap();
+            assert_eq!(seen.plane.is_some(), seq == 1, "frame {seq}");
+            sure = seen.plane_sure();
+        }
+        let sure = sure.expect("the second frame's sure pixels");
+        assert_eq!(sure.len(), 640 * 480);
+        let horizon = MOUNT.horizon_v(&k);
+        let labelled: Vec<usize> = (0..sure.len())
+            .filter(|&i| sure[i] != SureLabel::Unsure)
+            .collect();
+        assert!(labelled.len() > 2_000, "{} sure pixels", labelled.len());
+        assert!(labelled.iter().all(|&i| (i / 640) as f64 > horizon));
     }
 
     /// A stream's memory: no cue for the first frame; for the next, the pose difference in

@@ -193,6 +193,42 @@ fn a_hook_that_is_sure_teaches_and_a_disabled_learner_does_nothing() {
     assert_eq!(off.colours().masses(), (0.0, 0.0));
 }
 
+/// The plane cue's sure pixels teach the room: a cue at half the frame's size, sure floor
+/// below row 20 (the frame's row 40, where the grey floor begins) and sure not floor above,
+/// with the frame's own cues unsure everywhere, gives a prior that finds the grey floor and
+/// the red wall; a cue that is unsure everywhere teaches nothing.
+#[test]
+fn the_plane_cues_sure_pixels_teach_the_room() {
+    use crate::plane::{SureCue, sure_labels};
+    use groundnav_core::Plane;
+    use groundnav_depth::plane_cue::PlaneCue;
+    let (img, seg) = frame(0.5, true);
+    let (cw, ch) = (W as usize / 2, H as usize / 2);
+    let cue = |weight: f32| PlaneCue {
+        floor: Plane::from_fn(cw, ch, |_, y| if y >= 20 { 1.0 } else { 0.0 }),
+        weight: Plane::filled(cw, ch, weight),
+        ncc: Plane::zeros(cw, ch),
+    };
+    let config = RoomLearning {
+        delay_frames: 0,
+        colours: RoomColourParams {
+            still_distance: 0.0,
+            ..RoomColourParams::default()
+        },
+        ..RoomLearning::on()
+    };
+    let mut learner = RoomLearner::new(config);
+    let sure = sure_labels(&cue(1.0), W as usize, H as usize, &SureCue::default());
+    assert!(learner.after_frame(&img, &seg, None, Some(&sure)).learnt);
+    let prior = learner.prior().expect("both classes from the plane cue");
+    assert!(prior.log_ratio(GREY) > 4.0 && prior.log_ratio(RED) < -4.0);
+    let mut unsure = RoomLearner::new(config);
+    let weak = sure_labels(&cue(0.5), W as usize, H as usize, &SureCue::default());
+    assert!(weak.iter().all(|&l| l == SureLabel::Unsure));
+    assert!(!unsure.after_frame(&img, &seg, None, Some(&weak)).learnt);
+    assert!(unsure.prior().is_none());
+}
+
 #[test]
 fn with_learning_off_a_stream_of_frames_segments_bit_identically() {
     use crate::models::{LoadedModels, ModelSource};

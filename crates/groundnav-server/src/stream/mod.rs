@@ -495,7 +495,8 @@ fn process_frame(
     };
     let mut session = lock(session);
     let stepped = seen.step(&mut session, header);
-    seen.teach(&mut lock(room), &session, header, &stepped, None);
+    // The plane cue's sure pixels teach the room too (when both are on).
+    seen.teach_room(&mut lock(room), &session, header, &stepped);
     let Stepped { answer, fix } = stepped;
     let seg = &seen.seg;
     watchers.tap.keep(
