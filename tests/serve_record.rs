@@ -1,6 +1,7 @@
 //! `groundnav serve --record DIR` end to end: a simulated car drives against the served
 //! binary, the server stops on SIGTERM (gracefully), and `groundnav replay` of the session's
-//! file reproduces every command the server sent.
+//! file reproduces every command the server sent (also with the plane cue and the room
+//! learner on, given to both).
 
 use assert_cmd::Command;
 use std::io::{BufRead, BufReader, Read};
@@ -16,11 +17,28 @@ fn groundnav() -> Command {
 
 #[test]
 fn replay_of_a_served_recording_reproduces_its_commands() {
+    serve_record_and_replay(&[], FRAMES);
+}
+
+/// With `--plane-cue --learn-room` on the server and on the replay, every command and mask
+/// is reproduced: the replay runs the plane cue against the frame before and learns the room
+/// as the stream did (the learner, 10 frames behind, first learns at the 11th frame, so the
+/// drive is longer).
+#[test]
+fn replay_with_the_plane_cue_and_room_learning_reproduces_their_commands() {
+    serve_record_and_replay(&["--plane-cue", "--learn-room"], 14);
+}
+
+/// Serves with `flags`, drives up to `frames` frames of room 2 against it, and replays the
+/// recording with the same `flags`: every answered command identical, every mask the same.
+fn serve_record_and_replay(flags: &[&str], frames: u64) {
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("rec");
     let bin = assert_cmd::cargo::cargo_bin("groundnav");
     let mut serve = std::process::Command::new(&bin)
-        .args(["serve", "--bind", "127.0.0.1:0", "--record"])
+        .args(["serve", "--bind", "127.0.0.1:0"])
+        .args(flags)
+        .arg("--record")
         .arg(&rec)
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -47,7 +65,7 @@ fn replay_of_a_served_recording_reproduces_its_commands() {
     });
     let drive = groundnav()
         .args(["sim", "drive", "--room", "2", "--json"])
-        .args(["--max-frames", &FRAMES.to_string()])
+        .args(["--max-frames", &frames.to_string()])
         .args(["--server", &format!("ws://{addr}/v1/stream")])
         .arg("--out")
         .arg(dir.path().join("drive"))
@@ -76,9 +94,14 @@ fn replay_of_a_served_recording_reproduces_its_commands() {
     assert!(recording.cut_off.is_empty(), "finished with its summary");
     assert_eq!(recording.session.source, "serve");
     let answered = recording.frames.len() as u64;
-    assert!((1..=FRAMES).contains(&answered), "{answered} frames");
+    assert!((1..=frames).contains(&answered), "{answered} frames");
 
-    let run = groundnav().arg("replay").arg(&files[0]).output().unwrap();
+    let run = groundnav()
+        .arg("replay")
+        .arg(&files[0])
+        .args(flags)
+        .output()
+        .unwrap();
     let out = String::from_utf8_lossy(&run.stdout);
     assert!(
         run.status.success(),

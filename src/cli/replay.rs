@@ -33,6 +33,14 @@ pub struct ReplayArgs {
     /// Print the whole report (every frame) as JSON on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Run the plane cue against the frame before, as `serve --plane-cue` (give it when the
+    /// recording was made with it).
+    #[arg(long)]
+    pub plane_cue: bool,
+    /// Learn the room's colours as the session goes, as `serve --learn-room` (give it when
+    /// the recording was made with it).
+    #[arg(long)]
+    pub learn_room: bool,
 }
 
 /// The files of the recording: as given, or the first and its rotated parts.
@@ -76,8 +84,13 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     let models = load_models(source).context("loading the models")?;
     let config = args.session.config()?;
     let session = &recording.session;
-    let mut pipeline =
-        Pipeline::new(&session.hello, config.clone(), models).context("opening the session")?;
+    let room = groundnav_pipeline::RoomLearning {
+        enabled: args.learn_room,
+        ..groundnav_pipeline::RoomLearning::default()
+    };
+    let mut pipeline = Pipeline::new(&session.hello, config.clone(), models)
+        .context("opening the session")?
+        .with_cues(args.plane_cue, room);
     if let Some(v) = &session.models_version
         && v != pipeline.models_version()
     {

@@ -1,16 +1,21 @@
 //! [`Pipeline`]: what the server's `/v1/stream` route does with a frame, in process and in
 //! order: decode (the server's default limits), segment with the models in service, then the
 //! navigation [`Session`] step with the frame's pose and camera pan; the very functions the
-//! server calls ([`groundnav_pipeline::perceive`], [`groundnav_pipeline::Perceived::step`]). The session is made from
+//! server calls ([`groundnav_pipeline::perceive_with`], [`groundnav_pipeline::Perceived::step`],
+//! and with [`Pipeline::with_cues`] the plane cue and the room learner as `serve --plane-cue`
+//! and `serve --learn-room` run them). The session is made from
 //! the hello as the server makes it (default hello limits), so the same frames in the same
 //! order give the same commands.
 
 use groundnav_core::image_io::DecodeLimits;
 use groundnav_nav::{Answer, Session, SessionConfig};
 use groundnav_pipeline::models::LoadedModels;
-use groundnav_pipeline::{ModelSource, ModelStore, hello_limits, perceive};
+use groundnav_pipeline::{
+    ModelSource, ModelStore, PlaneContext, PlaneMemory, RoomLearner, RoomLearning, hello_limits,
+    perceive_with,
+};
 use groundnav_protocol::{FrameHeader, Hello};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 /// Why the pipeline could not be made or could not process a frame.
 #[derive(Debug, thiserror::Error)]
@@ -52,6 +57,10 @@ pub struct Pipeline {
     models: Arc<LoadedModels>,
     session: Session,
     limits: DecodeLimits,
+    /// The previous frame for the plane cue, when it is on (`serve --plane-cue`).
+    plane: Option<Mutex<PlaneMemory>>,
+    /// The room learner (`serve --learn-room`; off by default).
+    room: RoomLearner,
 }
 
 impl std::fmt::Debug for Pipeline {
@@ -91,7 +100,18 @@ impl Pipeline {
             models,
             session,
             limits,
+            plane: None,
+            room: RoomLearner::new(RoomLearning::default()),
         })
+    }
+
+    /// The same pipeline with the stream's optional cues, as the server was started with
+    /// them: the plane cue against the frame before (`plane_cue`, `serve --plane-cue`) and
+    /// the room learner (`room`, `serve --learn-room`).
+    pub fn with_cues(mut self, plane_cue: bool, room: RoomLearning) -> Self {
+        self.plane = plane_cue.then(|| Mutex::new(PlaneMemory::default()));
+        self.room = RoomLearner::new(room);
+        self
     }
 
     /// The content hash of the models in use (the server's `models_version`).
@@ -106,12 +126,20 @@ impl Pipeline {
 
     /// Decodes and segments `image`, then steps the session with `header`'s pose and pan.
     pub fn step(&mut self, header: &FrameHeader, image: &[u8]) -> Result<Step, PipelineError> {
-        let seen =
-            perceive(&self.models, &self.limits, image).map_err(|e| PipelineError::Frame {
+        let plane = self.plane.as_ref().map(|memory| PlaneContext {
+            memory,
+            header,
+            camera: *self.session.camera(),
+            mount: *self.session.mount(),
+        });
+        let prior = self.room.prior();
+        let seen = perceive_with(&self.models, &self.limits, image, plane, prior.as_ref())
+            .map_err(|e| PipelineError::Frame {
                 seq: header.seq,
                 message: e.to_string(),
             })?;
         let stepped = seen.step(&mut self.session, header);
+        seen.teach_room(&mut self.room, &self.session, header, &stepped);
         let seg = seen.seg;
         Ok(Step {
             width: seg.width,
