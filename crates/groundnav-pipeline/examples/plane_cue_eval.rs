@@ -296,32 +296,24 @@ fn speed(repeat: usize) -> Result<(), String> {
     let mut s = segmenter()?;
     let (mut plain, mut known, mut estimated) = (Vec::new(), Vec::new(), Vec::new());
     let mut cue_alone = Vec::new();
+    let input = |motion| PlaneInput {
+        previous: &pa,
+        current: &pb,
+        camera: &k,
+        mount: &SIM_MOUNT,
+        motion,
+        previous_floor: None,
+    };
     for _ in 0..repeat {
         let t = Instant::now();
-        plane_evidence(&PlaneInput {
-            previous: &pa,
-            current: &pb,
-            camera: &k,
-            mount: &SIM_MOUNT,
-            motion: Some(STEP),
-            previous_floor: None,
-        })
-        .map_err(|e| e.to_string())?;
+        plane_evidence(&input(Some(STEP))).map_err(|e| e.to_string())?;
         cue_alone.push(t.elapsed().as_secs_f64() * 1e3);
         let t = Instant::now();
         mask(&mut s, &b, None)?;
         plain.push(t.elapsed().as_secs_f64() * 1e3);
         for (motion, out) in [(Some(STEP), &mut known), (None, &mut estimated)] {
             let t = Instant::now();
-            let input = PlaneInput {
-                previous: &pa,
-                current: &pb,
-                camera: &k,
-                mount: &SIM_MOUNT,
-                motion,
-                previous_floor: None,
-            };
-            let p = plane_evidence(&input).map_err(|e| e.to_string())?;
+            let p = plane_evidence(&input(motion)).map_err(|e| e.to_string())?;
             mask(&mut s, &b, Some(&p.evidence))?;
             out.push(t.elapsed().as_secs_f64() * 1e3);
         }

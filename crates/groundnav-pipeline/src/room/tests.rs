@@ -157,6 +157,18 @@ fn floor_the_car_drove_over_where_the_cues_all_say_wall_is_not_learnt() {
     assert!(other[colour_bin(RED)] > 0.0 && other[colour_bin(GREY)] > 0.0);
 }
 
+/// Learning on, each frame learnt at once (no delay), a still view learnt again.
+fn learning_at_once() -> RoomLearning {
+    RoomLearning {
+        delay_frames: 0,
+        colours: RoomColourParams {
+            still_distance: 0.0,
+            ..RoomColourParams::default()
+        },
+        ..RoomLearning::on()
+    }
+}
+
 #[test]
 fn a_hook_that_is_sure_teaches_and_a_disabled_learner_does_nothing() {
     let (img, seg) = frame(0.5, true);
@@ -169,14 +181,7 @@ fn a_hook_that_is_sure_teaches_and_a_disabled_learner_does_nothing() {
             }
         })
         .collect();
-    let config = RoomLearning {
-        delay_frames: 0,
-        colours: RoomColourParams {
-            still_distance: 0.0,
-            ..RoomColourParams::default()
-        },
-        ..RoomLearning::on()
-    };
+    let config = learning_at_once();
     let mut on = RoomLearner::new(config);
     assert!(on.after_frame(&img, &seg, None, Some(&sure)).learnt);
     let prior = on.prior().expect("both classes from the hook");
@@ -209,14 +214,7 @@ fn the_plane_cues_sure_pixels_teach_the_room() {
         weight: Plane::filled(cw, ch, weight),
         ncc: Plane::zeros(cw, ch),
     };
-    let config = RoomLearning {
-        delay_frames: 0,
-        colours: RoomColourParams {
-            still_distance: 0.0,
-            ..RoomColourParams::default()
-        },
-        ..RoomLearning::on()
-    };
+    let config = learning_at_once();
     let mut learner = RoomLearner::new(config);
     let sure = sure_labels(&cue(1.0), W as usize, H as usize, &SureCue::default());
     assert!(learner.after_frame(&img, &seg, None, Some(&sure)).learnt);

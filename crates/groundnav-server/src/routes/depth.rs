@@ -141,16 +141,8 @@ fn camera_and_motion(
             camera.intrinsics.validate().map_err(|e| {
                 ApiError::unprocessable("invalid_camera", format!("camera.intrinsics: {e}"))
             })?;
-            if let Some(m) = camera.mount
-                && !(m.height_m.is_finite()
-                    && m.height_m > 0.0
-                    && m.pitch_rad.is_finite()
-                    && m.pitch_rad.abs() < std::f64::consts::FRAC_PI_2)
-            {
-                return Err(ApiError::unprocessable(
-                    "invalid_camera",
-                    "camera.mount: height_m must be positive and |pitch_rad| below pi/2",
-                ));
+            if let Some(m) = &camera.mount {
+                check_mount(m)?;
             }
             let motion = motion_from(json_part::<MotionPart>("motion", motion)?)?;
             (camera.intrinsics, camera.mount, motion)
@@ -175,6 +167,23 @@ fn camera_and_motion(
         }
     };
     Ok((k, mount, motion))
+}
+
+/// A request's camera mount: 422 `invalid_camera` unless its height is positive and its
+/// pitch within ±π/2.
+pub(super) fn check_mount(m: &CameraMount) -> Result<(), ApiError> {
+    if m.height_m.is_finite()
+        && m.height_m > 0.0
+        && m.pitch_rad.is_finite()
+        && m.pitch_rad.abs() < std::f64::consts::FRAC_PI_2
+    {
+        Ok(())
+    } else {
+        Err(ApiError::unprocessable(
+            "invalid_camera",
+            "camera.mount: height_m must be positive and |pitch_rad| below pi/2",
+        ))
+    }
 }
 
 fn motion_from(m: MotionPart) -> Result<CameraMotion, ApiError> {

@@ -19,6 +19,7 @@
 
 use crate::error::ApiError;
 use crate::routes::body::multipart_parts;
+use crate::routes::depth::check_mount;
 use axum::extract::Multipart;
 use groundnav_core::Plane;
 use groundnav_core::camera::{CameraMount, Intrinsics};
@@ -116,16 +117,8 @@ fn motion_from(bytes: &[u8]) -> Result<PlanarMotion, ApiError> {
 fn camera_from(bytes: &[u8]) -> Result<CameraPart, ApiError> {
     let c: CameraPart = serde_json::from_slice(bytes)
         .map_err(|e| ApiError::unprocessable("invalid_camera", format!("camera: {e}")))?;
-    if let Some(m) = c.mount
-        && !(m.height_m.is_finite()
-            && m.height_m > 0.0
-            && m.pitch_rad.is_finite()
-            && m.pitch_rad.abs() < std::f64::consts::FRAC_PI_2)
-    {
-        return Err(ApiError::unprocessable(
-            "invalid_camera",
-            "camera.mount: height_m must be positive and |pitch_rad| below pi/2",
-        ));
+    if let Some(m) = &c.mount {
+        check_mount(m)?;
     }
     Ok(c)
 }
