@@ -6,31 +6,40 @@
 //! - `truth`, `encoders`, `encoders_gyro`, or none given (a car from before the field): the
 //!   car's pose as it is; no visual odometry runs.
 //! - `commands` (dead-reckoned from the commands the car applied; `commands_gyro`: with a
-//!   gyro's heading, the distance still commanded) and `none` (the pose is only
-//!   where the car started): the first frame's pose is the start; from then on the pose is the
-//!   previous estimate moved by the motion between the two frames, taken from the visual
-//!   odometry when it is good ([`FusionParams`]: enough inliers, a large enough inlier
-//!   fraction, a small residual, a plausible length), else from the car's own pose change
-//!   (`commands`), else (`none`) the motion of the session's last command over one period
-//!   (the server's own dead reckoning, with the nominal speed; standing still before the
-//!   first command). Trusted means: at least 40 inliers making at least 30 % of the floor
-//!   samples, an inlier RMS of at most 1 cm, at most 0.5 m, and within half the predicted
-//!   motion's length plus 3 cm of the prediction. The visual
-//!   odometry's flow starts from the car's motion (`commands`) or the last good visual motion
-//!   (`none`), but its result does not lean on it.
+//!   gyro's heading, the distance still commanded) and `none` (the pose is only where the
+//!   car started): the first frame's pose is the start; from then on the pose is the
+//!   previous estimate moved by the step between the two frames, which combines two
+//!   sources ([`crate::pose_fusion`]):
+//!   - **the car's own step**: its pose change (`commands`), or the motion of the session's
+//!     last command over one period (`none`: the server's own dead reckoning with the
+//!     nominal speed; standing still before the first command), corrected by the
+//!     calibration the floor taught ([`crate::pose_calibration`]: speed scale and turn per
+//!     metre, medians over 0.4 m windows, used only once confident);
+//!   - **the floor's visual step**, when trusted ([`FusionParams`]): at least 40 inliers
+//!     making at least 30 % of the floor samples, an inlier RMS of at most 1 cm, at most
+//!     0.5 m, within a quarter of the predicted step's length plus 1.5 cm of the
+//!     prediction (the corrected own step) and its turn within 30 % of the predicted turn
+//!     plus 0.03 rad (on weak texture the flow often says the car stood while it drove a
+//!     turning step: a 6 cm, 0.2 rad step seen as none passed the older, wider gate). The
+//!     flow starts from that prediction, but its result does not
+//!     lean on it.
 //!
-//! With `commands`, the trusted frames also teach the estimator the car's calibration error
-//! ([`Calibration`]: the floor's distance over the car's, and the floor's extra turn per metre,
-//! from 0.3 m of the car's driving on); the car's steps used when the floor gives no motion are
-//! corrected by it, so a 15 % speed error and a steering bias do not come back in every frame
-//! the floor cannot be read.
+//!   Trusted, the two are combined by inverse variance (the floor's deviation from its
+//!   residual and inlier fraction, the car's from its length and the calibration's
+//!   confidence: uncalibrated, a 15 % speed error and 0.25 rad/m are assumed); untrusted,
+//!   the car's corrected step is used alone. The trusted visual steps (raw, against the
+//!   car's raw step) teach the calibration; a step implausible for a calibration error is
+//!   not learnt from.
 //!
-//! The quality sent with the estimate is the visual odometry's inlier fraction when it was
-//! used, 0 when the motion came from the car's pose alone or from nothing.
+//! The quality sent with the estimate is the floor's share of the step's position weight
+//! when it was used (in `(0, 1]`; 1 when nothing else was known), 0 when the step came from
+//! the car or the command alone.
 
 use groundnav_core::Plane;
 use groundnav_core::camera::{CameraMount, Intrinsics};
 use groundnav_depth::floor_geometry::FloorMask;
+use crate::pose_calibration::{Calibration, CalibrationParams};
+use crate::pose_fusion::{NoiseParams, OwnStep, fuse};
 use groundnav_depth::visual_odometry::{PlanarMotion, VoEstimate, VoParams, floor_motion};
 use groundnav_plan::control::Vehicle;
 use groundnav_protocol::{Pose, PoseSource};
@@ -49,11 +58,21 @@ pub struct FusionParams {
     /// Longest motion between two frames believed, metres (default 0.5).
     pub max_step_m: f64,
     /// A visual motion farther than this fraction of the predicted motion's length, plus
-    /// [`FusionParams::agree_m`], from the prediction is not trusted (default 0.5: the
-    /// prediction may be 15 % wrong, the floor's flow grossly so on weak texture).
+    /// [`FusionParams::agree_m`], from the prediction is not trusted (default 0.25: the
+    /// prediction may be 15 % wrong; the floor's flow on weak texture often says the car
+    /// stood, a whole step off).
     pub agree_fraction: f64,
-    /// See [`FusionParams::agree_fraction`], metres (default 0.03).
+    /// See [`FusionParams::agree_fraction`], metres (default 0.015).
     pub agree_m: f64,
+    /// A visual turn farther than this fraction of the predicted turn, plus
+    /// [`FusionParams::agree_rad`], from the prediction is not trusted (default 0.3).
+    pub agree_turn_fraction: f64,
+    /// See [`FusionParams::agree_turn_fraction`], radians (default 0.03).
+    pub agree_rad: f64,
+    /// How the car's calibration is learnt.
+    pub calibration: CalibrationParams,
+    /// The deviations the steps are combined by.
+    pub noise: NoiseParams,
 }
 
 impl Default for FusionParams {
@@ -64,8 +83,12 @@ impl Default for FusionParams {
             min_inliers: 40,
             max_rms_m: 0.01,
             max_step_m: 0.5,
-            agree_fraction: 0.5,
-            agree_m: 0.03,
+            agree_fraction: 0.25,
+            agree_m: 0.015,
+            agree_turn_fraction: 0.3,
+            agree_rad: 0.03,
+            calibration: CalibrationParams::default(),
+            noise: NoiseParams::default(),
         }
     }
 }
@@ -75,7 +98,8 @@ impl Default for FusionParams {
 pub enum MotionFrom {
     /// The first frame of a fused session: no motion yet.
     Start,
-    /// The floor's visual odometry.
+    /// The floor's visual odometry (combined with the car's or the command's step when
+    /// there was one).
     Visual,
     /// The car's own pose change (`commands`).
     Car,
@@ -94,6 +118,9 @@ pub struct PoseFix {
     pub from: MotionFrom,
     /// The visual odometry's result, when it ran and found a motion (trusted or not).
     pub vo: Option<VoEstimate>,
+    /// That motion as the car's step (the camera's pan turned out), in the previous car
+    /// frame (metres, radians).
+    pub vo_step: Option<Pose>,
 }
 
 /// The previous fused frame.
@@ -107,68 +134,10 @@ struct Previous {
     fused: Pose,
 }
 
-/// What the trusted visual motions say of the car's own (`commands`): how much longer its
-/// true path is than its dead reckoning's, and how much more it turns per metre; applied to
-/// the car's steps when the floor gives no motion.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Calibration {
-    /// Distance by the floor over trusted frames where the car moved, metres.
-    visual_m: f64,
-    /// The car's own distance over the same frames, metres.
-    car_m: f64,
-    /// Heading change by the floor minus the car's over those frames, radians.
-    extra_turn_rad: f64,
-}
-
-/// Car distance learnt from before the calibration is applied, metres.
-const CALIBRATION_MIN_M: f64 = 0.3;
-
-impl Calibration {
-    fn learn(&mut self, visual: &Pose, car: &Pose) {
-        let car_m = car.x_m.hypot(car.y_m);
-        if car_m < 0.005 {
-            return;
-        }
-        self.visual_m += visual.x_m.hypot(visual.y_m);
-        self.car_m += car_m;
-        self.extra_turn_rad += wrap(visual.yaw_rad - car.yaw_rad);
-    }
-
-    /// The speed scale (true over believed, 1 until learnt; within 0.5..2).
-    pub fn speed_scale(&self) -> f64 {
-        if self.car_m < CALIBRATION_MIN_M {
-            return 1.0;
-        }
-        (self.visual_m / self.car_m).clamp(0.5, 2.0)
-    }
-
-    /// The extra turn, radians per metre of the car's distance (0 until learnt).
-    pub fn turn_per_m(&self) -> f64 {
-        if self.car_m < CALIBRATION_MIN_M {
-            return 0.0;
-        }
-        self.extra_turn_rad / self.car_m
-    }
-
-    /// The car's step corrected: its length scaled, its turn added to.
-    fn correct(&self, car: &Pose) -> Pose {
-        let d = car.x_m.hypot(car.y_m);
-        let k = self.speed_scale();
-        let extra = self.turn_per_m() * d;
-        // The chord of the arc turns by half the heading change.
-        let (s, c) = (extra / 2.0).sin_cos();
-        Pose {
-            x_m: k * (c * car.x_m - s * car.y_m),
-            y_m: k * (s * car.x_m + c * car.y_m),
-            yaw_rad: wrap(car.yaw_rad + extra),
-        }
-    }
-}
-
 /// The pose fusion of one session (see the module documentation).
 #[derive(Debug, Clone)]
 pub struct PoseEstimator {
-    /// The car's calibration as the floor sees it (`commands`).
+    /// The car's (or the commands') calibration as the floor sees it.
     calibration: Calibration,
     params: FusionParams,
     previous: Option<Previous>,
@@ -203,10 +172,6 @@ pub fn compose(a: &Pose, b: &Pose) -> Pose {
 /// `a⁻¹ ⊕ b` ([`Pose::relative`]).
 pub fn relative(a: &Pose, b: &Pose) -> Pose {
     a.relative(b)
-}
-
-fn wrap(a: f64) -> f64 {
-    groundnav_protocol::wrap_angle(a)
 }
 
 fn turn(yaw_rad: f64) -> Pose {
@@ -251,7 +216,7 @@ impl PoseEstimator {
     /// `period_s` seconds.
     pub fn new(params: FusionParams, vehicle: Vehicle, period_s: f64) -> Self {
         Self {
-            calibration: Calibration::default(),
+            calibration: Calibration::new(params.calibration),
             params,
             previous: None,
             last_visual: None,
@@ -283,8 +248,8 @@ impl PoseEstimator {
     }
 
     /// The car's calibration learnt so far.
-    pub fn calibration(&self) -> Calibration {
-        self.calibration
+    pub fn calibration(&self) -> &Calibration {
+        &self.calibration
     }
 
     /// Bytes held (the previous frame's grey levels and mask).
@@ -325,12 +290,20 @@ impl PoseEstimator {
                 quality: 0.0,
                 from: MotionFrom::Start,
                 vo: None,
+                vo_step: None,
             });
         };
-        // The car's motion and the camera's, in the previous car and camera frames.
-        let car_step = commands.then(|| relative(&prev.car, car));
+        // The car's own step and the camera's, in the previous car and camera frames.
+        let gyro = source == Some(PoseSource::CommandsGyro);
+        let (own_from, raw_own) = if commands {
+            (OwnStep::Car, Some(relative(&prev.car, car)))
+        } else {
+            (OwnStep::Command, self.commanded)
+        };
+        let learnt = self.calibration.learnt();
+        let own = raw_own.map(|s| learnt.map_or(s, |l| l.correct(&s, !gyro)));
         let to_camera = |step: &Pose| compose(&compose(&turn(-prev.pan_rad), step), &turn(pan_rad));
-        let guess = car_step.or(self.commanded).or(self.last_visual);
+        let guess = own.or(self.last_visual);
         let predicted = guess.map(|s| as_motion(&to_camera(&s)));
         let vo = if (small.width(), small.height()) == (prev.gray.width(), prev.gray.height()) {
             floor_motion(
@@ -346,12 +319,20 @@ impl PoseEstimator {
         } else {
             None
         };
+        let vo_step = vo.map(|e| {
+            compose(
+                &compose(&turn(prev.pan_rad), &as_pose(&e.motion)),
+                &turn(-pan_rad),
+            )
+        });
         let p = &self.params;
         let trusted = vo.filter(|e| {
             let m = e.motion;
             let agrees = predicted.is_none_or(|g| {
                 let off = (m.forward_m - g.forward_m).hypot(m.left_m - g.left_m);
+                let turn_off = groundnav_protocol::wrap_angle(m.yaw_rad - g.yaw_rad).abs();
                 off <= p.agree_fraction * g.forward_m.hypot(g.left_m) + p.agree_m
+                    && turn_off <= p.agree_turn_fraction * g.yaw_rad.abs() + p.agree_rad
             });
             e.inlier_fraction() >= p.min_inlier_fraction
                 && e.inliers >= p.min_inliers
@@ -359,23 +340,21 @@ impl PoseEstimator {
                 && m.forward_m.hypot(m.left_m) <= p.max_step_m
                 && agrees
         });
-        let (step, quality, from) = match (trusted, car_step) {
-            (Some(e), _) => {
-                let camera_step = as_pose(&e.motion);
-                let visual_step =
-                    compose(&compose(&turn(prev.pan_rad), &camera_step), &turn(-pan_rad));
-                self.last_visual = Some(visual_step);
-                if let Some(own) = &car_step {
-                    self.calibration.learn(&visual_step, own);
+        let (step, quality, from) = match (trusted.zip(vo_step), own) {
+            (Some((e, visual)), own) => {
+                self.last_visual = Some(visual);
+                let seen = p.noise.visual(visual, &e);
+                match (own, raw_own) {
+                    (Some(o), Some(raw)) => {
+                        self.calibration.learn(&visual, &raw);
+                        let (step, share) = fuse(&seen, &p.noise.own(o, own_from, learnt.as_ref()));
+                        (step, share, MotionFrom::Visual)
+                    }
+                    _ => (visual, 1.0, MotionFrom::Visual),
                 }
-                (visual_step, e.inlier_fraction(), MotionFrom::Visual)
             }
-            (None, Some(s)) => (self.calibration.correct(&s), 0.0, MotionFrom::Car),
-            (None, None) => (
-                self.commanded.unwrap_or(turn(0.0)),
-                0.0,
-                MotionFrom::Commanded,
-            ),
+            (None, Some(o)) if commands => (o, 0.0, MotionFrom::Car),
+            (None, o) => (o.unwrap_or(turn(0.0)), 0.0, MotionFrom::Commanded),
         };
         let pose = compose(&prev.fused, &step);
         self.keep(small, mask, car, pan_rad, pose);
@@ -384,6 +363,7 @@ impl PoseEstimator {
             quality,
             from,
             vo,
+            vo_step,
         })
     }
 
@@ -412,7 +392,8 @@ mod tests {
     }
 
     fn close(a: &Pose, b: &Pose, tol_m: f64, tol_rad: f64) -> bool {
-        (a.x_m - b.x_m).hypot(a.y_m - b.y_m) < tol_m && wrap(a.yaw_rad - b.yaw_rad).abs() < tol_rad
+        (a.x_m - b.x_m).hypot(a.y_m - b.y_m) < tol_m
+            && groundnav_protocol::wrap_angle(a.yaw_rad - b.yaw_rad).abs() < tol_rad
     }
 
     /// A floor texture in metres and the view of it from a car at `at` (room frame), 640x480.
@@ -434,28 +415,6 @@ mod tests {
         })
     }
 
-    /// Trusted steps 15 % longer and turning 0.05 rad/m more than the car's teach the
-    /// calibration, which then corrects a car step the floor could not confirm; before 0.3 m
-    /// nothing is corrected.
-    #[test]
-    fn the_calibration_learns_the_cars_error() {
-        let mut c = Calibration::default();
-        let car = pose(0.05, 0.0, 0.0);
-        let seen = pose(0.0575, 0.0, 0.0025);
-        assert_eq!(c.correct(&car), car);
-        for _ in 0..10 {
-            c.learn(&seen, &car);
-        }
-        assert!((c.speed_scale() - 1.15).abs() < 1e-9);
-        assert!((c.turn_per_m() - 0.05).abs() < 1e-9);
-        let fixed = c.correct(&pose(0.1, 0.0, 0.01));
-        assert!(
-            (fixed.x_m.hypot(fixed.y_m) - 0.115).abs() < 1e-9,
-            "{fixed:?}"
-        );
-        assert!((fixed.yaw_rad - 0.015).abs() < 1e-9, "{fixed:?}");
-    }
-
     #[test]
     fn compose_and_relative_undo_each_other() {
         let a = pose(1.0, -2.0, 0.7);
@@ -466,7 +425,7 @@ mod tests {
     }
 
     /// Frames from a car driving an arc on a textured floor: with `none` (the car says only
-    /// its start; the session's commands, straight on at about the right speed, predict the
+    /// its start; the session's commands, about the right speed and turn, predict the
     /// flow) the estimate follows the true path to 1 cm over four frames, the quality is the
     /// inlier fraction; with `commands` and a 15 %-short odometry it still follows the
     /// truth, not the odometry; with `truth` or no source it is the car's pose unchanged.
@@ -494,8 +453,9 @@ mod tests {
                 let fix = est
                     .estimate(&told, Some(source), 0.0, || view(&k, t), &mask, &k, &MOUNT)
                     .unwrap();
-                // The session's answer: about the step's speed, straight.
-                est.commanded(0.24, 0.0);
+                // The session's answer: about the step's speed and turn (0.06 m at 0.24 m/s
+                // over 0.25 s; tan(0.106) * 0.06 / 0.16 = 0.04 rad).
+                est.commanded(0.24, 0.106);
                 if i == 0 {
                     assert_eq!(fix.from, MotionFrom::Start);
                     assert_eq!(fix.pose, start);

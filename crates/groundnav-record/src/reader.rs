@@ -5,10 +5,10 @@
 use crate::frame::SessionInfo;
 use crate::topics;
 use foxglove::Decode;
-use foxglove::messages::{CompressedImage, Grid};
+use foxglove::messages::{CompressedImage, Grid, PoseInFrame};
 use groundnav_core::grid::{Cell, OccupancyGrid};
 use groundnav_core::ros_map::{ROS_FREE, ROS_OCCUPIED};
-use groundnav_protocol::{Command, FrameHeader};
+use groundnav_protocol::{Command, FrameHeader, Pose};
 use std::path::{Path, PathBuf};
 
 /// Why a recording could not be read.
@@ -45,6 +45,8 @@ pub struct RecordedFrame {
     pub mask_png: Option<Vec<u8>>,
     /// The server's command, if the recording has it.
     pub command: Option<Command>,
+    /// The simulated car's true pose (`/sim/true_pose`), if the recording has it.
+    pub true_pose: Option<Pose>,
     /// The map after the frame, if recorded (the Grid message, not decoded).
     map: Option<Vec<u8>>,
 }
@@ -146,6 +148,7 @@ pub fn read_bytes(bytes: &[u8]) -> Result<FilePart, String> {
                 image: Vec::new(),
                 mask_png: None,
                 command: None,
+                true_pose: None,
                 map: None,
             });
             continue;
@@ -158,6 +161,7 @@ pub fn read_bytes(bytes: &[u8]) -> Result<FilePart, String> {
             topics::FLOOR_MASK => frame.mask_png = Some(image_data(topic, data)?),
             topics::COMMAND => frame.command = Some(json(topic, data)?),
             topics::MAP => frame.map = Some(data.to_vec()),
+            topics::TRUE_POSE => frame.true_pose = Some(floor_pose(topic, data)?),
             _ => {}
         }
     }
@@ -172,6 +176,21 @@ fn image_data(topic: &str, data: &[u8]) -> Result<Vec<u8>, String> {
     CompressedImage::decode(data)
         .map(|m| m.data.to_vec())
         .map_err(|e| format!("a {topic} message: {e}"))
+}
+
+/// The floor pose of a `PoseInFrame` message (position x, y; heading from the yaw of its
+/// quaternion, as the recorder writes it).
+fn floor_pose(topic: &str, data: &[u8]) -> Result<Pose, String> {
+    let m = PoseInFrame::decode(data).map_err(|e| format!("a {topic} message: {e}"))?;
+    let p = m.pose.unwrap_or_default();
+    let at = p.position.unwrap_or_default();
+    let q = p.orientation.unwrap_or_default();
+    let yaw_rad = (2.0 * (q.w * q.z + q.x * q.y)).atan2(1.0 - 2.0 * (q.y * q.y + q.z * q.z));
+    Ok(Pose {
+        x_m: at.x,
+        y_m: at.y,
+        yaw_rad,
+    })
 }
 
 /// An occupancy grid of a `/map` Grid message (the recorder's layout: one INT8 per cell,

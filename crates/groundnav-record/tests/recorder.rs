@@ -237,6 +237,45 @@ fn past_its_size_bound_a_recording_rotates_to_complete_files() {
     assert_eq!(seqs, [1, 2, 3]);
 }
 
+/// A simulated drive's true pose is read back as written (position and heading).
+#[test]
+fn the_true_pose_is_read_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("rec.mcap");
+    let mut r = Recorder::create(&path, session(), RecordOptions::default()).unwrap();
+    let image = png(1);
+    let truth = Pose {
+        x_m: 1.25,
+        y_m: -0.5,
+        yaw_rad: -2.5,
+    };
+    for (seq, true_pose) in [(1, Some(truth)), (2, None)] {
+        r.write_frame(&FrameRecord {
+            header: FrameHeader {
+                seq,
+                pose: truth,
+                captured_ms: Some(seq),
+                camera_pan_rad: None,
+                pose_source: None,
+            },
+            stamp_ns: 1_700_000_000_000_000_000 + seq,
+            image: &image,
+            mask: None,
+            map: None,
+            plan_m: None,
+            command: None,
+            true_pose,
+        })
+        .unwrap();
+    }
+    r.finish().unwrap();
+    let rec = read_files(&[path]).unwrap();
+    let got = rec.frames[0].true_pose.expect("the true pose");
+    assert!((got.x_m - 1.25).abs() < 1e-12 && (got.y_m + 0.5).abs() < 1e-12);
+    assert!((got.yaw_rad + 2.5).abs() < 1e-9, "{got:?}");
+    assert_eq!(rec.frames[1].true_pose, None);
+}
+
 #[test]
 fn a_dropped_recorder_still_writes_its_summary() {
     let dir = tempfile::tempdir().unwrap();
