@@ -160,7 +160,8 @@ impl Calibration {
         }
         let ratio = visual.x_m.hypot(visual.y_m) / car_m;
         let turn_off = groundnav_protocol::wrap_angle(visual.yaw_rad - car.yaw_rad).abs();
-        let turn_allowed = 0.3 * car.yaw_rad.abs() + p.max_turn_per_m * car_m + p.step_turn_slack_rad;
+        let turn_allowed =
+            0.3 * car.yaw_rad.abs() + p.max_turn_per_m * car_m + p.step_turn_slack_rad;
         if !(p.step_scale_range.0..=p.step_scale_range.1).contains(&ratio)
             || turn_off > turn_allowed
             || visual.x_m * car.x_m < 0.0
@@ -345,10 +346,16 @@ mod tests {
             windows: 5,
         };
         let ahead = l.correct(&pose(0.1, 0.0, 0.05), true);
-        assert!((ahead.yaw_rad - (1.2 * 0.05 + 0.01)).abs() < 1e-12, "{ahead:?}");
+        assert!(
+            (ahead.yaw_rad - (1.2 * 0.05 + 0.01)).abs() < 1e-12,
+            "{ahead:?}"
+        );
         assert!((ahead.x_m.hypot(ahead.y_m) - 0.12).abs() < 1e-12);
         let back = l.correct(&pose(-0.1, 0.0, 0.05), true);
-        assert!((back.yaw_rad - (1.2 * 0.05 - 0.01)).abs() < 1e-12, "{back:?}");
+        assert!(
+            (back.yaw_rad - (1.2 * 0.05 - 0.01)).abs() < 1e-12,
+            "{back:?}"
+        );
         assert!(back.x_m < 0.0);
         // A gyro's turn is left as it is; the length is still scaled.
         let gyro = l.correct(&pose(0.1, 0.0, 0.05), false);

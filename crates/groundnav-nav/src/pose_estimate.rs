@@ -35,11 +35,11 @@
 //! when it was used (in `(0, 1]`; 1 when nothing else was known), 0 when the step came from
 //! the car or the command alone.
 
+use crate::pose_calibration::{Calibration, CalibrationParams};
+use crate::pose_fusion::{NoiseParams, OwnStep, fuse};
 use groundnav_core::Plane;
 use groundnav_core::camera::{CameraMount, Intrinsics};
 use groundnav_depth::floor_geometry::FloorMask;
-use crate::pose_calibration::{Calibration, CalibrationParams};
-use crate::pose_fusion::{NoiseParams, OwnStep, fuse};
 use groundnav_depth::visual_odometry::{PlanarMotion, VoEstimate, VoParams, floor_motion};
 use groundnav_plan::control::Vehicle;
 use groundnav_protocol::{Pose, PoseSource};

@@ -210,20 +210,22 @@ fn set(p: &mut FusionParams, kv: &str) -> Result<(), String> {
     Ok(())
 }
 
-fn run(path: &PathBuf, params: &FusionParams, source: Option<PoseSource>) -> Result<Outcome, String> {
-    let rec = groundnav_record::read_files(std::slice::from_ref(path)).map_err(|e| e.to_string())?;
-    let setup = validate_hello(&rec.session.hello, &HelloLimits::default()).map_err(|e| e.to_string())?;
+fn run(
+    path: &PathBuf,
+    params: &FusionParams,
+    source: Option<PoseSource>,
+) -> Result<Outcome, String> {
+    let rec =
+        groundnav_record::read_files(std::slice::from_ref(path)).map_err(|e| e.to_string())?;
+    let setup =
+        validate_hello(&rec.session.hello, &HelloLimits::default()).map_err(|e| e.to_string())?;
     let v = setup.vehicle;
     let vehicle = Vehicle::Bicycle {
         wheelbase_m: v.wheelbase_m,
         max_steer_rad: v.max_steer_rad,
         step_rad: (v.max_steer_rad / 15.0).max(1e-3),
     };
-    let mut est = PoseEstimator::new(
-        *params,
-        vehicle,
-        SessionConfig::default().period_s,
-    );
+    let mut est = PoseEstimator::new(*params, vehicle, SessionConfig::default().period_s);
     let mut out = Outcome {
         recordings: 1,
         ..Outcome::default()
