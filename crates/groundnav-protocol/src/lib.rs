@@ -427,8 +427,9 @@ pub struct Command {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pose_estimate: Option<Pose>,
     /// How much the session trusts this frame's motion estimate, in `[0, 1]`: the visual
-    /// odometry's inlier fraction when it was used, 0 when the motion came from the car's
-    /// pose alone. Sent with [`Command::pose_estimate`].
+    /// odometry's share of the step's weight when it was used (1 when nothing else was
+    /// known), 0 when the motion came from the car's pose or the session's command alone.
+    /// Sent with [`Command::pose_estimate`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pose_quality: Option<f64>,
 }
