@@ -93,6 +93,25 @@ impl Default for FusionParams {
     }
 }
 
+impl FusionParams {
+    /// Whether the visual odometry's estimate `e` is trusted, against the `predicted` motion
+    /// of the camera when there is one (see the fields).
+    pub fn trusts(&self, e: &VoEstimate, predicted: Option<&PlanarMotion>) -> bool {
+        let m = e.motion;
+        let agrees = predicted.is_none_or(|g| {
+            let off = (m.forward_m - g.forward_m).hypot(m.left_m - g.left_m);
+            let turn_off = groundnav_protocol::wrap_angle(m.yaw_rad - g.yaw_rad).abs();
+            off <= self.agree_fraction * g.forward_m.hypot(g.left_m) + self.agree_m
+                && turn_off <= self.agree_turn_fraction * g.yaw_rad.abs() + self.agree_rad
+        });
+        e.inlier_fraction() >= self.min_inlier_fraction
+            && e.inliers >= self.min_inliers
+            && e.rms_m <= self.max_rms_m
+            && m.forward_m.hypot(m.left_m) <= self.max_step_m
+            && agrees
+    }
+}
+
 /// Where one frame's motion came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MotionFrom {
@@ -326,20 +345,7 @@ impl PoseEstimator {
             )
         });
         let p = &self.params;
-        let trusted = vo.filter(|e| {
-            let m = e.motion;
-            let agrees = predicted.is_none_or(|g| {
-                let off = (m.forward_m - g.forward_m).hypot(m.left_m - g.left_m);
-                let turn_off = groundnav_protocol::wrap_angle(m.yaw_rad - g.yaw_rad).abs();
-                off <= p.agree_fraction * g.forward_m.hypot(g.left_m) + p.agree_m
-                    && turn_off <= p.agree_turn_fraction * g.yaw_rad.abs() + p.agree_rad
-            });
-            e.inlier_fraction() >= p.min_inlier_fraction
-                && e.inliers >= p.min_inliers
-                && e.rms_m <= p.max_rms_m
-                && m.forward_m.hypot(m.left_m) <= p.max_step_m
-                && agrees
-        });
+        let trusted = vo.filter(|e| p.trusts(e, predicted.as_ref()));
         let (step, quality, from) = match (trusted.zip(vo_step), own) {
             (Some((e, visual)), own) => {
                 self.last_visual = Some(visual);
@@ -482,6 +488,45 @@ mod tests {
         }
         // A gyro's heading with the commanded distance is fused like `commands`.
         assert!(fuses(Some(PoseSource::CommandsGyro)));
+    }
+
+    /// The floor saying "stood still" with every sample agreeing, while the prediction is a
+    /// 6 cm step turning 0.2 rad (what the recorded drives showed on weak texture), is not
+    /// trusted; the older gate (half the length plus 3 cm, no turn test) let exactly it
+    /// through. A motion near the prediction (8 % short, 0.01 rad off) is trusted, and so is
+    /// standing still when standing was predicted; too few inliers are not.
+    #[test]
+    fn a_floor_that_says_stood_still_is_not_trusted_against_a_turning_step() {
+        let seen = |forward_m, left_m, yaw_rad, inliers| VoEstimate {
+            motion: PlanarMotion {
+                forward_m,
+                left_m,
+                yaw_rad,
+            },
+            tracked: 300,
+            inliers,
+            rms_m: 0.003,
+        };
+        let turning = PlanarMotion {
+            forward_m: 0.06,
+            left_m: 0.006,
+            yaw_rad: 0.2,
+        };
+        let standing = PlanarMotion::default();
+        let p = FusionParams::default();
+        let older = FusionParams {
+            agree_fraction: 0.5,
+            agree_m: 0.03,
+            agree_rad: f64::INFINITY,
+            ..p
+        };
+        let still = seen(0.0003, 0.0, 0.01, 280);
+        assert!(!p.trusts(&still, Some(&turning)));
+        assert!(older.trusts(&still, Some(&turning)), "the older gate");
+        assert!(p.trusts(&seen(0.055, 0.004, 0.19, 200), Some(&turning)));
+        assert!(p.trusts(&still, Some(&standing)));
+        assert!(p.trusts(&still, None), "nothing to agree with");
+        assert!(!p.trusts(&seen(0.055, 0.004, 0.19, 30), Some(&turning)));
     }
 
     /// Without floor to see, `commands` falls back on the car's pose change and `none` on
