@@ -331,3 +331,50 @@ fn a_recording_cut_off_mid_file_replays_its_complete_frames() {
         "{stdout}"
     );
 }
+
+/// A drive whose car sends dead-reckoned poses (`--odometry commands`) records that in every
+/// frame header, so the replay runs the server's pose estimate as the drive did and gives the
+/// same commands.
+#[test]
+fn a_commands_odometry_drive_records_its_pose_source_and_replays_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join("commands.mcap");
+    let run = groundnav()
+        .args([
+            "sim",
+            "drive",
+            "--room",
+            "2",
+            "--json",
+            "--odometry",
+            "commands",
+        ])
+        .args(["--max-frames", &FRAMES.to_string()])
+        .arg("--out")
+        .arg(dir.path().join("drive"))
+        .arg("--record")
+        .arg(&mcap)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let rec = groundnav_record::read_files(std::slice::from_ref(&mcap)).unwrap();
+    assert_eq!(rec.frames.len() as u64, FRAMES);
+    assert!(
+        rec.frames
+            .iter()
+            .all(|f| f.header.pose_source == Some(groundnav_protocol::PoseSource::Commands)),
+        "every header says commands"
+    );
+    let json = groundnav()
+        .args(["replay", "--json"])
+        .arg(&mcap)
+        .output()
+        .unwrap();
+    let report: serde_json::Value = serde_json::from_slice(&json.stdout).unwrap();
+    assert_eq!(report["commands_differing"], 0, "{report}");
+    assert_eq!(report["stepped"], FRAMES);
+}

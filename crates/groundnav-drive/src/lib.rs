@@ -302,7 +302,8 @@ pub fn run(cfg: &DriveConfig) -> Result<DriveOutcome, DriveError> {
         let loaded = groundnav_replay::load_models(models.clone())
             .map_err(|e| DriveError::Record(e.to_string()))?;
         let start_ns = groundnav_record::unix_ns_now();
-        let tap = record::Tap::start(settings, &hello, &cfg.session, loaded, start_ns)
+        let source = Some(cfg.odometry.pose_source());
+        let tap = record::Tap::start(settings, &hello, &cfg.session, loaded, start_ns, source)
             .map_err(DriveError::Record)?;
         shared.set_tap(tap);
     }

@@ -12,7 +12,7 @@
 //! the pipeline is deterministic). The drive itself never waits for the recording.
 
 use groundnav_nav::SessionConfig;
-use groundnav_protocol::{Command, FrameHeader, Hello, Pose, Reason};
+use groundnav_protocol::{Command, FrameHeader, Hello, Pose, PoseSource, Reason};
 use groundnav_record::{
     FrameRecord, MaskView, RecordOptions, RecordSummary, Recorder, SessionInfo,
 };
@@ -70,6 +70,8 @@ struct Job {
 
 /// The drive's side of the recording: frames and commands in, jobs to the thread out.
 pub struct Tap {
+    /// What every recorded frame header says its pose came from (the drive's `--odometry`).
+    pose_source: Option<PoseSource>,
     pending: VecDeque<Pending>,
     jobs: Option<mpsc::Sender<Job>>,
     worker: Option<JoinHandle<Result<RecordOutcome, String>>>,
@@ -78,13 +80,14 @@ pub struct Tap {
 impl Tap {
     /// Creates the recording's first file and starts its thread, with a shadow session for
     /// `hello` run with `config` and `models`. Frame times count from `started_unix_ns` in
-    /// simulated seconds.
+    /// simulated seconds; every frame header carries `pose_source`, as the drive sent it.
     pub fn start(
         settings: &RecordSettings,
         hello: &Hello,
         config: &SessionConfig,
         models: Arc<LoadedModels>,
         started_unix_ns: u64,
+        pose_source: Option<PoseSource>,
     ) -> Result<Self, String> {
         let mut pipeline =
             Pipeline::new(hello, config.clone(), models).map_err(|e| e.to_string())?;
@@ -117,6 +120,7 @@ impl Tap {
             })
             .map_err(|e| format!("recording thread: {e}"))?;
         Ok(Tap {
+            pose_source,
             pending: VecDeque::new(),
             jobs: Some(tx),
             worker: Some(worker),
@@ -165,7 +169,7 @@ impl Tap {
                 pose: p.pose,
                 captured_ms: Some(p.captured_ms),
                 camera_pan_rad: p.pan,
-                pose_source: None,
+                pose_source: self.pose_source,
             },
             image: p.image,
             truth: p.truth,
