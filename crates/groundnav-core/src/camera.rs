@@ -189,6 +189,14 @@ pub struct CameraMount {
 }
 
 impl CameraMount {
+    /// The simulated car's camera (`groundnav-drive`'s car, and the mount `/v1/segment` and
+    /// `groundnav segment` assume when none is given): 0.10 m above the floor, pitched 10°
+    /// down.
+    pub const SIMULATED_CAR: CameraMount = CameraMount {
+        height_m: 0.10,
+        pitch_rad: 10f64.to_radians(),
+    };
+
     /// Rotation from the camera frame to the ground frame of the camera (`x` forward, `y` left,
     /// `z` up). Its columns are the camera's right, down and forward axes in that frame.
     pub fn camera_to_ground(&self) -> Matrix3<f64> {

@@ -13,10 +13,7 @@ fn main() {
     divan::main();
 }
 
-const MOUNT: CameraMount = CameraMount {
-    height_m: 0.10,
-    pitch_rad: 0.1745,
-};
+const MOUNT: CameraMount = CameraMount::SIMULATED_CAR;
 
 fn pair() -> (Plane, Plane, FloorMask) {
     let sim = Simulator::new(3);

@@ -287,10 +287,7 @@ mod tests {
     use crate::visual_odometry::PlanarMotion;
     use groundnav_core::lens::Distortion;
 
-    const MOUNT: CameraMount = CameraMount {
-        height_m: 0.1,
-        pitch_rad: 0.1745,
-    };
+    const MOUNT: CameraMount = CameraMount::SIMULATED_CAR;
 
     /// Brute force: the current pixel's ray put in the room (ground frame of the previous
     /// camera), intersected with the floor `z = 0`, and the point projected by the previous

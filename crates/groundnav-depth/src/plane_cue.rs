@@ -254,10 +254,7 @@ pub fn estimate_floor_motion(
 mod tests {
     use super::*;
 
-    const MOUNT: CameraMount = CameraMount {
-        height_m: 0.1,
-        pitch_rad: 0.1745,
-    };
+    const MOUNT: CameraMount = CameraMount::SIMULATED_CAR;
 
     /// Sinusoids of 2-9 cm wavelength in several directions (metres in, grey levels out).
     fn texture(x: f64, y: f64, phase: f64) -> f64 {

@@ -410,10 +410,7 @@ fn fit_rigid(pairs: &[Pair], params: &VoParams) -> Result<VoEstimate, VoError> {
 mod tests {
     use super::*;
 
-    const MOUNT: CameraMount = CameraMount {
-        height_m: 0.1,
-        pitch_rad: 0.1745,
-    };
+    const MOUNT: CameraMount = CameraMount::SIMULATED_CAR;
 
     fn texture(x: f64, y: f64) -> f64 {
         // A floor texture in metres: sinusoids of 2-9 cm wavelength in several directions.

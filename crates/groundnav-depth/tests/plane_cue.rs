@@ -7,7 +7,9 @@ use groundnav_depth::plane_cue::{PlaneCueParams, estimate_floor_motion, plane_cu
 use groundnav_depth::visual_odometry::{PlanarMotion, VoParams};
 use groundnav_sim::{RenderParams, Simulator};
 
-/// The drive harness's camera: 10 cm high, pitched 10° down.
+/// The drive harness's camera, 10 cm high and pitched 10° down, written 0.1745 rad rather than
+/// `CameraMount::SIMULATED_CAR`'s exact 10°: the pose this file's pair is rendered from is
+/// picked by the horizon row, and the figures below were measured on that pair.
 const MOUNT: CameraMount = CameraMount {
     height_m: 0.10,
     pitch_rad: 0.1745,

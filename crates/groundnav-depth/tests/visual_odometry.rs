@@ -7,10 +7,7 @@ use groundnav_depth::visual_odometry::{PlanarMotion, VoParams, floor_motion};
 use groundnav_sim::{RenderParams, Simulator};
 
 /// The drive harness's camera: 10 cm high, pitched 10° down.
-const MOUNT: CameraMount = CameraMount {
-    height_m: 0.10,
-    pitch_rad: 0.1745,
-};
+const MOUNT: CameraMount = CameraMount::SIMULATED_CAR;
 
 /// Two frames of room 1 (a textured floor) from two poses, the second after one simulated
 /// step of the car (6.2 cm ahead, 1.2 mm left, turning 2.3° left, as at 0.25 m/s with a

@@ -3,6 +3,7 @@
 //! odometry (wheel distance and heading increments with drift) that gives the pose the car
 //! believes and sends with its frames.
 
+use groundnav_core::camera::CameraMount;
 use groundnav_plan::control::SeededNoise;
 use groundnav_plan::control::{Pose, Vehicle};
 use serde::Serialize;
@@ -50,8 +51,8 @@ impl Default for CarParams {
             speed_m_s: 0.25,
             max_speed_m_s: 0.4,
             radius_m: 0.1,
-            camera_height_m: 0.10,
-            camera_pitch_rad: 10f64.to_radians(),
+            camera_height_m: CameraMount::SIMULATED_CAR.height_m,
+            camera_pitch_rad: CameraMount::SIMULATED_CAR.pitch_rad,
             camera_max_pan_rad: 0.0,
             camera_pan_rate_rad_s: 5.0,
             speed_noise: 0.05,

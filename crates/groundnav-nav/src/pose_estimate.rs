@@ -388,10 +388,7 @@ impl PoseEstimator {
 mod tests {
     use super::*;
 
-    const MOUNT: CameraMount = CameraMount {
-        height_m: 0.1,
-        pitch_rad: 0.1745,
-    };
+    const MOUNT: CameraMount = CameraMount::SIMULATED_CAR;
 
     fn pose(x_m: f64, y_m: f64, yaw_rad: f64) -> Pose {
         Pose { x_m, y_m, yaw_rad }

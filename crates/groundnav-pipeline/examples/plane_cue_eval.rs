@@ -36,10 +36,7 @@ use image::RgbImage;
 use std::path::Path;
 use std::time::Instant;
 
-const SIM_MOUNT: CameraMount = CameraMount {
-    height_m: 0.10,
-    pitch_rad: 0.1745,
-};
+const SIM_MOUNT: CameraMount = CameraMount::SIMULATED_CAR;
 
 const STEP: PlanarMotion = PlanarMotion {
     forward_m: 0.062,

@@ -265,10 +265,7 @@ mod tests {
     use groundnav_protocol::{FrameHeader, Pose, PoseSource};
     use groundnav_sim::{RenderParams, Simulator};
 
-    const MOUNT: CameraMount = CameraMount {
-        height_m: 0.10,
-        pitch_rad: 0.1745,
-    };
+    const MOUNT: CameraMount = CameraMount::SIMULATED_CAR;
 
     fn header(seq: u64, pose: Pose, source: Option<PoseSource>) -> FrameHeader {
         FrameHeader {

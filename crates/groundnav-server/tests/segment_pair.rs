@@ -10,10 +10,7 @@ use groundnav_sim::{RenderParams, Simulator};
 use support::{multipart, request, start};
 
 /// The simulated car's camera, as `/v1/segment`'s defaults take it: 10 cm high, 10° down.
-const MOUNT: CameraMount = CameraMount {
-    height_m: 0.10,
-    pitch_rad: 0.1745,
-};
+const MOUNT: CameraMount = CameraMount::SIMULATED_CAR;
 
 /// Two 640x480 PNG frames of simulator room 1: from a pose, then after the car stepped 5 cm
 /// ahead, 2 mm left and turned 0.03 rad left.

@@ -150,10 +150,7 @@ impl PairRequest {
             .camera
             .intrinsics
             .unwrap_or_else(|| Intrinsics::from_hfov(w, h, 62f64.to_radians()));
-        let mount = self.camera.mount.unwrap_or(CameraMount {
-            height_m: 0.10,
-            pitch_rad: 10f64.to_radians(),
-        });
+        let mount = self.camera.mount.unwrap_or(CameraMount::SIMULATED_CAR);
         let (previous, current) = (Plane::from_rgb(previous), Plane::from_rgb(frame));
         plane_evidence(&PlaneInput {
             previous: &previous,
