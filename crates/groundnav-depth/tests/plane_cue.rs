@@ -8,8 +8,9 @@ use groundnav_depth::visual_odometry::{PlanarMotion, VoParams};
 use groundnav_sim::{RenderParams, Simulator};
 
 /// The drive harness's camera, 10 cm high and pitched 10° down, written 0.1745 rad rather than
-/// `CameraMount::SIMULATED_CAR`'s exact 10°: the pose this file's pair is rendered from is
-/// picked by the horizon row, and the figures below were measured on that pair.
+/// `CameraMount::SIMULATED_CAR`'s exact 10°: the bounds below were measured on the pair
+/// rendered with it (with the exact 10° the near floor's fit ends 3.8 mm to the side, over
+/// `the_near_floor_gives_the_step_back`'s 3 mm).
 const MOUNT: CameraMount = CameraMount {
     height_m: 0.10,
     pitch_rad: 0.1745,
