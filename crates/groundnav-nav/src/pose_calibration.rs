@@ -158,7 +158,8 @@ impl Calibration {
         if car_m < p.min_step_m {
             return false;
         }
-        let ratio = visual.x_m.hypot(visual.y_m) / car_m;
+        let visual_m = visual.x_m.hypot(visual.y_m);
+        let ratio = visual_m / car_m;
         let turn_off = groundnav_protocol::wrap_angle(visual.yaw_rad - car.yaw_rad).abs();
         let turn_allowed =
             0.3 * car.yaw_rad.abs() + p.max_turn_per_m * car_m + p.step_turn_slack_rad;
@@ -169,7 +170,7 @@ impl Calibration {
             return false;
         }
         let o = &mut self.open;
-        o.visual_m += visual.x_m.hypot(visual.y_m);
+        o.visual_m += visual_m;
         o.car_m += car_m;
         o.visual_turn_rad += sign * visual.yaw_rad;
         o.car_turn_rad += sign * car.yaw_rad;

@@ -196,21 +196,19 @@ struct Remembered {
 
 impl PlaneMemory {
     /// The car's motion from the remembered frame to one with `header`: the pose difference
-    /// when the pose is measured (`truth`, `encoders`, or no `pose_source`), `None` (estimate
-    /// it from the floor) when it is dead-reckoned or absent (`commands`, `none`).
+    /// when the session takes the pose as measured (`truth`, `encoders`, `encoders_gyro`, or
+    /// no `pose_source`), `None` (estimate it from the floor) when the session fuses it
+    /// ([`groundnav_nav::pose_estimate::fuses`]: dead-reckoned or absent).
     fn motion(last: &Remembered, header: &groundnav_protocol::FrameHeader) -> Option<PlanarMotion> {
-        use groundnav_protocol::PoseSource;
-        match header.pose_source {
-            None | Some(PoseSource::Truth) | Some(PoseSource::Encoders) => {
-                let d = last.pose.relative(&header.pose);
-                Some(PlanarMotion {
-                    forward_m: d.x_m,
-                    left_m: d.y_m,
-                    yaw_rad: d.yaw_rad,
-                })
-            }
-            Some(_) => None,
+        if groundnav_nav::pose_estimate::fuses(header.pose_source) {
+            return None;
         }
+        let d = last.pose.relative(&header.pose);
+        Some(PlanarMotion {
+            forward_m: d.x_m,
+            left_m: d.y_m,
+            yaw_rad: d.yaw_rad,
+        })
     }
 
     /// The plane cue of `grey` (the frame of `header`) against the remembered frame, for a
@@ -401,6 +399,16 @@ mod tests {
             "{}",
             measured.cue.coverage()
         );
+        // Encoders with a gyro are measured too, as the session's pose estimate takes them.
+        let gyro = memory
+            .evidence(
+                &b,
+                &header(2, next, Some(PoseSource::EncodersGyro)),
+                &k,
+                &MOUNT,
+            )
+            .expect("a cue");
+        assert!(gyro.estimate.is_none() && (gyro.motion.forward_m - 0.05).abs() < 1e-9);
         let estimated = memory
             .evidence(&b, &header(2, start, Some(PoseSource::None)), &k, &MOUNT)
             .expect("a cue from the estimate");

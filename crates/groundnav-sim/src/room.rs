@@ -20,6 +20,16 @@ pub struct Wall {
     pub length: f32,
 }
 
+impl Wall {
+    /// The unit vector from `a` to `b`.
+    pub fn direction(&self) -> [f32; 2] {
+        [
+            (self.b[0] - self.a[0]) / self.length,
+            (self.b[1] - self.a[1]) / self.length,
+        ]
+    }
+}
+
 /// A door or a window in a wall.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct Opening {
@@ -386,7 +396,7 @@ impl Room {
         // Keep the space in front of doors clear.
         for o in self.openings.iter().filter(|o| !o.window) {
             let w = self.walls[o.wall];
-            let dir = [(w.b[0] - w.a[0]) / w.length, (w.b[1] - w.a[1]) / w.length];
+            let dir = w.direction();
             let s = o.s0 + o.width / 2.0;
             let c = [
                 w.a[0] + dir[0] * s + w.inward[0] * 0.45,
@@ -431,7 +441,7 @@ impl Room {
                     }
                     let s =
                         rng.range(half[0] as f64 + 0.02, (w.length - half[0] - 0.02) as f64) as f32;
-                    let dir = [(w.b[0] - w.a[0]) / w.length, (w.b[1] - w.a[1]) / w.length];
+                    let dir = w.direction();
                     let off = half[1] + 0.012;
                     let c = [
                         w.a[0] + dir[0] * s + w.inward[0] * off,
@@ -571,7 +581,7 @@ impl Room {
         }
         for o in self.openings.clone().iter().filter(|o| o.window) {
             let w = self.walls[o.wall];
-            let dir = [(w.b[0] - w.a[0]) / w.length, (w.b[1] - w.a[1]) / w.length];
+            let dir = w.direction();
             let s = o.s0 + o.width / 2.0;
             let pos = [
                 w.a[0] + dir[0] * s + w.inward[0] * 0.4,

@@ -142,10 +142,7 @@ fn add_door_thresholds(room: &mut Room, rng: &mut Rng) {
             continue;
         }
         let wall = room.walls[door.wall];
-        let dir = [
-            (wall.b[0] - wall.a[0]) / wall.length,
-            (wall.b[1] - wall.a[1]) / wall.length,
-        ];
+        let dir = wall.direction();
         let mut size = furniture::random_size(rng, Kind::DoorThreshold);
         size.length = door.width + 0.02;
         let along = door.s0 + door.width / 2.0;
